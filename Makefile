@@ -1,0 +1,36 @@
+# One venv for everything; each target creates it if missing.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+INSTALLED := $(VENV)/.installed
+STAMP := $(VENV)/.installed-test
+
+.PHONY: demo test bench lint clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+$(INSTALLED): $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install --quiet -e .
+	touch $(INSTALLED)
+
+$(STAMP): $(INSTALLED)
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+demo: $(INSTALLED)
+	$(BIN)/plc-runtime run configs/cell.yaml --scenario configs/scenarios/walk_through.yaml
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/run_all.py
+
+lint: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,dev]'
+	$(BIN)/ruff check plc_runtime tests benchmarks
+	$(BIN)/mypy
+
+clean:
+	rm -rf $(VENV) out build *.egg-info

@@ -1,0 +1,254 @@
+"""The cell configuration: YAML in, frozen and validated objects out.
+
+Owns the schema of a cell file (``configs/cell.yaml`` and friends), the checks that need more
+than one key (a warning field must be larger than its protective field, ...) and the
+summary that ``plc-runtime check`` prints. Errors name the file, the key path and the rule;
+the generic machinery lives in ``schema.py``.
+
+Cell frame: origin on the floor below the centre of the robot base, x pointing from the robot
+into the monitored area (the way a person approaches), y to the robot's left, z up. The
+quadrants are split by the line y = ``area.centre_y_m``: ``left`` is y >= centre, ``right`` is
+y < centre.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+from plc_runtime.schema import ConfigError, apply_overrides, build, read_yaml, rule
+
+Quadrant = Literal["left", "right"]
+QUADRANTS: tuple[Quadrant, Quadrant] = ("left", "right")
+Mode = Literal["proposed", "traditional", "autonomous"]
+
+
+@dataclass(frozen=True, slots=True)
+class CellInfo:
+    name: str = field(default="cell", metadata=rule(doc="A name for reports"))
+    mode: Mode = field(default="proposed", metadata=rule(doc="proposed | traditional | autonomous (DESIGN 5)"))
+
+
+@dataclass(frozen=True, slots=True)
+class ScanConfig:
+    period_s: float = field(default=0.002, metadata=rule(gt=0, le=1.0, doc="PLC scan period"))
+    watchdog_s: float = field(
+        default=0.010, metadata=rule(gt=0, doc="A scan executing longer than this trips the watchdog")
+    )
+    watchdog_sensitivity: int = field(
+        default=3, metadata=rule(ge=1, doc="This many consecutive overruns trip the watchdog")
+    )
+    spin_s: float = field(
+        default=0.0003, metadata=rule(ge=0, doc="Real-time mode: busy-wait this long before each deadline")
+    )
+    switch_interval_s: float = field(
+        default=0.0002, metadata=rule(gt=0, doc="sys.setswitchinterval for the daemon (GIL hand-over)")
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class RtdeConfig:
+    host: str = field(default="127.0.0.1", metadata=rule(doc="Bind address of the RTDE server"))
+    port: int = field(default=30004, metadata=rule(ge=0, le=65535, doc="TCP port (0 = any free port)"))
+    controller_version: tuple[int, int, int, int] = field(
+        default=(3, 15, 0, 0), metadata=rule(doc="major, minor, bugfix, build reported by 'v'")
+    )
+    base_rate_hz: float = field(default=125.0, metadata=rule(gt=0, le=1000, doc="Controller cycle (125 CB3, 500 e-Series)"))
+    max_connections: int = field(default=8, metadata=rule(ge=1, doc="More connections are refused"))
+    allowed_clients: tuple[str, ...] = field(
+        default=("127.0.0.0/8", "::1/128"), metadata=rule(doc="Client address allow-list (CIDR)")
+    )
+    idle_timeout_s: float = field(
+        default=10.0, metadata=rule(gt=0, doc="Close a connection that completes no setup within this time")
+    )
+    send_buffer_s: float = field(
+        default=1.0, metadata=rule(gt=0, doc="Close a client whose unread output exceeds this much data")
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class Pose2D:
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class RobotBase:
+    x_m: float = 0.0
+    y_m: float = 0.0
+    z_m: float = field(default=0.8, metadata=rule(ge=0, doc="Height of the robot base above the floor"))
+    yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class RobotConfig:
+    model: Literal["ur5", "ur5e"] = field(default="ur5", metadata=rule(doc="Kinematic model"))
+    reach_m: float = field(default=0.85, metadata=rule(gt=0, doc="Datasheet reach from the base axis"))
+    tool_length_m: float = field(default=0.15, metadata=rule(ge=0, doc="Tool (gripper) length beyond the flange"))
+    base: RobotBase = field(default_factory=RobotBase)
+    reaction_time_s: float = field(
+        default=0.05, metadata=rule(ge=0, doc="Robot's own reaction to a stop signal (ISO 13855 T)")
+    )
+    stopping_time_s: float = field(
+        default=0.30, metadata=rule(ge=0, doc="Robot's stopping time from full speed (ISO 13855 T)")
+    )
+    working_quadrant: Quadrant = field(
+        default="left", metadata=rule(doc="The robot's quadrant while no robot client reports one")
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class SpeedsConfig:
+    full_tcp_mps: float = field(default=1.0, metadata=rule(gt=0, doc="Full TCP speed; every fraction is of it"))
+    normal_fraction: float = field(default=1.0, metadata=rule(ge=0, le=1, doc="U(d) in the normal zone (V_f)"))
+    warning_fraction: float = field(default=0.5, metadata=rule(ge=0, le=1, doc="U(d) in the warning zone (V_c)"))
+    danger_fraction: float = field(default=0.0, metadata=rule(ge=0, le=1, doc="U(d) in the danger zone (V_s)"))
+
+
+@dataclass(frozen=True, slots=True)
+class AreaConfig:
+    near_x_m: float = field(default=0.0, metadata=rule(doc="Edge of the monitored area on the robot side"))
+    length_m: float = field(default=4.5, metadata=rule(gt=0, doc="Extent of the monitored area along x"))
+    width_m: float = field(default=0.9, metadata=rule(gt=0, doc="Extent across; each quadrant gets half"))
+    centre_y_m: float = field(default=0.0, metadata=rule(doc="The line that splits left from right"))
+
+
+@dataclass(frozen=True, slots=True)
+class FieldConfig:
+    depth_m: float = field(metadata=rule(gt=0, doc="Field extent along x from area.near_x_m"))
+
+
+@dataclass(frozen=True, slots=True)
+class ScannerConfig:
+    name: str
+    quadrant: Quadrant = field(metadata=rule(doc="The quadrant whose zone this scanner's fields decide"))
+    protective_field: FieldConfig
+    warning_field: FieldConfig
+    mount: Pose2D = field(default_factory=Pose2D)
+    height_m: float = field(default=0.4, metadata=rule(ge=0, le=1.0, doc="Scan plane above the floor (H)"))
+    response_time_s: float = field(default=0.062, metadata=rule(gt=0, doc="OSSD response time"))
+    resolution_m: float = field(default=0.07, metadata=rule(gt=0, doc="Detection capability d"))
+
+
+@dataclass(frozen=True, slots=True)
+class SafetyConfig:
+    restart: Literal["automatic", "manual"] = field(
+        default="automatic", metadata=rule(doc="After a zone stop: restart when clear, or wait for Reset")
+    )
+    start_reset: bool = field(default=True, metadata=rule(doc="S_StartReset: come up running when clear"))
+
+
+@dataclass(frozen=True, slots=True)
+class JournalConfig:
+    path: str = field(default="out/journal.jsonl", metadata=rule(doc="Append-only journal (JSON lines)"))
+
+
+@dataclass(frozen=True, slots=True)
+class CellConfig:
+    scanners: tuple[ScannerConfig, ...]
+    cell: CellInfo = field(default_factory=CellInfo)
+    scan: ScanConfig = field(default_factory=ScanConfig)
+    rtde: RtdeConfig = field(default_factory=RtdeConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    speeds: SpeedsConfig = field(default_factory=SpeedsConfig)
+    area: AreaConfig = field(default_factory=AreaConfig)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    journal: JournalConfig = field(default_factory=JournalConfig)
+    source: str = field(default="", metadata=rule(doc="Set by the loader: the file it came from"))
+
+    def scanner_index(self, name: str) -> int:
+        return [s.name for s in self.scanners].index(name)
+
+
+def _cross_checks(cfg: CellConfig, source: str) -> list[str]:
+    problems: list[str] = []
+    names = [s.name for s in cfg.scanners]
+    for i, scanner in enumerate(cfg.scanners):
+        where = f"{source}: scanners[{i}]"
+        if names.count(scanner.name) > 1:
+            problems.append(f"{where}.name: must be unique, {scanner.name!r} is used {names.count(scanner.name)} times")
+        if scanner.warning_field.depth_m <= scanner.protective_field.depth_m:
+            problems.append(
+                f"{where}.warning_field.depth_m: must be larger than protective_field.depth_m "
+                f"({scanner.protective_field.depth_m:g}), got {scanner.warning_field.depth_m:g}"
+            )
+        if scanner.warning_field.depth_m > cfg.area.length_m:
+            problems.append(
+                f"{where}.warning_field.depth_m: must fit in area.length_m ({cfg.area.length_m:g}), "
+                f"got {scanner.warning_field.depth_m:g}"
+            )
+    if not cfg.scanners:
+        problems.append(f"{source}: scanners: must list at least one scanner")
+    for quadrant in QUADRANTS:
+        if cfg.scanners and not any(s.quadrant == quadrant for s in cfg.scanners):
+            problems.append(f"{source}: scanners: no scanner guards the {quadrant} quadrant")
+    if cfg.scan.watchdog_s <= cfg.scan.period_s:
+        problems.append(
+            f"{source}: scan.watchdog_s: must be larger than scan.period_s ({cfg.scan.period_s:g}), "
+            f"got {cfg.scan.watchdog_s:g}"
+        )
+    speeds = cfg.speeds
+    if not speeds.danger_fraction <= speeds.warning_fraction <= speeds.normal_fraction:
+        problems.append(
+            f"{source}: speeds: must satisfy danger_fraction <= warning_fraction <= normal_fraction, got "
+            f"{speeds.danger_fraction:g} / {speeds.warning_fraction:g} / {speeds.normal_fraction:g}"
+        )
+    major = cfg.rtde.controller_version[0]
+    if major < 3:
+        problems.append(f"{source}: rtde.controller_version: major must be >= 3, got {major}")
+    return problems
+
+
+def load_cell(path: str | Path, overrides: Sequence[str] = ()) -> CellConfig:
+    """Read, override, validate. Raises ConfigError with every problem found."""
+    path = Path(path)
+    source = str(path)
+    raw = read_yaml(path)
+    if raw is None:
+        raise ConfigError([f"{source}: the file is empty"])
+    raw = apply_overrides(raw, overrides, source)
+    if isinstance(raw, dict):
+        raw = dict(raw, source=source)
+    cfg = build(CellConfig, raw, source)
+    problems = _cross_checks(cfg, source)
+    if problems:
+        raise ConfigError(problems)
+    return cfg
+
+
+def quadrant_of_y(cfg: CellConfig, y_m: float) -> Quadrant:
+    return "left" if y_m >= cfg.area.centre_y_m else "right"
+
+
+def summary_lines(cfg: CellConfig) -> list[str]:
+    """What ``plc-runtime check`` prints about a valid config."""
+    area = cfg.area
+    version = ".".join(str(v) for v in cfg.rtde.controller_version)
+    lines = [
+        f"cell {cfg.cell.name!r} ({cfg.source}), mode {cfg.cell.mode}",
+        f"scan period {cfg.scan.period_s * 1e3:g} ms, watchdog {cfg.scan.watchdog_s * 1e3:g} ms "
+        f"x{cfg.scan.watchdog_sensitivity}",
+        f"robot {cfg.robot.model}, reach {cfg.robot.reach_m:g} m + tool {cfg.robot.tool_length_m:g} m, "
+        f"reaction {cfg.robot.reaction_time_s * 1e3:g} ms, stopping {cfg.robot.stopping_time_s * 1e3:g} ms, "
+        f"working quadrant {cfg.robot.working_quadrant}",
+        f"rtde {cfg.rtde.host}:{cfg.rtde.port}, controller {version}, {cfg.rtde.base_rate_hz:g} Hz",
+        f"speeds full {cfg.speeds.full_tcp_mps:g} m/s; fractions normal {cfg.speeds.normal_fraction:g}, "
+        f"warning {cfg.speeds.warning_fraction:g}, danger {cfg.speeds.danger_fraction:g}",
+        f"area x {area.near_x_m:g}..{area.near_x_m + area.length_m:g} m, width {area.width_m:g} m, "
+        f"split at y = {area.centre_y_m:g} m",
+        "quadrants:",
+    ]
+    for quadrant in QUADRANTS:
+        guards = [s for s in cfg.scanners if s.quadrant == quadrant]
+        lines.append(f"  {quadrant}: " + ", ".join(s.name for s in guards))
+    lines.append("fields:")
+    for s in cfg.scanners:
+        lines.append(
+            f"  {s.name}: protective {area.near_x_m:g}..{area.near_x_m + s.protective_field.depth_m:g} m, "
+            f"warning ..{area.near_x_m + s.warning_field.depth_m:g} m, plane {s.height_m:g} m, "
+            f"response {s.response_time_s * 1e3:g} ms"
+        )
+    return lines

@@ -1,0 +1,80 @@
+"""One scan, composed: freeze the InputImage, run the program, publish the OutputImage, journal.
+
+This is the ``ScanCycle`` the executor drives, in the daemon and in ``plc-runtime simulate``
+alike. Inputs come from the devices (sampled at the scan's time) and from the RTDE controller
+state (the latest object the RTDE side published, read once); the published image is one
+reference that readers pick up whole.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+
+from plc_runtime.image import InputImage, OperatorCommands, OutputImage, RobotInputs, forced_safe
+from plc_runtime.io.devices import DeviceSet
+from plc_runtime.journal import JournalWriter, diff
+from plc_runtime.logic.program import CellProgram
+from plc_runtime.rtde.controller import ControllerState, RtdeInputs
+
+
+class CellCycle:
+    """The scan of one cell: devices + RTDE inputs -> program -> published image + journal."""
+
+    def __init__(
+        self,
+        program: CellProgram,
+        devices: DeviceSet,
+        controller: ControllerState,
+        journal: JournalWriter | None,
+    ):
+        self.program = program
+        self.devices = devices
+        self.controller = controller
+        self.journal = journal
+        self.latest: OutputImage | None = None
+        self.latest_input: InputImage | None = None
+        self.published_ns = 0
+        self.transitions: Counter[str] = Counter()
+        self._reset_edges_seen = 0
+
+    def _commands(self, rtde: RtdeInputs) -> OperatorCommands:
+        # A Reset pulse shorter than a scan still counts: the RTDE side counts rising edges.
+        pulse = rtde.reset_edges != self._reset_edges_seen
+        self._reset_edges_seen = rtde.reset_edges
+        return OperatorCommands(reset=rtde.reset or pulse, stop_request=rtde.stop_request)
+
+    def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
+        t_s = t_ns / 1e9
+        frames = self.devices.sample(t_s)
+        rtde = self.controller.scan_inputs
+        image = InputImage(
+            scan=scan,
+            t_s=t_s,
+            dt_s=dt_ns / 1e9,
+            scanners=frames.scanners,
+            skeleton=frames.skeleton,
+            estop=frames.estop,
+            robot=RobotInputs(connected=rtde.heartbeat_changes > 0, heartbeat=rtde.heartbeat),
+            commands=self._commands(rtde),
+            watchdog_tripped=watchdog_tripped,
+        )
+        output = self.program.scan(image)
+        self._publish(image, output)
+
+    def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
+        if self.latest is None or self.latest_input is None:
+            return
+        self._publish(self.latest_input, forced_safe(self.latest, scan, t_ns / 1e9, cause))
+
+    def _publish(self, image: InputImage, output: OutputImage) -> None:
+        events = diff(self.latest_input, image, self.latest, output)
+        self.latest = output
+        self.latest_input = image
+        self.published_ns = time.perf_counter_ns()
+        if events:
+            for event in events:
+                if event["event"] == "transition":
+                    self.transitions[event["what"]] += 1
+            if self.journal is not None:
+                self.journal.record(events)

@@ -1,0 +1,146 @@
+"""The real-time daemon's composition root: scan thread, RTDE server thread, journal, signals.
+
+The scan runs on the main thread against the monotonic clock; the RTDE server runs an asyncio
+loop on a second thread and only reads the image the scan published last; the journal writes
+on a third. SIGINT / SIGTERM end the scan loop, then RTDE clients get an orderly close, the
+journal is flushed and fsync'd, and the summary is printed.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import gc
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from plc_runtime import log
+from plc_runtime.clock import MonotonicClock
+from plc_runtime.config import CellConfig
+from plc_runtime.cycle import CellCycle
+from plc_runtime.image import OutputImage
+from plc_runtime.io.devices import DeviceSet
+from plc_runtime.io.scenario import ScenarioConfig
+from plc_runtime.journal import JournalWriter
+from plc_runtime.logic.program import CellProgram
+from plc_runtime.rtde.controller import ControllerState
+from plc_runtime.rtde.server import LoopThread, RtdeServer
+from plc_runtime.scan import ScanExecutor, ScanStats
+from plc_runtime.status import status_line, summary_lines
+
+_log = log.get("daemon")
+
+
+@dataclass
+class DaemonResult:
+    stats: ScanStats
+    transitions: dict[str, int]
+    journal_path: Path
+
+
+class Daemon:
+    """One cell, live: ``run()`` blocks until the duration ends or a signal arrives."""
+
+    def __init__(
+        self,
+        cfg: CellConfig,
+        scenario: ScenarioConfig | None = None,
+        journal_path: str | None = None,
+        duration_s: float | None = None,
+        out: TextIO | None = None,
+        status_interval_s: float = 0.25,
+    ):
+        self.cfg = cfg
+        self.scenario = scenario
+        self.journal_path = Path(journal_path or cfg.journal.path)
+        self.duration_s = duration_s if duration_s is not None else (scenario.duration_s if scenario else None)
+        self.out = out if out is not None else sys.stdout
+        self.status_interval_s = status_interval_s
+        self.controller = ControllerState()
+        self.devices = DeviceSet(cfg, scenario.persons if scenario else ())
+        self.program = CellProgram(cfg)
+        self.journal: JournalWriter | None = None
+        self.cycle: CellCycle | None = None
+        self.executor: ScanExecutor | None = None
+        self.server: RtdeServer | None = None
+        self.serving = threading.Event()
+
+    def _latest(self) -> OutputImage:
+        assert self.cycle is not None and self.cycle.latest is not None
+        return self.cycle.latest
+
+    def stop(self) -> None:
+        if self.executor is not None:
+            self.executor.stop()
+
+    async def _status_loop(self) -> None:
+        tty = self.out.isatty()
+        last_plain = 0.0
+        while True:
+            await asyncio.sleep(self.status_interval_s)
+            assert self.cycle is not None and self.executor is not None
+            line = status_line(self.cycle.latest, self.executor.stats.scans)
+            if tty:
+                self.out.write("\r\033[K" + line)
+                self.out.flush()
+            elif time.monotonic() - last_plain >= 1.0:
+                last_plain = time.monotonic()
+                self.out.write(line + "\n")
+                self.out.flush()
+
+    def run(self, install_signals: bool = True, on_serving: Callable[[int], None] | None = None) -> DaemonResult:
+        cfg = self.cfg
+        sys.setswitchinterval(cfg.scan.switch_interval_s)
+        self.journal = JournalWriter(self.journal_path, threaded=True)
+        self.cycle = CellCycle(self.program, self.devices, self.controller, self.journal)
+        clock = MonotonicClock(spin_ns=round(cfg.scan.spin_s * 1e9))
+        self.executor = ScanExecutor(clock, self.cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity)
+        self.executor.run(max_scans=1)  # the first image exists before anyone can connect
+
+        loop_thread = LoopThread("rtde")
+        loop_thread.start()
+        self.server = RtdeServer(cfg.rtde, self.controller, self._latest)
+        status_task: asyncio.Future[None] | None = None
+        try:
+            loop_thread.run(self.server.start())
+        except OSError as exc:
+            loop_thread.stop()
+            self.journal.close()
+            raise DaemonError(f"cannot serve RTDE on {cfg.rtde.host}:{cfg.rtde.port}: {exc.strerror or exc}") from None
+        status_task = asyncio.run_coroutine_threadsafe(self._status_loop(), loop_thread.loop)
+        self.serving.set()
+        if on_serving is not None:
+            on_serving(self.server.port)
+        previous_handlers = {}
+        if install_signals:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                previous_handlers[sig] = signal.signal(sig, lambda signum, frame: self.stop())
+        gc.collect()
+        gc.freeze()  # objects built so far never need collecting; keeps GC pauses short
+        try:
+            self.executor.run(until_t_s=self.duration_s)
+        finally:
+            for sig, handler in previous_handlers.items():
+                signal.signal(sig, handler)
+            status_task.cancel()
+            try:
+                loop_thread.run(self.server.close())
+            finally:
+                loop_thread.stop()
+                self.journal.close()
+                gc.unfreeze()
+        if self.out.isatty():
+            self.out.write("\n")
+        for line in summary_lines(self.executor.stats, self.cycle.transitions, cfg.scan.period_s):
+            self.out.write(line + "\n")
+        self.out.flush()
+        return DaemonResult(self.executor.stats, dict(self.cycle.transitions), self.journal_path)
+
+
+class DaemonError(Exception):
+    """The daemon cannot start (e.g. the RTDE port is taken)."""

@@ -1,0 +1,179 @@
+"""The process image: the frozen inputs and outputs of one scan.
+
+An ``InputImage`` is built once at the start of a scan from the latest device frames and RTDE
+inputs and never changes; the program turns it into an ``OutputImage``, which the RTDE server
+and the journal read. A trace is the sequence of images, and a replay is the same program run
+over the same inputs.
+
+Signal convention (DESIGN 4.1): False / 0 is the safe state. OSSD channels and warning outputs
+are True when their field is free.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from enum import IntEnum
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+
+class Zone(IntEnum):
+    """Per-quadrant zone; the value is the one RTDE reports in output int registers 36/37."""
+
+    NORMAL = 0
+    WARNING = 1
+    DANGER = 2
+
+
+class SafetyMode(IntEnum):
+    """UR's safety_mode enumeration (the values a controller reports over RTDE)."""
+
+    NORMAL = 1
+    REDUCED = 2
+    PROTECTIVE_STOP = 3
+    RECOVERY = 4
+    SAFEGUARD_STOP = 5
+    SYSTEM_EMERGENCY_STOP = 6
+    ROBOT_EMERGENCY_STOP = 7
+    VIOLATION = 8
+    FAULT = 9
+
+
+@dataclass(frozen=True, slots=True)
+class OssdPair:
+    """The two OSSD channels of one protective field as a safe input card reads them.
+
+    ``level_*`` is the filtered channel level (the card hides the scanner's short self-test
+    pulses from the level); ``pulses_*`` counts the test pulses the card has seen on that
+    channel, so the program can tell a live OSSD from one stuck high.
+    """
+
+    level_a: bool
+    level_b: bool
+    pulses_a: int = 0
+    pulses_b: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class ScannerFrame:
+    """What one safety laser scanner reports: OSSD pairs, warning outputs, frame counter."""
+
+    name: str
+    frame: int
+    capture_t_s: float
+    ossd: tuple[OssdPair, ...]
+    warning_free: tuple[bool, ...]
+    field_set: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class SkeletonFrame:
+    """One depth-camera frame: 32 joints in the cell frame, with a validity flag each."""
+
+    frame: int
+    capture_t_s: float
+    joints_m: FloatArray
+    valid: BoolArray
+
+
+@dataclass(frozen=True, slots=True)
+class EStopFrame:
+    """The e-stop button's two channels (True = not pressed) and the reset button."""
+
+    channel_a: bool = True
+    channel_b: bool = True
+    reset_button: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class RobotInputs:
+    """What the robot side reports: joint state and monitoring from the robot client's registers.
+
+    ``points_m`` holds the robot points the camera distance is taken from (TCP, wrist, elbow)
+    in the cell frame, computed outside the program by forward kinematics; ``connected`` is
+    False until the first heartbeat arrives.
+    """
+
+    connected: bool = False
+    heartbeat: int = 0
+    heartbeat_age_s: float = 0.0
+    target_quadrant: int = -1
+    status_bits: int = 0
+    lyapunov_v: float = 0.0
+    lyapunov_v_seed: float = 0.0
+    q_rad: tuple[float, ...] = (0.0,) * 6
+    qd_rad_s: tuple[float, ...] = (0.0,) * 6
+    tcp_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    tcp_speed_mps: float = 0.0
+    points_m: FloatArray | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class OperatorCommands:
+    """Operator bits from RTDE: input_bit_register_64 (Reset, edge) and _65 (stop request)."""
+
+    reset: bool = False
+    stop_request: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class InputImage:
+    """The frozen inputs of one scan."""
+
+    scan: int
+    t_s: float
+    dt_s: float
+    scanners: tuple[ScannerFrame, ...]
+    skeleton: SkeletonFrame | None = None
+    estop: EStopFrame = field(default_factory=EStopFrame)
+    robot: RobotInputs = field(default_factory=RobotInputs)
+    commands: OperatorCommands = field(default_factory=OperatorCommands)
+    watchdog_tripped: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class OutputImage:
+    """The outputs of one scan, as the RTDE server and the journal see them."""
+
+    scan: int
+    t_s: float
+    safe_fraction: float
+    stop: bool
+    stop_category: int
+    safety_mode: SafetyMode
+    zones: tuple[Zone, Zone]
+    robot_quadrant: int
+    zone_causes: tuple[str, str] = ("", "")
+    mode_cause: str = ""
+    k_s: float = 1.0
+    closest_distance_m: float = float("inf")
+    required_sp_m: float = 0.0
+    fault_bits: int = 0
+    active_faults: tuple[str, ...] = ()
+    fault_causes: tuple[tuple[str, str], ...] = ()
+    diag: tuple[tuple[str, int], ...] = ()
+    first_failing_diag: int = 0
+    lyapunov_v: float = 0.0
+
+
+def forced_safe(previous: OutputImage, scan: int, t_s: float, cause: str) -> OutputImage:
+    """The image published when the program cannot be trusted (watchdog): stop, fraction 0.
+
+    The zones stay as last sensed; only the commands go to the safe state.
+    """
+    return replace(
+        previous,
+        scan=scan,
+        t_s=t_s,
+        safe_fraction=0.0,
+        stop=True,
+        stop_category=max(previous.stop_category, 1),
+        safety_mode=SafetyMode.PROTECTIVE_STOP,
+        mode_cause=cause,
+        active_faults=tuple(sorted({*previous.active_faults, "watchdog"})),
+        fault_causes=(*previous.fault_causes, ("watchdog", cause)),
+    )

@@ -1,0 +1,1 @@
+"""Function blocks and the cell program (pure: no clock, no socket, no logging)."""

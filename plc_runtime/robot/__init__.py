@@ -1,0 +1,1 @@
+"""The UR5 kinematic client: model, velocity laws, task, RTDE client."""

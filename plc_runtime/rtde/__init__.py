@@ -1,0 +1,1 @@
+"""RTDE: sans-IO codec, variable catalogue, controller state, asyncio server and client."""

@@ -1,0 +1,264 @@
+"""The emulated controller's state: what clients wrote, and the value of every readable variable.
+
+Owns the input side (registers, speed slider, digital and analog outputs, masks honoured) and
+the output side (one getter per catalogue name, reading the latest scan's OutputImage, the
+robot mirror and the inputs). A data package is built from one ``CycleView``: one image, one
+uptime, one robot sample, so every field of a package comes from the same snapshot.
+
+It is transport-free: the asyncio server and the lockstep simulation both drive it. The scan
+reads ``scan_inputs``, an immutable object replaced (never mutated) after every input package.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from plc_runtime.image import OutputImage, SafetyMode
+from plc_runtime.rtde import registers as reg
+from plc_runtime.rtde import variables
+
+UPTIME_ORIGIN_S = 42.0  # above 40 s so URCL's boot check passes at once (rtde.md P15)
+HOME_Q = (0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0)
+HOME_TCP_POSE = (0.1092, -0.4869, 0.4319, 0.0, 3.1416, 0.0)  # UR5 tool0 at HOME_Q, UR base frame
+
+# Plausible constants for quantities the runtime does not model (docs/rtde.md lists them).
+CONSTANTS: dict[str, Any] = {
+    "robot_mode": 7,  # RUNNING
+    "joint_mode": (253,) * 6,  # JOINT_RUNNING_MODE
+    "joint_temperatures": (32.0, 33.5, 33.0, 35.0, 35.5, 36.0),
+    "actual_main_voltage": 48.0,
+    "actual_robot_voltage": 48.0,
+    "actual_robot_current": 0.9,
+    "actual_joint_voltage": (47.8,) * 6,
+    "actual_execution_time": 0.3,
+    "target_execution_time": 0.3,
+    "actual_tool_accelerometer": (0.0, 0.0, 9.81),
+    "target_gravity": (0.0, 0.0, -9.82),
+    "tool_temperature": 31.0,
+    "tool_output_voltage": 24,
+    "tool_mode": 253,
+    "io_current": 0.2,
+    "euromap67_24V_voltage": 24.0,
+    "payload": 1.0,
+    "payload_cog": (0.0, 0.0, 0.05),
+    "payload_inertia": (0.001, 0.001, 0.001, 0.0, 0.0, 0.0),
+    "time_scale_source": 0,
+}
+
+
+def safety_status_bits(mode: SafetyMode) -> int:
+    """UR safety_status_bits consistent with safety_mode (rtde.md 7.5)."""
+    value = int(mode)
+    bits = 0
+    if 1 <= value <= 7:
+        bits |= 1 << (value - 1)
+    elif value in (8, 9):
+        bits |= 1 << value
+    if bits & ((1 << 5) | (1 << 6)):
+        bits |= 1 << 7
+    if mode not in (SafetyMode.NORMAL, SafetyMode.REDUCED):
+        bits |= 1 << 10
+    return bits
+
+
+@dataclass(frozen=True, slots=True)
+class RtdeInputs:
+    """What the scan takes from RTDE at the start of each scan (replaced whole, never mutated)."""
+
+    reset: bool = False
+    reset_edges: int = 0
+    stop_request: bool = False
+    heartbeat: int = 0
+    heartbeat_changes: int = 0
+    target_quadrant: int = 0
+    robot_status: int = 0
+    q_rad: tuple[float, ...] = (0.0,) * 6
+    qd_rad_s: tuple[float, ...] = (0.0,) * 6
+    lyapunov_v: float = 0.0
+    lyapunov_v_seed: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class RobotSample:
+    """The robot as the controller reports it: joints and TCP, all from one sample."""
+
+    q: tuple[float, ...] = HOME_Q
+    qd: tuple[float, ...] = (0.0,) * 6
+    tcp_pose: tuple[float, ...] = HOME_TCP_POSE
+    tcp_speed: tuple[float, ...] = (0.0,) * 6
+    running: bool = False
+
+
+@dataclass(slots=True)
+class CycleView:
+    """Everything one data package is built from."""
+
+    image: OutputImage
+    uptime_s: float
+    robot: RobotSample
+
+
+@dataclass
+class InputState:
+    int_registers: list[int] = field(default_factory=lambda: [0] * 48)
+    double_registers: list[float] = field(default_factory=lambda: [0.0] * 48)
+    bit_registers: int = 0  # bits 0..127
+    speed_slider: float = 1.0
+    standard_digital: int = 0
+    configurable_digital: int = 0
+    tool_digital: int = 0
+    analog_output: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    analog_output_type: int = 0
+    external_force_torque: tuple[float, ...] = (0.0,) * 6
+
+
+Getter = Callable[[CycleView], Any]
+
+
+class ControllerState:
+    """Input registers and outputs of the emulated controller, shared by all connections."""
+
+    def __init__(self) -> None:
+        self.inputs = InputState()
+        self.scan_inputs = RtdeInputs()
+        self.robot = RobotSample()
+        self._getters: dict[str, Getter] = self._build_getters()
+
+    # -- input side -------------------------------------------------------------------------
+    def apply(self, names: Sequence[str], values: Sequence[Any]) -> list[str]:
+        """Apply one input data package (masks honoured); return notices for refused values."""
+        notices: list[str] = []
+        state = self.inputs
+        by_name = dict(zip(names, values))
+        mask = by_name.get("speed_slider_mask")
+        if mask == 1 and "speed_slider_fraction" in by_name:
+            fraction = by_name["speed_slider_fraction"]
+            if not math.isfinite(fraction):
+                notices.append(f"speed_slider_fraction: must be finite, got {fraction!r}; slider unchanged")
+            else:
+                if not 0.0 <= fraction <= 1.0:
+                    notices.append(f"speed_slider_fraction: must be in [0, 1], got {fraction!r}; clamped")
+                state.speed_slider = min(1.0, max(0.0, fraction))
+        for prefix, attribute in (
+            ("standard_digital_output", "standard_digital"),
+            ("configurable_digital_output", "configurable_digital"),
+            ("tool_digital_output", "tool_digital"),
+        ):
+            if prefix + "_mask" in by_name and prefix in by_name:
+                m = by_name[prefix + "_mask"]
+                old = getattr(state, attribute)
+                setattr(state, attribute, (old & ~m) | (by_name[prefix] & m))
+        analog_mask = by_name.get("standard_analog_output_mask", 0)
+        if analog_mask:
+            kinds = by_name.get("standard_analog_output_type", state.analog_output_type)
+            for channel in (0, 1):
+                key = f"standard_analog_output_{channel}"
+                if analog_mask & (1 << channel) and key in by_name:
+                    value = by_name[key]
+                    if math.isfinite(value):
+                        state.analog_output[channel] = min(1.0, max(0.0, value))
+                    else:
+                        notices.append(f"{key}: must be finite, got {value!r}; output unchanged")
+                    bit = 1 << channel
+                    state.analog_output_type = (state.analog_output_type & ~bit) | (kinds & bit)
+        if "external_force_torque" in by_name:
+            state.external_force_torque = tuple(by_name["external_force_torque"])
+        commands_touched = False
+        for name, value in by_name.items():
+            if name.startswith("input_int_register_"):
+                state.int_registers[int(name[19:])] = value
+                commands_touched = True
+            elif name.startswith("input_double_register_"):
+                state.double_registers[int(name[22:])] = value
+                commands_touched = True
+            elif name.startswith("input_bit_register_"):
+                bit = 1 << int(name[19:])
+                state.bit_registers = (state.bit_registers | bit) if value else (state.bit_registers & ~bit)
+                commands_touched = True
+            elif name == "input_bit_registers0_to_31":
+                state.bit_registers = (state.bit_registers & ~0xFFFFFFFF) | value
+            elif name == "input_bit_registers32_to_63":
+                state.bit_registers = (state.bit_registers & ~(0xFFFFFFFF << 32)) | (value << 32)
+        if commands_touched:
+            self._publish_scan_inputs()
+        return notices
+
+    def _publish_scan_inputs(self) -> None:
+        state, previous = self.inputs, self.scan_inputs
+        bits = state.bit_registers
+        reset = bool(bits >> 64 & 1)
+        heartbeat = state.int_registers[24]
+        doubles = state.double_registers
+        self.scan_inputs = RtdeInputs(
+            reset=reset,
+            reset_edges=previous.reset_edges + (1 if reset and not previous.reset else 0),
+            stop_request=bool(bits >> 65 & 1),
+            heartbeat=heartbeat,
+            heartbeat_changes=previous.heartbeat_changes + (1 if heartbeat != previous.heartbeat else 0),
+            target_quadrant=state.int_registers[25],
+            robot_status=state.int_registers[26],
+            q_rad=tuple(doubles[24:30]),
+            qd_rad_s=tuple(doubles[30:36]),
+            lyapunov_v=doubles[36],
+            lyapunov_v_seed=doubles[37],
+        )
+
+    # -- output side ------------------------------------------------------------------------
+    def getters(self, names: Sequence[str]) -> list[Getter]:
+        return [self._getters[name] for name in names]
+
+    def _build_getters(self) -> dict[str, Getter]:
+        state = self.inputs
+        g: dict[str, Getter] = {}
+        for name, variable in variables.catalogue().items():
+            if not variable.readable:
+                continue
+            if name in CONSTANTS:
+                constant = CONSTANTS[name]
+                g[name] = lambda view, c=constant: c
+            else:
+                zero = variables.zero_value(variable.type)
+                g[name] = lambda view, z=zero: z
+        g["timestamp"] = lambda v: v.uptime_s
+        g["speed_scaling"] = lambda v: v.image.safe_fraction
+        g["target_speed_fraction"] = lambda v: state.speed_slider
+        g["safety_mode"] = lambda v: int(v.image.safety_mode)
+        g["safety_status"] = lambda v: int(v.image.safety_mode)
+        g["safety_status_bits"] = lambda v: safety_status_bits(v.image.safety_mode)
+        g["runtime_state"] = lambda v: 2 if v.robot.running else 1
+        g["robot_status_bits"] = lambda v: 0b11 if v.robot.running else 0b01
+        g["actual_q"] = g["target_q"] = lambda v: v.robot.q
+        g["actual_qd"] = g["target_qd"] = lambda v: v.robot.qd
+        g["actual_TCP_pose"] = g["target_TCP_pose"] = lambda v: v.robot.tcp_pose
+        g["actual_TCP_speed"] = g["target_TCP_speed"] = lambda v: v.robot.tcp_speed
+        g["actual_digital_output_bits"] = lambda v: (
+            state.standard_digital | state.configurable_digital << 8 | (state.tool_digital & 0b11) << 16
+        )
+        g["standard_analog_output0"] = lambda v: state.analog_output[0]
+        g["standard_analog_output1"] = lambda v: state.analog_output[1]
+        g["analog_io_types"] = lambda v: state.analog_output_type << 2
+        g["output_bit_registers0_to_31"] = lambda v: 0
+        g["output_bit_registers32_to_63"] = lambda v: 0
+        g["input_bit_registers0_to_31"] = lambda v: state.bit_registers & 0xFFFFFFFF
+        g["input_bit_registers32_to_63"] = lambda v: state.bit_registers >> 32 & 0xFFFFFFFF
+        for i in range(48):
+            g[f"input_int_register_{i}"] = lambda v, i=i: state.int_registers[i]
+            g[f"input_double_register_{i}"] = lambda v, i=i: state.double_registers[i]
+        for i in range(64, 128):
+            g[f"input_bit_register_{i}"] = lambda v, i=i: bool(state.bit_registers >> i & 1)
+        g[reg.OUT_ZONE_LEFT] = lambda v: int(v.image.zones[0])
+        g[reg.OUT_ZONE_RIGHT] = lambda v: int(v.image.zones[1])
+        g[reg.OUT_STOP_CATEGORY] = lambda v: v.image.stop_category
+        g[reg.OUT_FAULT_BITS] = lambda v: v.image.fault_bits
+        g[reg.OUT_ROBOT_QUADRANT] = lambda v: v.image.robot_quadrant
+        g[reg.OUT_FIRST_DIAG] = lambda v: v.image.first_failing_diag
+        g[reg.OUT_SAFE_FRACTION] = lambda v: v.image.safe_fraction
+        g[reg.OUT_K_S] = lambda v: v.image.k_s
+        g[reg.OUT_CLOSEST_DISTANCE] = lambda v: min(v.image.closest_distance_m, 1e9)
+        g[reg.OUT_REQUIRED_SP] = lambda v: v.image.required_sp_m
+        g[reg.OUT_LYAPUNOV_V] = lambda v: v.image.lyapunov_v
+        g[reg.OUT_STOP] = lambda v: v.image.stop
+        return g

@@ -1,0 +1,278 @@
+"""Turns parsed YAML into frozen dataclasses and says exactly where and why it does not fit.
+
+Every config file of the project (cell, scenario) is described by frozen dataclasses whose
+fields carry their rules in ``field(metadata=...)``. This module owns the generic part: type
+checks, bounds, unknown and missing keys, the key-path notation of error messages
+(``scanners[1].protective_field.depth_m``) and ``--set KEY=VALUE`` overrides. It knows nothing
+about cells or scenarios.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import types
+import typing
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, Literal, TypeVar, get_args, get_origin
+
+import yaml
+
+T = TypeVar("T")
+
+
+class ConfigError(Exception):
+    """One or more problems in a config file; each line names the file, the key path and the rule."""
+
+    def __init__(self, problems: Sequence[str]):
+        self.problems = list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+def rule(
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    doc: str = "",
+) -> dict[str, Any]:
+    """Metadata for a numeric field: bounds checked on load, and a one-line description."""
+    return {"gt": gt, "ge": ge, "lt": lt, "le": le, "doc": doc}
+
+
+def join_path(base: str, key: str | int) -> str:
+    """The key path notation of error messages: ``a.b[1].c``."""
+    if isinstance(key, int):
+        return f"{base}[{key}]"
+    return f"{base}.{key}" if base else key
+
+
+class _Collector:
+    def __init__(self, source: str):
+        self.source = source
+        self.problems: list[str] = []
+
+    def add(self, path: str, message: str) -> None:
+        where = f"{self.source}: {path}" if path else self.source
+        self.problems.append(f"{where}: {message}")
+
+
+def _type_name(tp: Any) -> str:
+    origin = get_origin(tp)
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in get_args(tp))
+    if origin in (tuple, list):
+        return "a list"
+    if dataclasses.is_dataclass(tp):
+        return "a mapping"
+    if origin in (types.UnionType, typing.Union):
+        return " or ".join(_type_name(a) for a in get_args(tp))
+    return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}.get(tp, str(tp))
+
+
+def _convert(tp: Any, value: Any, path: str, out: _Collector) -> Any:
+    origin = get_origin(tp)
+    if origin in (types.UnionType, typing.Union):
+        options = get_args(tp)
+        if value is None and type(None) in options:
+            return None
+        for option in options:
+            if option is type(None):
+                continue
+            trial = _Collector(out.source)
+            converted = _convert(option, value, path, trial)
+            if not trial.problems:
+                return converted
+        out.add(path, f"must be {_type_name(tp)}, got {value!r}")
+        return None
+    if origin is Literal:
+        if value not in get_args(tp):
+            out.add(path, f"must be {_type_name(tp)}, got {value!r}")
+        return value
+    if origin is tuple:
+        args = get_args(tp)
+        if not isinstance(value, list | tuple):
+            out.add(path, f"must be a list, got {value!r}")
+            return ()
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], item, join_path(path, i), out) for i, item in enumerate(value))
+        if len(value) != len(args):
+            out.add(path, f"must be a list of {len(args)} items, got {len(value)}")
+            return ()
+        return tuple(_convert(a, item, join_path(path, i), out) for i, (a, item) in enumerate(zip(args, value)))
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, Mapping):
+            out.add(path, f"must be a mapping, got {value!r}")
+            return None
+        return _build(tp, value, path, out)
+    if tp is bool:
+        if not isinstance(value, bool):
+            out.add(path, f"must be true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            out.add(path, f"must be an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            out.add(path, f"must be a number, got {value!r}")
+            return value
+        if not math.isfinite(value):
+            out.add(path, f"must be a finite number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            out.add(path, f"must be a string, got {value!r}")
+        return value
+    raise TypeError(f"schema type {tp!r} at {path} is not supported")
+
+
+def _check_bounds(meta: Mapping[str, Any], value: Any, path: str, out: _Collector) -> None:
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        return
+    checks: list[tuple[str, Callable[[float, float], bool], str]] = [
+        ("gt", lambda v, b: v > b, ">"),
+        ("ge", lambda v, b: v >= b, ">="),
+        ("lt", lambda v, b: v < b, "<"),
+        ("le", lambda v, b: v <= b, "<="),
+    ]
+    for key, ok, sign in checks:
+        bound = meta.get(key)
+        if bound is not None and not ok(value, bound):
+            out.add(path, f"must be {sign} {bound:g}, got {value:g}")
+
+
+def _build(cls: type[T], raw: Mapping[str, Any], path: str, out: _Collector) -> T:
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    for key in raw:
+        if key not in fields:
+            known = ", ".join(sorted(fields))
+            out.add(join_path(path, str(key)), f"unknown key (known keys here: {known})")
+    values: dict[str, Any] = {}
+    for name, f in fields.items():
+        key_path = join_path(path, name)
+        if name in raw:
+            value = _convert(hints[name], raw[name], key_path, out)
+            _check_bounds(f.metadata, value, key_path, out)
+            values[name] = value
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            out.add(key_path, "missing key")
+    try:
+        return cls(**values)
+    except TypeError:  # a missing key already reported; fill the rest so checks can continue
+        for name, f in fields.items():
+            values.setdefault(name, None)
+        return cls(**values)
+
+
+def build(cls: type[T], raw: Any, source: str, path: str = "") -> T:
+    """Validate ``raw`` against dataclass ``cls``; raise ConfigError listing every problem."""
+    out = _Collector(source)
+    if not isinstance(raw, Mapping):
+        out.add(path, f"must be a mapping, got {raw!r}")
+        raise ConfigError(out.problems)
+    result = _build(cls, raw, path, out)
+    if out.problems:
+        raise ConfigError(out.problems)
+    return result
+
+
+def read_yaml(path: Path) -> Any:
+    """Parse a YAML file; a syntax error becomes a ConfigError naming the line and column."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError([f"{path}: cannot read file: {exc.strerror}"]) from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark
+        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
+        raise ConfigError([f"{where}: YAML syntax error: {exc.problem}"]) from None
+    except yaml.YAMLError as exc:
+        raise ConfigError([f"{path}: YAML syntax error: {exc}"]) from None
+
+
+_PATH_TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
+
+
+def parse_key_path(key: str) -> list[str | int]:
+    """``scanners[1].protective_field.depth_m`` or ``scanners.1.protective_field.depth_m``."""
+    parts: list[str | int] = []
+    for name, index in _PATH_TOKEN.findall(key):
+        if index:
+            parts.append(int(index))
+        elif name.isdigit():
+            parts.append(int(name))
+        else:
+            parts.append(name)
+    return parts
+
+
+def apply_overrides(raw: Any, overrides: Sequence[str], source: str) -> Any:
+    """Apply ``KEY=VALUE`` overrides (dotted path, YAML value) to the parsed YAML tree."""
+    problems: list[str] = []
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            problems.append(f"--set {item!r}: must be KEY=VALUE")
+            continue
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            problems.append(f"--set {item!r}: the value is not valid YAML")
+            continue
+        parts = parse_key_path(key.strip())
+        node = raw
+        shown = ""
+        for i, part in enumerate(parts):
+            last = i == len(parts) - 1
+            if isinstance(part, int):
+                if not isinstance(node, list) or part >= len(node):
+                    problems.append(f"{source}: {join_path(shown, part)}: --set index out of range")
+                    break
+                if last:
+                    node[part] = value
+                else:
+                    node = node[part]
+            else:
+                if not isinstance(node, dict):
+                    problems.append(f"{source}: {join_path(shown, part)}: --set through a non-mapping")
+                    break
+                if last:
+                    node[part] = value
+                else:
+                    node = node.setdefault(part, {})
+            shown = join_path(shown, part)
+    if problems:
+        raise ConfigError(problems)
+    return raw
+
+
+def describe(cls: type[Any], prefix: str = "") -> list[tuple[str, str, str, str]]:
+    """(key path, type, default, doc) for every key of a schema, for the config reference."""
+    rows: list[tuple[str, str, str, str]] = []
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        tp = hints[f.name]
+        path = join_path(prefix, f.name)
+        nested = tp if dataclasses.is_dataclass(tp) else None
+        if get_origin(tp) is tuple and get_args(tp) and dataclasses.is_dataclass(get_args(tp)[0]):
+            rows.append((path, "list", "", f.metadata.get("doc", "")))
+            rows.extend(describe(get_args(tp)[0], path + "[i]"))
+            continue
+        if nested is not None:
+            rows.extend(describe(nested, path))  # type: ignore[arg-type]
+            continue
+        if f.default is not dataclasses.MISSING:
+            default = repr(f.default)
+        elif f.default_factory is not dataclasses.MISSING:
+            default = repr(f.default_factory())
+        else:
+            default = "required"
+        rows.append((path, _type_name(tp), default, f.metadata.get("doc", "")))
+    return rows

@@ -1,0 +1,1 @@
+"""Lockstep closed-loop simulation, KPIs and reports."""

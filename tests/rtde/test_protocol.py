@@ -1,0 +1,183 @@
+"""The sans-IO RTDE codec: byte-exact packages, round trips, split and partial packets."""
+
+from __future__ import annotations
+
+import struct
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from plc_runtime.rtde import protocol, variables
+from plc_runtime.rtde.protocol import ClientSession, InputOwnership, Recipe, ServerSession
+
+IO_RECIPE_4 = ("input_int_register_23", "speed_slider_mask", "speed_slider_fraction")
+
+
+def server(connection_id: int = 1, ownership: InputOwnership | None = None, version=(5, 15, 0, 0)) -> ServerSession:
+    return ServerSession(connection_id, version, 500.0, ownership or InputOwnership())
+
+
+def test_set_speed_slider_half_is_byte_exact() -> None:
+    """rtde.md 10.2: setSpeedSlider(0.5) = 00 14 55 04 00000016 00000001 3FE0000000000000."""
+    client = ClientSession(protocol=2)
+    client.input_recipes[4] = Recipe.of(IO_RECIPE_4, ("INT32", "UINT32", "DOUBLE"))
+    data = client.send_inputs(4, [22, 1, 0.5])
+    assert data == bytes.fromhex("0014550400000016000000013FE0000000000000")
+
+
+def test_request_protocol_version_2_is_byte_exact() -> None:
+    assert ClientSession().request_protocol_version(2) == bytes.fromhex("00055600 02".replace(" ", ""))
+
+
+def test_server_answers_v_and_version_exactly() -> None:
+    session = server(version=(3, 15, 8, 106339))
+    reply, events = session.receive_data(bytes.fromhex("0005560002") + bytes.fromhex("000376"))
+    assert reply[:4] == bytes.fromhex("00045601")
+    assert reply[4:] == bytes.fromhex("0013") + b"v" + struct.pack(">IIII", 3, 15, 8, 106339)
+    assert events == []
+    assert session.protocol == 2
+
+
+def test_setup_outputs_with_trailing_comma_gets_one_type_per_name() -> None:
+    session = server()
+    session.receive_data(bytes.fromhex("0005560002"))
+    payload = struct.pack(">d", 500.0) + b"timestamp,actual_q,speed_scaling,"
+    reply, _ = session.receive_data(protocol.frame(protocol.SETUP_OUTPUTS, payload))
+    assert reply == protocol.frame(protocol.SETUP_OUTPUTS, b"\x01DOUBLE,VECTOR6D,DOUBLE")
+    assert session.output is not None and session.output.divider == 1
+
+
+def test_unknown_output_name_is_not_found_and_start_refused() -> None:
+    session = server()
+    session.receive_data(bytes.fromhex("0005560002"))
+    reply, events = session.receive_data(
+        protocol.frame(protocol.SETUP_OUTPUTS, struct.pack(">d", 125.0) + b"timestamp,no_such_thing")
+    )
+    assert reply == protocol.frame(protocol.SETUP_OUTPUTS, b"\x00DOUBLE,NOT_FOUND")
+    reply, _ = session.receive_data(protocol.frame(protocol.START))
+    assert reply == protocol.frame(protocol.START, b"\x00")
+    assert any(isinstance(e, protocol.Notice) for e in events)
+
+
+def test_input_ids_are_sequential_and_a_failed_recipe_uses_up_its_number() -> None:
+    session = server()
+    replies = []
+    for names in (b"speed_slider_mask", b"not_an_input", b"input_int_register_30,"):
+        reply, _ = session.receive_data(protocol.frame(protocol.SETUP_INPUTS, names))
+        replies.append(reply)
+    assert replies[0] == protocol.frame(protocol.SETUP_INPUTS, b"\x01UINT32")
+    assert replies[1] == protocol.frame(protocol.SETUP_INPUTS, b"\x00NOT_FOUND")
+    assert replies[2] == protocol.frame(protocol.SETUP_INPUTS, b"\x03INT32")
+    assert sorted(session.input_recipes) == [1, 3]
+
+
+def test_second_connection_gets_in_use_until_the_first_closes() -> None:
+    ownership = InputOwnership()
+    first, second = server(1, ownership), server(2, ownership)
+    first.receive_data(protocol.frame(protocol.SETUP_INPUTS, b"speed_slider_mask,speed_slider_fraction"))
+    reply, _ = second.receive_data(protocol.frame(protocol.SETUP_INPUTS, b"speed_slider_fraction"))
+    assert reply == protocol.frame(protocol.SETUP_INPUTS, b"\x00IN_USE")
+    first.close()
+    reply, _ = second.receive_data(protocol.frame(protocol.SETUP_INPUTS, b"speed_slider_fraction"))
+    assert reply == protocol.frame(protocol.SETUP_INPUTS, b"\x02DOUBLE")
+
+
+def test_input_data_is_accepted_without_outputs_or_start() -> None:
+    session = server()
+    session.receive_data(protocol.frame(protocol.SETUP_INPUTS, ",".join(IO_RECIPE_4).encode()))
+    _, events = session.receive_data(bytes.fromhex("0014550100000016000000013FE0000000000000"))
+    assert events == [protocol.InputsWritten(1, IO_RECIPE_4, (22, 1, 0.5))]
+
+
+def test_pause_is_always_answered() -> None:
+    reply, _ = server().receive_data(protocol.frame(protocol.PAUSE))
+    assert reply == protocol.frame(protocol.PAUSE, b"\x01")
+
+
+def test_size_field_below_three_closes_the_connection() -> None:
+    _, events = server().receive_data(bytes.fromhex("000256"))
+    assert isinstance(events[-1], protocol.CloseConnection)
+
+
+@pytest.mark.parametrize("cut", [1, 2, 3, 5, 11, 19])
+def test_a_package_split_anywhere_is_reassembled(cut: int) -> None:
+    data = bytes.fromhex("0014550100000016000000013FE0000000000000")
+    framer = protocol.Framer()
+    assert framer.feed(data[:cut]) == []
+    assert framer.feed(data[cut:]) == [(ord("U"), data[3:])]
+    assert framer.pending == 0
+
+
+def test_many_packages_in_one_chunk_come_out_in_order() -> None:
+    data = b"".join(protocol.frame(protocol.PAUSE) for _ in range(5)) + protocol.frame(protocol.START)[:2]
+    framer = protocol.Framer()
+    assert [t for t, _ in framer.feed(data)] == [protocol.PAUSE] * 5
+    assert framer.pending == 2
+
+
+def test_client_and_server_sessions_run_the_whole_handshake_in_memory() -> None:
+    srv, cli = server(version=(5, 23, 0, 0)), ClientSession()
+    names = ("timestamp", "speed_scaling", "safety_mode", "actual_q", "output_bit_register_64")
+    events: list[protocol.ClientEvent] = []
+    for request in (
+        cli.request_protocol_version(2),
+        cli.get_controller_version(),
+        None,
+        cli.start(),
+    ):
+        if request is None:
+            request = cli.setup_outputs(names, 500.0)
+        reply, _ = srv.receive_data(request)
+        events += cli.receive_data(reply)
+    assert events[0] == protocol.ProtocolVersionReply(True)
+    assert events[1] == protocol.ControllerVersionReply(5, 23, 0, 0)
+    assert isinstance(events[2], protocol.SetupReply) and events[2].valid
+    assert events[3] == protocol.StartReply(True)
+    values = (42.5, 0.5, 2, (0.1, 0.2, 0.3, 0.4, 0.5, 0.6), True)
+    received = cli.receive_data(srv.data_package(values))
+    assert received == [protocol.DataReceived(1, values)]
+
+
+def _value_strategy(type_name: str) -> st.SearchStrategy[object]:
+    finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+    scalars: dict[str, st.SearchStrategy[object]] = {
+        "BOOL": st.booleans(),
+        "UINT8": st.integers(0, 255),
+        "UINT32": st.integers(0, 2**32 - 1),
+        "UINT64": st.integers(0, 2**64 - 1),
+        "INT32": st.integers(-(2**31), 2**31 - 1),
+        "DOUBLE": finite,
+    }
+    if type_name in scalars:
+        return scalars[type_name]
+    n = variables.TYPE_LENGTHS[type_name]
+    element = st.integers(-(2**31), 2**31 - 1) if type_name == "VECTOR6INT32" else (
+        st.integers(0, 2**32 - 1) if type_name == "VECTOR6UINT32" else finite
+    )
+    return st.tuples(*[element] * n)
+
+
+@st.composite
+def recipes_with_values(draw: st.DrawFn) -> tuple[Recipe, tuple[object, ...]]:
+    types = draw(st.lists(st.sampled_from(sorted(variables.TYPE_FORMATS)), min_size=1, max_size=20))
+    values = tuple(draw(_value_strategy(t)) for t in types)
+    return Recipe.of([f"v{i}" for i in range(len(types))], types), values
+
+
+@given(recipes_with_values())
+def test_any_recipe_round_trips(recipe_and_values: tuple[Recipe, tuple[object, ...]]) -> None:
+    recipe, values = recipe_and_values
+    assert recipe.unpack(recipe.pack(values)) == values
+
+
+@given(st.lists(st.binary(max_size=40), max_size=30))
+def test_framer_gives_the_same_packages_however_the_stream_is_cut(chunks: list[bytes]) -> None:
+    packages = [protocol.frame(ord("M"), chunk) for chunk in chunks]
+    stream = b"".join(packages)
+    whole = protocol.Framer().feed(stream)
+    framer = protocol.Framer()
+    pieces: list[tuple[int, bytes]] = []
+    for i in range(0, len(stream), 7):
+        pieces += framer.feed(stream[i : i + 7])
+    assert pieces == whole == [(ord("M"), chunk) for chunk in chunks]
