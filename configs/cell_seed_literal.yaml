@@ -9,7 +9,7 @@ cell:
 
 scan:
   period_s: 0.002
-  watchdog_s: 0.010
+  watchdog_s: 0.050
   watchdog_sensitivity: 3
 
 rtde:

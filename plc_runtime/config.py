@@ -35,7 +35,7 @@ class CellInfo:
 class ScanConfig:
     period_s: float = field(default=0.002, metadata=rule(gt=0, le=1.0, doc="PLC scan period"))
     watchdog_s: float = field(
-        default=0.010, metadata=rule(gt=0, doc="A scan executing longer than this trips the watchdog")
+        default=0.050, metadata=rule(gt=0, doc="A scan executing longer than this trips the watchdog")
     )
     watchdog_sensitivity: int = field(
         default=3, metadata=rule(ge=1, doc="This many consecutive overruns trip the watchdog")
@@ -45,6 +45,9 @@ class ScanConfig:
     )
     switch_interval_s: float = field(
         default=0.0002, metadata=rule(gt=0, doc="sys.setswitchinterval for the daemon (GIL hand-over)")
+    )
+    realtime_priority: int = field(
+        default=0, metadata=rule(ge=0, le=99, doc="SCHED_FIFO priority of the scan thread, 0 = normal scheduling")
     )
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections import Counter
+from collections.abc import Callable
 
 from plc_runtime.image import InputImage, OperatorCommands, OutputImage, RobotInputs, forced_safe
 from plc_runtime.io.devices import DeviceSet
@@ -27,11 +28,13 @@ class CellCycle:
         devices: DeviceSet,
         controller: ControllerState,
         journal: JournalWriter | None,
+        on_publish: Callable[[OutputImage], None] | None = None,
     ):
         self.program = program
         self.devices = devices
         self.controller = controller
         self.journal = journal
+        self.on_publish = on_publish
         self.latest: OutputImage | None = None
         self.latest_input: InputImage | None = None
         self.published_ns = 0
@@ -72,6 +75,8 @@ class CellCycle:
         self.latest = output
         self.latest_input = image
         self.published_ns = time.perf_counter_ns()
+        if self.on_publish is not None:
+            self.on_publish(output)
         if events:
             for event in events:
                 if event["event"] == "transition":

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import gc
+import os
 import signal
 import sys
 import threading
@@ -54,6 +55,7 @@ class Daemon:
         duration_s: float | None = None,
         out: TextIO | None = None,
         status_interval_s: float = 0.25,
+        executor_class: type[ScanExecutor] = ScanExecutor,
     ):
         self.cfg = cfg
         self.scenario = scenario
@@ -61,6 +63,7 @@ class Daemon:
         self.duration_s = duration_s if duration_s is not None else (scenario.duration_s if scenario else None)
         self.out = out if out is not None else sys.stdout
         self.status_interval_s = status_interval_s
+        self.executor_class = executor_class
         self.controller = ControllerState()
         self.devices = DeviceSet(cfg, scenario.persons if scenario else ())
         self.program = CellProgram(cfg)
@@ -77,6 +80,18 @@ class Daemon:
     def stop(self) -> None:
         if self.executor is not None:
             self.executor.stop()
+
+    @staticmethod
+    def _raise_priority(priority: int) -> None:
+        """SCHED_FIFO for the scan thread only: called after the helper threads exist, so they keep
+        normal scheduling (a helper inheriting FIFO would compete with the scan)."""
+        if priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            _log.info("scan thread real-time", policy="SCHED_FIFO", priority=priority)
+        except (OSError, AttributeError) as exc:
+            _log.warning("scan thread keeps normal scheduling", reason=str(exc), wanted=priority)
 
     async def _status_loop(self) -> None:
         tty = self.out.isatty()
@@ -99,12 +114,13 @@ class Daemon:
         self.journal = JournalWriter(self.journal_path, threaded=True)
         self.cycle = CellCycle(self.program, self.devices, self.controller, self.journal)
         clock = MonotonicClock(spin_ns=round(cfg.scan.spin_s * 1e9))
-        self.executor = ScanExecutor(clock, self.cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity)
+        self.executor = self.executor_class(clock, self.cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity)
         self.executor.run(max_scans=1)  # the first image exists before anyone can connect
 
         loop_thread = LoopThread("rtde")
         loop_thread.start()
-        self.server = RtdeServer(cfg.rtde, self.controller, self._latest)
+        self.server = RtdeServer(cfg.rtde, self.controller, self._latest, paced_by_scan=True)
+        self.cycle.on_publish = self.server.notify_scan
         status_task: asyncio.Future[None] | None = None
         try:
             loop_thread.run(self.server.start())
@@ -120,6 +136,7 @@ class Daemon:
         if install_signals:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 previous_handlers[sig] = signal.signal(sig, lambda signum, frame: self.stop())
+        self._raise_priority(cfg.scan.realtime_priority)
         gc.collect()
         gc.freeze()  # objects built so far never need collecting; keeps GC pauses short
         try:

@@ -37,7 +37,7 @@ CASES = [
     ("yaml_syntax", "  period_s: 0.002", "  period_s: [0.002", "x.yaml:", "YAML syntax error"),
     ("wrong_type", "  period_s: 0.002", "  period_s: fast", "scan.period_s: must be a number, got 'fast'", None),
     ("missing_key", "    quadrant: right\n", "", "scanners[1].quadrant: missing key", None),
-    ("unknown_key", "  watchdog_s: 0.010", "  watchdog_s: 0.010\n  watchdgo_s: 1", "scan.watchdgo_s: unknown key", None),
+    ("unknown_key", "  watchdog_s: 0.050", "  watchdog_s: 0.050\n  watchdgo_s: 1", "scan.watchdgo_s: unknown key", None),
     (
         "negative_length",
         "    protective_field: {depth_m: 3.0}\n    warning_field: {depth_m: 4.0}\n\nsafety",

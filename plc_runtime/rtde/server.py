@@ -19,7 +19,7 @@ from typing import Any
 
 from plc_runtime import log
 from plc_runtime.config import RtdeConfig
-from plc_runtime.image import OutputImage
+from plc_runtime.image import OutputImage, forced_safe
 from plc_runtime.rtde import protocol
 from plc_runtime.rtde.controller import UPTIME_ORIGIN_S, ControllerState, CycleView, Getter, RobotSample, RtdeInputs
 
@@ -152,7 +152,17 @@ class _Connection(asyncio.Protocol):
 
 
 class RtdeServer:
-    """Serves RTDE on ``cfg.host:cfg.port`` from the latest image and the shared controller state."""
+    """Serves RTDE on ``cfg.host:cfg.port`` from the latest image and the shared controller state.
+
+    Pacing: in the daemon the controller cycle follows the scan. Each scan whose time enters a
+    new base-rate cycle calls ``notify_scan`` (from the scan thread), and the cycle's packages
+    are built here right after, from the image just published; so the loop's work happens while
+    the scan thread sleeps, and ``timestamp`` is 42 s + the scan time. If no scan does so for
+    ``stall_s``, the server's own timer takes over at the base rate and streams the last image
+    forced to the safe state (``scan_stalled``): a stalled scan means a stop, never a silent
+    stream, which ur_rtde would drop for good after 2.5 s. Without ``paced_by_scan`` the timer
+    always drives the cycle (absolute deadlines, missed cycles skipped).
+    """
 
     def __init__(
         self,
@@ -160,21 +170,28 @@ class RtdeServer:
         controller: ControllerState,
         images: ImageSource,
         robot_mirror: RobotMirror = _home_robot,
+        paced_by_scan: bool = False,
     ):
         self.cfg = cfg
         self.controller = controller
         self.images = images
         self.robot_mirror = robot_mirror
+        self.paced_by_scan = paced_by_scan
         self.ownership = protocol.InputOwnership()
         self.connections: set[_Connection] = set()
         self.next_id = 0
         self.cycle = 0
         self.period_s = 1.0 / cfg.base_rate_hz
+        self.stall_s = max(3 * self.period_s, 0.05)
         self.skipped_cycles = 0
+        self.stalled_cycles = 0
         self._networks = [ipaddress.ip_network(n, strict=False) for n in cfg.allowed_clients]
         self._server: asyncio.base_events.Server | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
         self._timer: asyncio.TimerHandle | None = None
         self._next_s = 0.0
+        self._last_cycle_s = 0.0
+        self._last_notified = -1
         self.port = cfg.port
 
     def allowed(self, address: str) -> bool:
@@ -185,39 +202,67 @@ class RtdeServer:
         return any(ip.version == n.version and ip in n for n in self._networks)
 
     async def start(self) -> None:
-        loop = asyncio.get_running_loop()
+        loop = self._loop = asyncio.get_running_loop()
         self._server = await loop.create_server(lambda: _Connection(self), self.cfg.host, self.cfg.port)
         self.port = self._server.sockets[0].getsockname()[1]
+        self._last_cycle_s = loop.time()
         self._next_s = loop.time() + self.period_s
-        self._timer = loop.call_at(self._next_s, self._tick)
+        self._timer = loop.call_at(self._next_s, self._on_timer)
         _log.info("rtde serving", host=self.cfg.host, port=self.port, rate_hz=self.cfg.base_rate_hz)
 
-    def view(self) -> CycleView:
+    # -- pacing -----------------------------------------------------------------------------
+    def notify_scan(self, image: OutputImage) -> None:
+        """Called by the scan thread after each publish; starts a cycle when one is due."""
+        cycle = int(image.t_s * self.cfg.base_rate_hz + 1e-9)
+        if cycle != self._last_notified and self._loop is not None:
+            self._last_notified = cycle
+            self._loop.call_soon_threadsafe(self._run_cycle, cycle, False)
+
+    def _on_timer(self) -> None:
+        assert self._loop is not None
+        now = self._loop.time()
+        if self.paced_by_scan and now - self._last_cycle_s <= self.stall_s:
+            self._next_s = now + self.stall_s / 2  # the scan drives the cycle; only watch for a stall
+        else:
+            if self.paced_by_scan:
+                self.stalled_cycles += 1
+            self._run_cycle(self.cycle + 1, stalled=self.paced_by_scan)
+            self._next_s += self.period_s
+            if self._next_s <= now:  # missed cycles are skipped, never sent in a burst
+                missed = int((now - self._next_s) / self.period_s) + 1
+                self.skipped_cycles += missed
+                self.cycle += missed
+                self._next_s += missed * self.period_s
+        self._timer = self._loop.call_at(self._next_s, self._on_timer)
+
+    def view(self, stalled: bool = False) -> CycleView:
+        image = self.images()
+        if stalled:
+            image = forced_safe(image, image.scan, image.t_s, "scan_stalled")
         return CycleView(
-            self.images(),
+            image,
             UPTIME_ORIGIN_S + self.cycle * self.period_s,
             self.robot_mirror(self.controller.scan_inputs),
         )
 
-    def _tick(self) -> None:
-        loop = asyncio.get_running_loop()
-        self.cycle += 1
-        if self.connections:
-            view = self.view()
-            for connection in list(self.connections):
-                try:
-                    connection.send_data(view, self.cycle)
-                except Exception as exc:
-                    _log.error("client dropped after an internal error", peer=connection.peer, error=repr(exc))
-                    connection.abort()
-        self._next_s += self.period_s
-        now = loop.time()
-        if self._next_s <= now:  # missed cycles are skipped, never sent in a burst
-            missed = int((now - self._next_s) / self.period_s) + 1
-            self.skipped_cycles += missed
-            self.cycle += missed
-            self._next_s += missed * self.period_s
-        self._timer = loop.call_at(self._next_s, self._tick)
+    def _run_cycle(self, cycle: int, stalled: bool) -> None:
+        if cycle <= self.cycle:
+            return
+        if cycle > self.cycle + 1:
+            self.skipped_cycles += cycle - self.cycle - 1
+        self.cycle = cycle
+        if not stalled:
+            assert self._loop is not None
+            self._last_cycle_s = self._loop.time()
+        if not self.connections:
+            return
+        view = self.view(stalled)
+        for connection in list(self.connections):
+            try:
+                connection.send_data(view, cycle)
+            except Exception as exc:
+                _log.error("client dropped after an internal error", peer=connection.peer, error=repr(exc))
+                connection.abort()
 
     async def close(self) -> None:
         """Stop streaming and close every connection in order (clients see FIN, not RST)."""

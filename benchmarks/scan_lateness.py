@@ -1,0 +1,150 @@
+"""Scan timing of the real-time daemon with one ur_rtde receive client at 500 Hz.
+
+Runs the daemon on configs/cell_ur5e.yaml (2 ms scan, RTDE at 500 Hz) for --duration seconds
+with ur_rtde's RTDEReceiveInterface attached and read by a user thread, twice in one run: with
+the ScanExecutor (absolute deadlines, sleep then spin) and with a naive loop that sleeps one
+period after each scan (the baseline). Prints lateness (start against the absolute schedule),
+start-to-start period error, overruns and execution time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import sys
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from benchmarks.common import machine, table  # noqa: E402
+from plc_runtime.config import load_cell  # noqa: E402
+from plc_runtime.daemon import Daemon  # noqa: E402
+from plc_runtime.scan import ScanExecutor, ScanStats  # noqa: E402
+
+
+class RecordingExecutor(ScanExecutor):
+    """The real executor, keeping every scan's start time for the period-error figure."""
+
+    starts: list[int]
+
+    def run(self, max_scans=None, until_t_s=None, should_stop=None):  # type: ignore[no-untyped-def]
+        self.starts = getattr(self, "starts", [])
+        inner = self.cycle
+        clock = self.clock
+        starts = self.starts
+
+        class Stamp:
+            def run_scan(self, *a):  # type: ignore[no-untyped-def]
+                starts.append(clock.now_ns())
+                inner.run_scan(*a)
+
+            def force_safe(self, *a):  # type: ignore[no-untyped-def]
+                inner.force_safe(*a)
+
+        self.cycle = Stamp()  # type: ignore[assignment]
+        try:
+            return super().run(max_scans, until_t_s, should_stop)
+        finally:
+            self.cycle = inner
+
+
+class NaiveSleepExecutor(RecordingExecutor):
+    """Baseline: do the scan, then time.sleep(period). No deadlines, so it drifts."""
+
+    def run(self, max_scans=None, until_t_s=None, should_stop=None):  # type: ignore[no-untyped-def]
+        self.starts = getattr(self, "starts", [])
+        period = self.period_ns
+        stats = self.stats
+        origin = time.perf_counter_ns() - self.tick * period
+        until_ns = None if until_t_s is None else round(until_t_s * 1e9)
+        while not self._stop and (max_scans is None or stats.scans < max_scans):
+            t_ns = self.tick * period
+            if until_ns is not None and t_ns >= until_ns:
+                break
+            begin = time.perf_counter_ns()
+            self.starts.append(begin)
+            stats.lateness.add(max(0, begin - (origin + t_ns)))
+            self.cycle.run_scan(stats.scans, t_ns, period, False)
+            end = time.perf_counter_ns()
+            stats.execution.add(end - begin)
+            stats.scans += 1
+            self.tick += 1
+            if end > origin + self.tick * period:
+                stats.overruns += 1
+            time.sleep(period / 1e9)
+        return stats
+
+
+CLIENT = """
+import sys, time, rtde_receive
+receive = rtde_receive.RTDEReceiveInterface(sys.argv[1], 500.0)
+packages, last, end = 0, 0.0, time.monotonic() + float(sys.argv[2])
+while time.monotonic() < end:
+    stamp = receive.getTimestamp()
+    if stamp != last:
+        packages, last = packages + 1, stamp
+    receive.getSpeedScaling()
+    time.sleep(0.002)
+print(packages, int(receive.isConnected()))
+receive.disconnect()
+"""
+
+
+def attach_client(host: str, duration_s: float) -> subprocess.Popen[str]:
+    """ur_rtde in a process of its own: its constructor holds the GIL while it waits for data."""
+    return subprocess.Popen([sys.executable, "-c", CLIENT, host, str(duration_s)], stdout=subprocess.PIPE, text=True)
+
+
+def measure(executor_class: type[ScanExecutor], duration_s: float, host: str) -> tuple[ScanStats, list[int], float]:
+    cfg = load_cell(ROOT / "configs" / "cell_ur5e.yaml", [f"rtde.host={host}"])
+    clients: list[subprocess.Popen[str]] = []
+
+    def on_serving(port: int) -> None:
+        clients.append(attach_client(host, duration_s - 2.0))
+
+    daemon = Daemon(cfg, journal_path=str(ROOT / "out" / "bench_journal.jsonl"), duration_s=duration_s,
+                    out=io.StringIO(), executor_class=executor_class)
+    result = daemon.run(install_signals=False, on_serving=on_serving)
+    out, _ = clients[0].communicate(timeout=30)
+    packages = int(out.split()[0]) if out.strip() else 0
+    assert daemon.executor is not None
+    return result.stats, getattr(daemon.executor, "starts", []), packages / (duration_s - 2.0)
+
+
+def period_error_us(starts: list[int], period_ns: int) -> tuple[float, float]:
+    if len(starts) < 3:
+        return 0.0, 0.0
+    error = np.abs(np.diff(np.array(starts[1:], dtype=np.int64)) - period_ns) / 1e3
+    return float(np.percentile(error, 99)), float(error.max())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--duration", type=float, default=60.0)
+    parser.add_argument("--host", default="127.0.0.2")
+    args = parser.parse_args()
+    rows = []
+    for name, cls in (("ScanExecutor (deadline, sleep+spin)", RecordingExecutor),
+                      ("naive time.sleep(period) loop", NaiveSleepExecutor)):
+        stats, starts, rate = measure(cls, args.duration, args.host)
+        s = stats.summary()
+        p99_err, max_err = period_error_us(starts, 2_000_000)
+        rows.append([name, stats.scans, s["lateness_p50_us"], s["lateness_p99_us"], s["lateness_p99_9_us"],
+                     s["lateness_max_us"], stats.overruns, s["execution_p50_us"], s["execution_p99_us"],
+                     p99_err, max_err, rate])
+    print(f"machine: {machine()}")
+    print(f"2 ms scan, configs/cell_ur5e.yaml, one ur_rtde RTDEReceiveInterface at 500 Hz, {args.duration:g} s each")
+    print(table(["loop", "scans", "late p50 us", "late p99 us", "late p99.9 us", "late max us", "overruns",
+                 "exec p50 us", "exec p99 us", "period err p99 us", "period err max us", "client pkg/s"], rows))
+    base, ours = rows[1], rows[0]
+    if ours[3] > 0:
+        print(f"lateness p99 ratio naive/ours: {base[3] / ours[3]:.1f}x")
+
+
+if __name__ == "__main__":
+    main()
