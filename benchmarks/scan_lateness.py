@@ -100,8 +100,28 @@ def attach_client(host: str, duration_s: float) -> subprocess.Popen[str]:
     return subprocess.Popen([sys.executable, "-c", CLIENT, host, str(duration_s)], stdout=subprocess.PIPE, text=True)
 
 
-def measure(executor_class: type[ScanExecutor], duration_s: float, host: str) -> tuple[ScanStats, list[int], float]:
-    cfg = load_cell(ROOT / "configs" / "cell_ur5e.yaml", [f"rtde.host={host}"])
+def bare_loop(duration_s: float) -> tuple[ScanStats, list[int]]:
+    """The machine's floor: the same sleep-then-spin deadline loop with no work and no threads."""
+    from plc_runtime.clock import MonotonicClock
+
+    clock = MonotonicClock()
+
+    class Nothing:
+        def run_scan(self, *a):  # type: ignore[no-untyped-def]
+            pass
+
+        def force_safe(self, *a):  # type: ignore[no-untyped-def]
+            pass
+
+    executor = RecordingExecutor(clock, Nothing(), 0.002, 1.0, 1000)  # type: ignore[arg-type]
+    stats = executor.run(until_t_s=duration_s)
+    return stats, executor.starts
+
+
+def measure(
+    executor_class: type[ScanExecutor], duration_s: float, host: str, overrides: list[str]
+) -> tuple[ScanStats, list[int], float]:
+    cfg = load_cell(ROOT / "configs" / "cell_ur5e.yaml", [f"rtde.host={host}", *overrides])
     clients: list[subprocess.Popen[str]] = []
 
     def on_serving(port: int) -> None:
@@ -127,11 +147,23 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=60.0)
     parser.add_argument("--host", default="127.0.0.2")
-    args = parser.parse_args()
+    parser.add_argument("--realtime-priority", type=int, default=0, help="also measure with SCHED_FIFO at this priority")
+    args, _ = parser.parse_known_args()
     rows = []
-    for name, cls in (("ScanExecutor (deadline, sleep+spin)", RecordingExecutor),
-                      ("naive time.sleep(period) loop", NaiveSleepExecutor)):
-        stats, starts, rate = measure(cls, args.duration, args.host)
+    stats, starts = bare_loop(min(args.duration, 30.0))
+    s = stats.summary()
+    rows.append(["floor: bare deadline loop, no work, no threads", stats.scans, s["lateness_p50_us"],
+                 s["lateness_p99_us"], s["lateness_p99_9_us"], s["lateness_max_us"], stats.overruns,
+                 s["execution_p50_us"], s["execution_p99_us"], *period_error_us(starts, 2_000_000), 0.0])
+    variants: list[tuple[str, type[ScanExecutor], list[str]]] = [
+        ("ScanExecutor (deadline, sleep+spin)", RecordingExecutor, []),
+        ("naive time.sleep(period) loop", NaiveSleepExecutor, []),
+    ]
+    if args.realtime_priority:
+        variants.insert(1, (f"ScanExecutor + SCHED_FIFO {args.realtime_priority}", RecordingExecutor,
+                            [f"scan.realtime_priority={args.realtime_priority}"]))
+    for name, cls, overrides in variants:
+        stats, starts, rate = measure(cls, args.duration, args.host, overrides)
         s = stats.summary()
         p99_err, max_err = period_error_us(starts, 2_000_000)
         rows.append([name, stats.scans, s["lateness_p50_us"], s["lateness_p99_us"], s["lateness_p99_9_us"],
@@ -141,9 +173,11 @@ def main() -> None:
     print(f"2 ms scan, configs/cell_ur5e.yaml, one ur_rtde RTDEReceiveInterface at 500 Hz, {args.duration:g} s each")
     print(table(["loop", "scans", "late p50 us", "late p99 us", "late p99.9 us", "late max us", "overruns",
                  "exec p50 us", "exec p99 us", "period err p99 us", "period err max us", "client pkg/s"], rows))
-    base, ours = rows[1], rows[0]
+    ours, base = rows[1], rows[-1]
     if ours[3] > 0:
-        print(f"lateness p99 ratio naive/ours: {base[3] / ours[3]:.1f}x")
+        print(f"lateness p99: naive loop / ScanExecutor = {base[3] / ours[3]:.0f}x "
+              "(the naive loop drifts: its lateness grows without bound; histogram bins end at 200 ms)")
+    print(f"period error p99: naive loop / ScanExecutor = {base[9] / max(ours[9], 1e-9):.1f}x")
 
 
 if __name__ == "__main__":

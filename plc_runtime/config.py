@@ -73,17 +73,17 @@ class RtdeConfig:
 
 @dataclass(frozen=True, slots=True)
 class Pose2D:
-    x_m: float = 0.0
-    y_m: float = 0.0
-    yaw_rad: float = 0.0
+    x_m: float = field(default=0.0, metadata=rule(doc="Position in the cell frame"))
+    y_m: float = field(default=0.0, metadata=rule(doc="Position in the cell frame"))
+    yaw_rad: float = field(default=0.0, metadata=rule(doc="Heading about z (0 = looking along +x)"))
 
 
 @dataclass(frozen=True, slots=True)
 class RobotBase:
-    x_m: float = 0.0
-    y_m: float = 0.0
+    x_m: float = field(default=0.0, metadata=rule(doc="Robot base axis in the cell frame"))
+    y_m: float = field(default=0.0, metadata=rule(doc="Robot base axis in the cell frame"))
     z_m: float = field(default=0.8, metadata=rule(ge=0, doc="Height of the robot base above the floor"))
-    yaw_rad: float = 0.0
+    yaw_rad: float = field(default=0.0, metadata=rule(doc="Rotation of the UR base frame about z"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,7 +126,7 @@ class FieldConfig:
 
 @dataclass(frozen=True, slots=True)
 class ScannerConfig:
-    name: str
+    name: str = field(metadata=rule(doc="Unique name; journal causes and traces use it"))
     quadrant: Quadrant = field(metadata=rule(doc="The quadrant whose zone this scanner's fields decide"))
     protective_field: FieldConfig
     warning_field: FieldConfig
@@ -151,7 +151,7 @@ class JournalConfig:
 
 @dataclass(frozen=True, slots=True)
 class CellConfig:
-    scanners: tuple[ScannerConfig, ...]
+    scanners: tuple[ScannerConfig, ...] = field(metadata=rule(doc="The safety laser scanners"))
     cell: CellInfo = field(default_factory=CellInfo)
     scan: ScanConfig = field(default_factory=ScanConfig)
     rtde: RtdeConfig = field(default_factory=RtdeConfig)

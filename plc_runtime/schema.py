@@ -274,5 +274,8 @@ def describe(cls: type[Any], prefix: str = "") -> list[tuple[str, str, str, str]
             default = repr(f.default_factory())
         else:
             default = "required"
-        rows.append((path, _type_name(tp), default, f.metadata.get("doc", "")))
+        bounds = [f"{sign} {f.metadata[key]:g}" for key, sign in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
+                  if f.metadata.get(key) is not None]
+        type_text = _type_name(tp) + (f" ({', '.join(bounds)})" if bounds else "")
+        rows.append((path, type_text, default, f.metadata.get("doc", "")))
     return rows

@@ -16,16 +16,16 @@ from plc_runtime.schema import rule
 
 @dataclass(frozen=True, slots=True)
 class Waypoint:
-    x_m: float
-    y_m: float
+    x_m: float = field(metadata=rule(doc="Floor position in the cell frame"))
+    y_m: float = field(metadata=rule(doc="Floor position in the cell frame"))
     speed_mps: float = field(default=1.0, metadata=rule(gt=0, doc="Walking speed towards this waypoint"))
     dwell_s: float = field(default=0.0, metadata=rule(ge=0, doc="Time spent standing here"))
 
 
 @dataclass(frozen=True, slots=True)
 class PersonConfig:
-    name: str
-    waypoints: tuple[Waypoint, ...]
+    name: str = field(metadata=rule(doc="Name in traces"))
+    waypoints: tuple[Waypoint, ...] = field(metadata=rule(doc="The path, in order"))
     appear_s: float = field(default=0.0, metadata=rule(ge=0, doc="When the person enters the scene"))
     leave_after_last: bool = field(default=False, metadata=rule(doc="Vanish after the last waypoint's dwell"))
 

@@ -16,11 +16,11 @@ from plc_runtime.schema import ConfigError, apply_overrides, build, read_yaml, r
 
 @dataclass(frozen=True, slots=True)
 class ScenarioConfig:
-    name: str
+    name: str = field(metadata=rule(doc="Name of the scenario (output folder out/NAME/)"))
     duration_s: float = field(metadata=rule(gt=0, doc="How long the scenario runs"))
     cell: str = field(default="../cell.yaml", metadata=rule(doc="Cell config, relative to this file"))
     seed: int = field(default=0, metadata=rule(ge=0, doc="Seed of every random choice of the run"))
-    persons: tuple[PersonConfig, ...] = ()
+    persons: tuple[PersonConfig, ...] = field(default=(), metadata=rule(doc="The people in the cell"))
     source: str = ""
 
     @property

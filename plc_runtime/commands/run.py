@@ -1,0 +1,36 @@
+"""``plc-runtime run CELL [--scenario S]``: the real-time daemon, until SIGINT/SIGTERM."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from plc_runtime import log
+from plc_runtime.commands.common import EXIT_FAILED, EXIT_OK, add_cell_argument, load
+
+
+def register(commands: Any) -> None:
+    parser: argparse.ArgumentParser = commands.add_parser("run", help="run the real-time daemon until SIGINT/SIGTERM")
+    add_cell_argument(parser)
+    parser.add_argument("--scenario", help="scenario file: the people in the cell (and its faults), run live")
+    parser.add_argument("--journal", help="journal path (default: journal.path of the config)")
+    parser.add_argument("--duration", type=float, help="stop after this many seconds (default: the scenario's, else never)")
+    parser.add_argument("--log", choices=("json", "console"), default="json", help="log format on stderr")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from plc_runtime.daemon import Daemon, DaemonError
+    from plc_runtime.io.scenario import load_scenario
+
+    cfg = load(args)
+    scenario = load_scenario(args.scenario) if args.scenario else None
+    log.configure(args.log)
+    daemon = Daemon(cfg, scenario, journal_path=args.journal, duration_s=args.duration)
+    try:
+        daemon.run()
+    except DaemonError as exc:
+        print(f"plc-runtime run: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
