@@ -137,6 +137,42 @@ class ScannerConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class Pose3D:
+    x_m: float = field(default=0.0, metadata=rule(doc="Position in the cell frame"))
+    y_m: float = field(default=0.0, metadata=rule(doc="Position in the cell frame"))
+    z_m: float = field(default=0.0, metadata=rule(doc="Height above the floor"))
+    yaw_rad: float = field(default=0.0, metadata=rule(doc="Rotation about z (0 = looking along +x)"))
+    pitch_rad: float = field(default=0.0, metadata=rule(doc="Tilt down from horizontal (positive = down)"))
+
+
+@dataclass(frozen=True, slots=True)
+class CameraConfig:
+    """The depth camera: the device (issue 5 owns these keys) and its secondary speed loop (issue 4)."""
+
+    enabled: bool = field(default=True, metadata=rule(doc="False: no camera in the cell, no camera bound"))
+    # -- the device --
+    mount: Pose3D = field(default_factory=lambda: Pose3D(x_m=2.5, y_m=0.0, z_m=2.2, yaw_rad=3.14159, pitch_rad=0.6))
+    rate_hz: float = field(default=30.0, metadata=rule(gt=0, doc="Skeleton frame rate"))
+    latency_s: float = field(default=0.05, metadata=rule(ge=0, doc="Capture to frame delivery"))
+    # -- the secondary loop (DESIGN 5) --
+    warning_distance_m: float = field(
+        default=1.2, metadata=rule(gt=0, doc="Inside this distance the fraction is at most V_c x k_s(d)")
+    )
+    stop_distance_m: float = field(default=0.3, metadata=rule(ge=0, doc="k_s(d) reaches 0 here"))
+    cap: float = field(default=0.3, metadata=rule(ge=0, le=1, doc="Inside the warning distance: at most this fraction"))
+    intrusion_m: float = field(default=0.1, metadata=rule(ge=0, doc="C of the ISO/TS 15066 bound for the camera"))
+    measured_human_speed: bool = field(
+        default=False, metadata=rule(doc="Use the measured approach speed of the closest joints, not 1.6 m/s")
+    )
+    human_speed_floor_mps: float = field(
+        default=0.3, metadata=rule(ge=0, doc="Lowest human speed used when measured_human_speed is on")
+    )
+    stale_action: Literal["cap", "stop"] = field(
+        default="cap", metadata=rule(doc="A stale or invalid frame caps at V_c (cap) or stops (stop)")
+    )
+
+
+@dataclass(frozen=True, slots=True)
 class SafetyConfig:
     restart: Literal["automatic", "manual"] = field(
         default="automatic", metadata=rule(doc="After a zone stop: restart when clear, or wait for Reset")
@@ -159,6 +195,7 @@ class CellConfig:
     speeds: SpeedsConfig = field(default_factory=SpeedsConfig)
     area: AreaConfig = field(default_factory=AreaConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
     journal: JournalConfig = field(default_factory=JournalConfig)
     source: str = field(default="", metadata=rule(doc="Set by the loader: the file it came from"))
 

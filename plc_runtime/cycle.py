@@ -49,7 +49,7 @@ class CellCycle:
 
     def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
         t_s = t_ns / 1e9
-        frames = self.devices.sample(t_s)
+        frames = self.devices.sample(t_s, self.latest)
         rtde = self.controller.scan_inputs
         image = InputImage(
             scan=scan,

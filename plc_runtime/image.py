@@ -137,7 +137,12 @@ class InputImage:
 
 @dataclass(frozen=True, slots=True)
 class OutputImage:
-    """The outputs of one scan, as the RTDE server and the journal see them."""
+    """The outputs of one scan, as the RTDE server, the devices and the journal see them.
+
+    ``field_sets`` is the field set commanded per scanner (the scanners' switch inputs, read
+    by the devices at the next scan, as real I/O would); ``robot_enable`` is SF_OutControl's
+    output; ``diag`` is (instance, DiagCode) for every function block instance.
+    """
 
     scan: int
     t_s: float
@@ -158,6 +163,8 @@ class OutputImage:
     diag: tuple[tuple[str, int], ...] = ()
     first_failing_diag: int = 0
     lyapunov_v: float = 0.0
+    robot_enable: bool = True
+    field_sets: tuple[int, ...] = ()
 
 
 def forced_safe(previous: OutputImage, scan: int, t_s: float, cause: str) -> OutputImage:

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from plc_runtime.config import CellConfig
-from plc_runtime.image import EStopFrame, ScannerFrame, SkeletonFrame
+from plc_runtime.image import EStopFrame, OutputImage, ScannerFrame, SkeletonFrame
 from plc_runtime.io.person import PersonConfig, ScriptedPerson
 from plc_runtime.io.scanner import FieldScanner
 
@@ -32,5 +32,7 @@ class DeviceSet:
     def positions(self, t_s: float) -> list[tuple[float, float]]:
         return [p for p in (person.position(t_s) for person in self.persons) if p is not None]
 
-    def sample(self, t_s: float) -> DeviceFrames:
+    def sample(self, t_s: float, outputs: OutputImage | None = None) -> DeviceFrames:
+        """What every device reports at ``t_s``; ``outputs`` is the last published image (the
+        PLC's outputs the devices are wired to, e.g. field-set switch inputs)."""
         return DeviceFrames(tuple(scanner.frame(t_s, self.positions) for scanner in self.scanners))
