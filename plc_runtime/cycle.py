@@ -12,11 +12,14 @@ import time
 from collections import Counter
 from collections.abc import Callable
 
-from plc_runtime.image import InputImage, OperatorCommands, OutputImage, RobotInputs, forced_safe
+from plc_runtime.image import InputImage, OperatorCommands, OutputImage, RobotGeometry, RobotInputs, forced_safe
 from plc_runtime.io.devices import DeviceSet
 from plc_runtime.journal import JournalWriter, diff
 from plc_runtime.logic.program import CellProgram
 from plc_runtime.rtde.controller import ControllerState, RtdeInputs
+
+# Where the robot is at scan time t, from the latest RTDE inputs (FK) or a stand-in; None = unknown.
+GeometrySource = Callable[[RtdeInputs, float], RobotGeometry | None]
 
 
 class CellCycle:
@@ -29,17 +32,39 @@ class CellCycle:
         controller: ControllerState,
         journal: JournalWriter | None,
         on_publish: Callable[[OutputImage], None] | None = None,
+        geometry: GeometrySource | None = None,
     ):
         self.program = program
         self.devices = devices
         self.controller = controller
         self.journal = journal
         self.on_publish = on_publish
+        self.geometry = geometry
         self.latest: OutputImage | None = None
         self.latest_input: InputImage | None = None
         self.published_ns = 0
         self.transitions: Counter[str] = Counter()
         self._reset_edges_seen = 0
+        self._heartbeat_changes_seen = 0
+        self._heartbeat_t_s = 0.0
+
+    def _robot(self, rtde: RtdeInputs, t_s: float) -> RobotInputs:
+        if rtde.heartbeat_changes != self._heartbeat_changes_seen:
+            self._heartbeat_changes_seen = rtde.heartbeat_changes
+            self._heartbeat_t_s = t_s
+        connected = rtde.heartbeat_changes > 0
+        return RobotInputs(
+            connected=connected,
+            heartbeat=rtde.heartbeat,
+            heartbeat_age_s=t_s - self._heartbeat_t_s if connected else 0.0,
+            target_quadrant=rtde.target_quadrant,
+            status_bits=rtde.robot_status,
+            lyapunov_v=rtde.lyapunov_v,
+            lyapunov_v_seed=rtde.lyapunov_v_seed,
+            q_rad=rtde.q_rad,
+            qd_rad_s=rtde.qd_rad_s,
+            geometry=self.geometry(rtde, t_s) if self.geometry is not None else None,
+        )
 
     def _commands(self, rtde: RtdeInputs) -> OperatorCommands:
         # A Reset pulse shorter than a scan still counts: the RTDE side counts rising edges.
@@ -58,7 +83,7 @@ class CellCycle:
             scanners=frames.scanners,
             skeleton=frames.skeleton,
             estop=frames.estop,
-            robot=RobotInputs(connected=rtde.heartbeat_changes > 0, heartbeat=rtde.heartbeat),
+            robot=self._robot(rtde, t_s),
             commands=self._commands(rtde),
             watchdog_tripped=watchdog_tripped,
         )

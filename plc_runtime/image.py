@@ -90,12 +90,24 @@ class EStopFrame:
 
 
 @dataclass(frozen=True, slots=True)
+class RobotGeometry:
+    """Where the robot is, in the cell frame: what forward kinematics (or a stand-in) gives.
+
+    ``points_m`` is a (3, 3) array of the points the camera distance is taken from: TCP,
+    wrist, elbow, in that order.
+    """
+
+    points_m: FloatArray
+    tcp_speed_mps: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
 class RobotInputs:
     """What the robot side reports: joint state and monitoring from the robot client's registers.
 
-    ``points_m`` holds the robot points the camera distance is taken from (TCP, wrist, elbow)
-    in the cell frame, computed outside the program by forward kinematics; ``connected`` is
-    False until the first heartbeat arrives.
+    ``connected`` is False until the first heartbeat arrives; ``heartbeat_age_s`` is the scan
+    time since the heartbeat last changed. ``geometry`` (None = unknown) is computed outside
+    the program, by forward kinematics of ``q_rad`` or by a kinematic stand-in.
     """
 
     connected: bool = False
@@ -107,9 +119,7 @@ class RobotInputs:
     lyapunov_v_seed: float = 0.0
     q_rad: tuple[float, ...] = (0.0,) * 6
     qd_rad_s: tuple[float, ...] = (0.0,) * 6
-    tcp_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    tcp_speed_mps: float = 0.0
-    points_m: FloatArray | None = None
+    geometry: RobotGeometry | None = None
 
 
 @dataclass(frozen=True, slots=True)
