@@ -19,7 +19,7 @@ $(STAMP): $(INSTALLED)
 	touch $(STAMP)
 
 demo: $(INSTALLED)
-	$(BIN)/plc-runtime run configs/cell.yaml --scenario configs/scenarios/walk_through.yaml
+	$(BIN)/plc-runtime run configs/cell.yaml --scenario configs/scenarios/walk_through.yaml --log console
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
