@@ -23,12 +23,22 @@ from plc_runtime.rtde import variables
 UPTIME_ORIGIN_S = 42.0  # above 40 s so URCL's boot check passes at once (rtde.md P15)
 HOME_Q = (0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0)
 HOME_TCP_POSE = (0.1092, -0.4869, 0.4319, 0.0, 3.1416, 0.0)  # UR5 tool0 at HOME_Q, UR base frame
+HOME_ELBOW = (0.0, 0.0, 0.5142)  # UR5 elbow joint at HOME_Q: d1 + |a2| straight above the base
 
-# Plausible constants for quantities the runtime does not model (docs/rtde.md lists them).
+# Plausible constants for quantities the runtime does not model: a UR5 standing at HOME_Q,
+# powered, with a 1 kg tool. docs/rtde.md lists every one; every other readable name the
+# runtime has no live value for gets its type's zero (no acceleration, no wrench, no encoder).
 CONSTANTS: dict[str, Any] = {
     "robot_mode": 7,  # RUNNING
     "joint_mode": (253,) * 6,  # JOINT_RUNNING_MODE
+    "tool_mode": 253,
     "joint_temperatures": (32.0, 33.5, 33.0, 35.0, 35.5, 36.0),
+    "target_current": (0.0, -1.4, -1.4, -0.1, 0.0, 0.0),  # holding the arm against gravity
+    "actual_current": (0.0, -1.4, -1.4, -0.1, 0.0, 0.0),
+    "joint_control_output": (0.0, -1.4, -1.4, -0.1, 0.0, 0.0),
+    "actual_current_window": (0.5,) * 6,
+    "target_moment": (0.0, -18.0, -17.5, -0.5, 0.0, 0.0),
+    "actual_current_as_torque": (0.0, -18.0, -17.5, -0.5, 0.0, 0.0),
     "actual_main_voltage": 48.0,
     "actual_robot_voltage": 48.0,
     "actual_robot_current": 0.9,
@@ -39,13 +49,10 @@ CONSTANTS: dict[str, Any] = {
     "target_gravity": (0.0, 0.0, -9.82),
     "tool_temperature": 31.0,
     "tool_output_voltage": 24,
-    "tool_mode": 253,
     "io_current": 0.2,
-    "euromap67_24V_voltage": 24.0,
     "payload": 1.0,
     "payload_cog": (0.0, 0.0, 0.05),
     "payload_inertia": (0.001, 0.001, 0.001, 0.0, 0.0, 0.0),
-    "time_scale_source": 0,
 }
 
 
@@ -83,26 +90,31 @@ class RtdeInputs:
 
 @dataclass(frozen=True, slots=True)
 class RobotSample:
-    """The robot as the controller reports it: joints and TCP, all from one sample."""
+    """The robot as the controller reports it: joints, TCP and elbow, all from one sample."""
 
     q: tuple[float, ...] = HOME_Q
     qd: tuple[float, ...] = (0.0,) * 6
     tcp_pose: tuple[float, ...] = HOME_TCP_POSE
     tcp_speed: tuple[float, ...] = (0.0,) * 6
     running: bool = False
+    elbow_position: tuple[float, ...] = HOME_ELBOW
+    elbow_velocity: tuple[float, ...] = (0.0,) * 3
 
 
 @dataclass(slots=True)
 class CycleView:
-    """Everything one data package is built from."""
+    """Everything one data package is built from: one image, one uptime, one robot sample."""
 
     image: OutputImage
     uptime_s: float
     robot: RobotSample
+    cycle: int = 0  # controller cycles since start: control_step
 
 
 @dataclass
 class InputState:
+    """What clients wrote, as the controller keeps it (inputs keep their last value)."""
+
     int_registers: list[int] = field(default_factory=lambda: [0] * 48)
     double_registers: list[float] = field(default_factory=lambda: [0.0] * 48)
     bit_registers: int = 0  # bits 0..127
@@ -111,11 +123,29 @@ class InputState:
     configurable_digital: int = 0
     tool_digital: int = 0
     analog_output: list[float] = field(default_factory=lambda: [0.0, 0.0])
-    analog_output_type: int = 0
+    analog_output_type: int = 0  # bit i: output i is 0 = current (mA), 1 = voltage (V)
     external_force_torque: tuple[float, ...] = (0.0,) * 6
 
 
 Getter = Callable[[CycleView], Any]
+
+
+def _constant(value: Any) -> Getter:
+    return lambda view: value
+
+
+def _item(values: list[Any], index: int) -> Getter:
+    return lambda view: values[index]
+
+
+def _bit(state: InputState, index: int) -> Getter:
+    return lambda view: bool(state.bit_registers >> index & 1)
+
+_DIGITAL_OUTPUTS = (
+    ("standard_digital_output", "standard_digital", 0xFF),
+    ("configurable_digital_output", "configurable_digital", 0xFF),
+    ("tool_digital_output", "tool_digital", 0b11),
+)
 
 
 class ControllerState:
@@ -129,12 +159,15 @@ class ControllerState:
 
     # -- input side -------------------------------------------------------------------------
     def apply(self, names: Sequence[str], values: Sequence[Any]) -> list[str]:
-        """Apply one input data package (masks honoured); return notices for refused values."""
+        """Apply one input data package (masks honoured); return notices for refused values.
+
+        A refused value (NaN / inf where a number is needed) leaves its output unchanged; the
+        rest of the package still applies.
+        """
         notices: list[str] = []
         state = self.inputs
-        by_name = dict(zip(names, values))
-        mask = by_name.get("speed_slider_mask")
-        if mask == 1 and "speed_slider_fraction" in by_name:
+        by_name = dict(zip(names, values, strict=True))
+        if by_name.get("speed_slider_mask") == 1 and "speed_slider_fraction" in by_name:
             fraction = by_name["speed_slider_fraction"]
             if not math.isfinite(fraction):
                 notices.append(f"speed_slider_fraction: must be finite, got {fraction!r}; slider unchanged")
@@ -142,47 +175,51 @@ class ControllerState:
                 if not 0.0 <= fraction <= 1.0:
                     notices.append(f"speed_slider_fraction: must be in [0, 1], got {fraction!r}; clamped")
                 state.speed_slider = min(1.0, max(0.0, fraction))
-        for prefix, attribute in (
-            ("standard_digital_output", "standard_digital"),
-            ("configurable_digital_output", "configurable_digital"),
-            ("tool_digital_output", "tool_digital"),
-        ):
+        for prefix, attribute, width in _DIGITAL_OUTPUTS:
             if prefix + "_mask" in by_name and prefix in by_name:
-                m = by_name[prefix + "_mask"]
+                mask = by_name[prefix + "_mask"] & width
                 old = getattr(state, attribute)
-                setattr(state, attribute, (old & ~m) | (by_name[prefix] & m))
-        analog_mask = by_name.get("standard_analog_output_mask", 0)
-        if analog_mask:
-            kinds = by_name.get("standard_analog_output_type", state.analog_output_type)
-            for channel in (0, 1):
-                key = f"standard_analog_output_{channel}"
-                if analog_mask & (1 << channel) and key in by_name:
-                    value = by_name[key]
-                    if math.isfinite(value):
-                        state.analog_output[channel] = min(1.0, max(0.0, value))
-                    else:
-                        notices.append(f"{key}: must be finite, got {value!r}; output unchanged")
-                    bit = 1 << channel
-                    state.analog_output_type = (state.analog_output_type & ~bit) | (kinds & bit)
+                setattr(state, attribute, (old & ~mask) | (by_name[prefix] & mask))
+        analog_mask = by_name.get("standard_analog_output_mask", 0) & 0b11
+        for channel in (0, 1):
+            bit = 1 << channel
+            if not analog_mask & bit:
+                continue  # ur_rtde sends garbage in the channel it does not select (pitfall P12)
+            if "standard_analog_output_type" in by_name:
+                kinds = by_name["standard_analog_output_type"]
+                state.analog_output_type = (state.analog_output_type & ~bit) | (kinds & bit)
+            key = f"standard_analog_output_{channel}"
+            if key in by_name:
+                value = by_name[key]
+                if math.isfinite(value):
+                    if not 0.0 <= value <= 1.0:
+                        notices.append(f"{key}: must be a ratio in [0, 1], got {value!r}; clamped")
+                    state.analog_output[channel] = min(1.0, max(0.0, value))
+                else:
+                    notices.append(f"{key}: must be finite, got {value!r}; output unchanged")
         if "external_force_torque" in by_name:
-            state.external_force_torque = tuple(by_name["external_force_torque"])
-        commands_touched = False
+            wrench = tuple(by_name["external_force_torque"])
+            if all(math.isfinite(v) for v in wrench):
+                state.external_force_torque = wrench
+            else:
+                notices.append(f"external_force_torque: must be finite, got {wrench!r}; unchanged")
+        registers_touched = False
         for name, value in by_name.items():
             if name.startswith("input_int_register_"):
                 state.int_registers[int(name[19:])] = value
-                commands_touched = True
+                registers_touched = True
             elif name.startswith("input_double_register_"):
                 state.double_registers[int(name[22:])] = value
-                commands_touched = True
+                registers_touched = True
             elif name.startswith("input_bit_register_"):
                 bit = 1 << int(name[19:])
                 state.bit_registers = (state.bit_registers | bit) if value else (state.bit_registers & ~bit)
-                commands_touched = True
+                registers_touched = True
             elif name == "input_bit_registers0_to_31":
                 state.bit_registers = (state.bit_registers & ~0xFFFFFFFF) | value
             elif name == "input_bit_registers32_to_63":
                 state.bit_registers = (state.bit_registers & ~(0xFFFFFFFF << 32)) | (value << 32)
-        if commands_touched:
+        if registers_touched:
             self._publish_scan_inputs()
         return notices
 
@@ -208,7 +245,12 @@ class ControllerState:
 
     # -- output side ------------------------------------------------------------------------
     def getters(self, names: Sequence[str]) -> list[Getter]:
+        """One getter per name (every readable catalogue name has one)."""
         return [self._getters[name] for name in names]
+
+    def values(self, getters: Sequence[Getter], view: CycleView) -> list[Any]:
+        """The values of one data package, all from ``view``."""
+        return [get(view) for get in getters]
 
     def _build_getters(self) -> dict[str, Getter]:
         state = self.inputs
@@ -216,13 +258,11 @@ class ControllerState:
         for name, variable in variables.catalogue().items():
             if not variable.readable:
                 continue
-            if name in CONSTANTS:
-                constant = CONSTANTS[name]
-                g[name] = lambda view, c=constant: c
-            else:
-                zero = variables.zero_value(variable.type)
-                g[name] = lambda view, z=zero: z
+            constant = CONSTANTS[name] if name in CONSTANTS else variables.zero_value(variable.type)
+            g[name] = _constant(constant)
+        power_w = CONSTANTS["actual_robot_voltage"] * CONSTANTS["actual_robot_current"]
         g["timestamp"] = lambda v: v.uptime_s
+        g["control_step"] = lambda v: v.cycle
         g["speed_scaling"] = lambda v: v.image.safe_fraction
         g["target_speed_fraction"] = lambda v: state.speed_slider
         g["safety_mode"] = lambda v: int(v.image.safety_mode)
@@ -234,21 +274,26 @@ class ControllerState:
         g["actual_qd"] = g["target_qd"] = lambda v: v.robot.qd
         g["actual_TCP_pose"] = g["target_TCP_pose"] = lambda v: v.robot.tcp_pose
         g["actual_TCP_speed"] = g["target_TCP_speed"] = lambda v: v.robot.tcp_speed
+        g["elbow_position"] = lambda v: v.robot.elbow_position
+        g["elbow_velocity"] = lambda v: v.robot.elbow_velocity
+        # With ft_rtde_input_enable a controller takes the TCP wrench from external_force_torque.
+        g["actual_TCP_force"] = lambda v: state.external_force_torque
+        g["tcp_force_scalar"] = lambda v: math.hypot(*state.external_force_torque[:3])
+        g["actual_robot_energy_consumed"] = lambda v: power_w * v.uptime_s
         g["actual_digital_output_bits"] = lambda v: (
-            state.standard_digital | state.configurable_digital << 8 | (state.tool_digital & 0b11) << 16
+            state.standard_digital | state.configurable_digital << 8 | state.tool_digital << 16
         )
+        g["actual_configurable_digital_output_bits"] = lambda v: state.configurable_digital
         g["standard_analog_output0"] = lambda v: state.analog_output[0]
         g["standard_analog_output1"] = lambda v: state.analog_output[1]
-        g["analog_io_types"] = lambda v: state.analog_output_type << 2
-        g["output_bit_registers0_to_31"] = lambda v: 0
-        g["output_bit_registers32_to_63"] = lambda v: 0
+        g["analog_io_types"] = lambda v: state.analog_output_type << 2  # bits 2-3: the outputs
         g["input_bit_registers0_to_31"] = lambda v: state.bit_registers & 0xFFFFFFFF
         g["input_bit_registers32_to_63"] = lambda v: state.bit_registers >> 32 & 0xFFFFFFFF
         for i in range(48):
-            g[f"input_int_register_{i}"] = lambda v, i=i: state.int_registers[i]
-            g[f"input_double_register_{i}"] = lambda v, i=i: state.double_registers[i]
+            g[f"input_int_register_{i}"] = _item(state.int_registers, i)
+            g[f"input_double_register_{i}"] = _item(state.double_registers, i)
         for i in range(64, 128):
-            g[f"input_bit_register_{i}"] = lambda v, i=i: bool(state.bit_registers >> i & 1)
+            g[f"input_bit_register_{i}"] = _bit(state, i)
         g[reg.OUT_ZONE_LEFT] = lambda v: int(v.image.zones[0])
         g[reg.OUT_ZONE_RIGHT] = lambda v: int(v.image.zones[1])
         g[reg.OUT_STOP_CATEGORY] = lambda v: v.image.stop_category

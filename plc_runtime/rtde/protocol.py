@@ -10,13 +10,17 @@ Framing (every package, both directions, big-endian)::
 ``ServerSession`` is the controller's side of one connection (its state machine: protocol
 version, output recipe, input recipes with ids 1, 2, 3 ... and the inputs it owns);
 ``ClientSession`` is an application's side. Neither touches a socket: ``server.py``,
-``client.py`` and the in-memory lockstep transport move the bytes. Reactions to bad input
-follow ``reference/rtde.md`` sections 4 and 8 and are listed in ``docs/rtde.md``.
+``client.py`` and the in-memory lockstep transport move the bytes. Both speak protocol
+versions 1 and 2 (v1: no frequency in ``O``, no recipe id in output data packages, a
+different server text message). Reactions to bad input follow ``reference/rtde.md``
+sections 4 and 8; ``docs/rtde.md`` lists them, and each has a test.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import operator
 import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -27,6 +31,8 @@ from plc_runtime.rtde import variables
 HEADER = struct.Struct(">HB")
 MAX_PACKAGE = 65535
 NAME_LIST_LIMIT = 2048  # the guide's limit; longer lists are processed but noted
+MAX_INPUT_RECIPES = 255  # recipe ids are a uint8; 0 means "refused"
+MIN_FREQUENCY_HZ = 1.0  # the guide: "the frequency must be between 1 and 125 Hz" (CB3)
 
 REQUEST_PROTOCOL_VERSION = ord("V")
 GET_URCONTROL_VERSION = ord("v")
@@ -37,8 +43,18 @@ SETUP_INPUTS = ord("I")
 START = ord("S")
 PAUSE = ord("P")
 PACKAGE_TYPES = frozenset(
-    {REQUEST_PROTOCOL_VERSION, GET_URCONTROL_VERSION, TEXT_MESSAGE, DATA_PACKAGE, SETUP_OUTPUTS, SETUP_INPUTS, START, PAUSE}
+    {
+        REQUEST_PROTOCOL_VERSION,
+        GET_URCONTROL_VERSION,
+        TEXT_MESSAGE,
+        DATA_PACKAGE,
+        SETUP_OUTPUTS,
+        SETUP_INPUTS,
+        START,
+        PAUSE,
+    }
 )
+SUPPORTED_PROTOCOLS = (1, 2)
 
 NOT_FOUND = "NOT_FOUND"
 IN_USE = "IN_USE"
@@ -61,7 +77,10 @@ def frame(package_type: int, payload: bytes = b"") -> bytes:
 
 
 class Framer:
-    """Reassembles packages from arbitrary chunks of a TCP stream."""
+    """Reassembles packages from arbitrary chunks of a TCP stream.
+
+    Holds at most one incomplete package (<= 65535 bytes) between calls.
+    """
 
     def __init__(self) -> None:
         self._buffer = bytearray()
@@ -78,10 +97,11 @@ class Framer:
         packages: list[tuple[int, bytes]] = []
         offset = 0
         end = len(buffer)
+        unpack_from = HEADER.unpack_from
         while end - offset >= 3:
-            size, package_type = HEADER.unpack_from(buffer, offset)
+            size, package_type = unpack_from(buffer, offset)
             if size < 3:
-                del buffer[:offset]
+                del buffer[:]
                 raise FramingError(f"package size field {size} < 3")
             if end - offset < size:
                 break
@@ -93,51 +113,69 @@ class Framer:
 
 
 # ----------------------------------------------------------------------------------------------
-# Recipes: one precompiled struct per list of types
+# Recipes: one precompiled struct (and one compiled flatten/regroup) per list of types
 
 
-@dataclass(frozen=True, slots=True)
+def _compile_pack(codec: struct.Struct, lengths: Sequence[int]) -> Callable[[Sequence[Any]], bytes]:
+    """One function that packs recipe values with a single C call: ``pack(v[0], *v[1], ...)``.
+
+    Generated from integer indices only (as ``collections.namedtuple`` does), so the flatten
+    of vector values costs no Python loop on the hot path.
+    """
+    arguments = ", ".join(f"*values[{i}]" if n else f"values[{i}]" for i, n in enumerate(lengths))
+    namespace: dict[str, Any] = {"_pack": codec.pack}
+    exec(f"def pack_values(values):\n    return _pack({arguments})\n", namespace)
+    function: Callable[[Sequence[Any]], bytes] = namespace["pack_values"]
+    return function
+
+
+def _compile_regroup(lengths: Sequence[int]) -> Callable[[tuple[Any, ...]], tuple[Any, ...]]:
+    """Flat struct values -> one value per variable (vectors as tuples), in C via itemgetter."""
+    if not any(lengths):
+        return lambda flat: flat
+    keys: list[int | slice] = []
+    index = 0
+    for n in lengths:
+        keys.append(slice(index, index + n) if n else index)
+        index += n or 1
+    getter = operator.itemgetter(*keys)
+    if len(keys) == 1:
+        return lambda flat: (getter(flat),)
+    return getter
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class Recipe:
-    """An ordered list of variables with their types and the struct that packs them."""
+    """An ordered list of variables with their types and the struct that packs them.
+
+    ``Recipe.of`` returns the same object for the same names and types, so connections with
+    equal recipes share it (and the server builds their data package once per cycle).
+    """
 
     names: tuple[str, ...]
     types: tuple[str, ...]
     codec: struct.Struct
     vector_lengths: tuple[int, ...]  # 0 for a scalar
+    pack: Callable[[Sequence[Any]], bytes] = field(repr=False)
+    _regroup: Callable[[tuple[Any, ...]], tuple[Any, ...]] = field(repr=False)
 
     @classmethod
     def of(cls, names: Sequence[str], types: Sequence[str]) -> Recipe:
-        fmt = ">" + "".join(variables.TYPE_FORMATS[t] for t in types)
-        lengths = tuple(variables.TYPE_LENGTHS.get(t, 0) for t in types)
-        return cls(tuple(names), tuple(types), struct.Struct(fmt), lengths)
+        return _recipe(tuple(names), tuple(types))
 
     @property
     def size(self) -> int:
         return self.codec.size
 
-    def pack(self, values: Sequence[Any]) -> bytes:
-        flat: list[Any] = []
-        for value, length in zip(values, self.vector_lengths):
-            if length:
-                flat.extend(value)
-            else:
-                flat.append(value)
-        return self.codec.pack(*flat)
-
     def unpack(self, payload: bytes | bytearray | memoryview, offset: int = 0) -> tuple[Any, ...]:
-        flat = self.codec.unpack_from(payload, offset)
-        if not any(self.vector_lengths):
-            return flat
-        values: list[Any] = []
-        i = 0
-        for length in self.vector_lengths:
-            if length:
-                values.append(tuple(flat[i : i + length]))
-                i += length
-            else:
-                values.append(flat[i])
-                i += 1
-        return tuple(values)
+        return self._regroup(self.codec.unpack_from(payload, offset))
+
+
+@functools.lru_cache(maxsize=512)
+def _recipe(names: tuple[str, ...], types: tuple[str, ...]) -> Recipe:
+    codec = struct.Struct(">" + "".join(variables.TYPE_FORMATS[t] for t in types))
+    lengths = tuple(variables.TYPE_LENGTHS.get(t, 0) for t in types)
+    return Recipe(names, types, codec, lengths, _compile_pack(codec, lengths), _compile_regroup(lengths))
 
 
 def parse_names(payload: bytes) -> tuple[str, ...]:
@@ -148,6 +186,12 @@ def parse_names(payload: bytes) -> tuple[str, ...]:
 
 def _text(payload: bytes) -> str:
     return payload.decode("ascii", errors="replace")
+
+
+def _shown(names: Sequence[str], limit: int = 10) -> str:
+    """A short, printable list of names for a log line."""
+    shown = ", ".join(name[:40].encode("ascii", "backslashreplace").decode() for name in names[:limit])
+    return shown + (f" (+{len(names) - limit} more)" if len(names) > limit else "")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -172,15 +216,20 @@ class StreamingChanged:
 
 @dataclass(frozen=True, slots=True)
 class Notice:
-    """Something the I/O layer should log (a dropped package, a refused recipe)."""
+    """Something the I/O layer should log (a dropped package, a refused recipe).
+
+    ``kind`` is a stable short name (the reaction table of docs/rtde.md uses it), so the
+    server can count and rate-limit notices per kind.
+    """
 
     level: str
     message: str
+    kind: str = "notice"
 
 
 @dataclass(frozen=True, slots=True)
 class CloseConnection:
-    """The connection cannot continue (unframeable stream, oversized reply)."""
+    """The connection cannot continue (unframeable stream, unanswerable request)."""
 
     reason: str
 
@@ -191,8 +240,11 @@ ServerEvent = InputsWritten | StreamingChanged | Notice | CloseConnection
 @dataclass(frozen=True, slots=True)
 class OutputRecipe:
     recipe: Recipe
-    frequency_hz: float
-    divider: int
+    frequency_hz: float  # as requested
+    divider: int  # every N-th controller cycle
+
+    def rate_hz(self, base_rate_hz: float) -> float:
+        return base_rate_hz / self.divider
 
 
 class InputOwnership:
@@ -203,6 +255,9 @@ class InputOwnership:
 
     def owner(self, name: str) -> int | None:
         return self._owner.get(name)
+
+    def owned_by(self, connection_id: int) -> frozenset[str]:
+        return frozenset(n for n, owner in self._owner.items() if owner == connection_id)
 
     def claim(self, connection_id: int, names: Sequence[str]) -> None:
         for name in names:
@@ -216,11 +271,12 @@ class InputOwnership:
 def output_divider(frequency_hz: float, base_rate_hz: float) -> int:
     """The controller's divider rule: send every N-th cycle, N = floor(base / f), at least 1.
 
-    A frequency of 0 or less, NaN or above the base rate means the base rate.
+    f <= 0, NaN, inf or at/above the base rate means the base rate (N = 1); f below 1 Hz (the
+    guide's minimum) is taken as 1 Hz, so N never exceeds the base rate.
     """
     if not math.isfinite(frequency_hz) or frequency_hz <= 0 or frequency_hz >= base_rate_hz:
         return 1
-    return max(1, int(base_rate_hz // frequency_hz))
+    return max(1, int(base_rate_hz // max(frequency_hz, MIN_FREQUENCY_HZ)))
 
 
 class ServerSession:
@@ -241,17 +297,22 @@ class ServerSession:
         self.ownership = ownership
         self._output_type = output_type
         self._input_type = input_type
-        self.protocol = 1
+        self._version_reply = frame(GET_URCONTROL_VERSION, _VERSION.pack(*controller_version))
+        self.protocol = 1  # until a V is accepted (the guide)
         self.output: OutputRecipe | None = None
         self.started = False
         self.input_recipes: dict[int, Recipe] = {}
-        self.next_input_id = 1
-        self.setup_done = False  # any successful setup request: the idle timeout no longer applies
+        self.next_input_id = 1  # the number the next I request uses up, success or not
+        self.setup_done = False  # a valid recipe (O or I) exists: the idle timeout no longer applies
         self.framer = Framer()
 
     # -- bytes in ---------------------------------------------------------------------------
     def receive_data(self, data: bytes) -> tuple[bytes, list[ServerEvent]]:
-        """Feed received bytes; return the reply bytes to send and the events for the server."""
+        """Feed received bytes; return the reply bytes to send and the events for the server.
+
+        Never raises: every problem is a ``Notice`` (the package is ignored) or a final
+        ``CloseConnection`` (nothing after it is processed).
+        """
         try:
             packages = self.framer.feed(data)
             failure: str | None = None
@@ -268,23 +329,32 @@ class ServerSession:
         return b"".join(replies), events
 
     def close(self) -> None:
-        """The connection is gone: give its inputs back."""
+        """The connection is gone (closed or reset): give its inputs back."""
         self.started = False
         self.ownership.release(self.connection_id)
 
-    def _handle(self, package_type: int, payload: bytes, replies: list[bytes], events: list[ServerEvent]) -> None:
+    def _handle(
+        self, package_type: int, payload: bytes, replies: list[bytes], events: list[ServerEvent]
+    ) -> None:
         if package_type == DATA_PACKAGE:
             self._data(payload, events)
         elif package_type == REQUEST_PROTOCOL_VERSION:
-            accepted = len(payload) == 2 and _U16.unpack(payload)[0] in (1, 2)
+            version = _U16.unpack(payload)[0] if len(payload) == 2 else None
+            accepted = version in SUPPORTED_PROTOCOLS
             if accepted:
-                self.protocol = _U16.unpack(payload)[0]
-                self.setup_done = True
+                assert version is not None
+                self.protocol = version
             else:
-                events.append(Notice("warning", f"V: refused protocol version payload {payload.hex()}"))
+                events.append(
+                    Notice(
+                        "warning",
+                        f"V: protocol version payload {payload[:8].hex()} refused",
+                        "version_refused",
+                    )
+                )
             replies.append(frame(REQUEST_PROTOCOL_VERSION, _U8.pack(1 if accepted else 0)))
         elif package_type == GET_URCONTROL_VERSION:
-            replies.append(frame(GET_URCONTROL_VERSION, _VERSION.pack(*self.controller_version)))
+            replies.append(self._version_reply)
         elif package_type == SETUP_OUTPUTS:
             self._setup_outputs(payload, replies, events)
         elif package_type == SETUP_INPUTS:
@@ -296,51 +366,109 @@ class ServerSession:
                 self.started = True
                 events.append(StreamingChanged(True))
             elif not ok:
-                events.append(Notice("warning", "S: refused, no valid output recipe"))
+                events.append(Notice("warning", "S: refused, no valid output recipe", "start_refused"))
         elif package_type == PAUSE:
             replies.append(frame(PAUSE, _U8.pack(1)))  # always answered (pitfall P4)
             if self.started:
                 self.started = False
                 events.append(StreamingChanged(False))
         elif package_type == TEXT_MESSAGE:
-            events.append(Notice("info", f"M from client: {_text(payload)[:200]!r}"))
+            events.append(Notice("info", f"M from client: {_text(payload)[:200]!r}", "text_message"))
         else:
-            events.append(Notice("warning", f"unknown package type {package_type} ({len(payload)} bytes) ignored"))
+            events.append(
+                Notice(
+                    "warning",
+                    f"unknown package type {package_type} ({len(payload)} bytes) ignored",
+                    "unknown_type",
+                )
+            )
 
     def _setup_outputs(self, payload: bytes, replies: list[bytes], events: list[ServerEvent]) -> None:
         if self.protocol >= 2:
             if len(payload) < 8:
-                events.append(Notice("warning", f"O: payload of {len(payload)} bytes has no frequency"))
+                events.append(
+                    Notice(
+                        "warning",
+                        f"O: payload of {len(payload)} bytes has no frequency, refused",
+                        "no_frequency",
+                    )
+                )
+                self._refuse_outputs(events)
                 replies.append(frame(SETUP_OUTPUTS, _U8.pack(0)))
                 return
             frequency = _F64.unpack_from(payload)[0]
             names = parse_names(payload[8:])
         else:
-            frequency = self.base_rate_hz
+            frequency = self.base_rate_hz  # v1 cannot ask for a frequency: the maximum is used
             names = parse_names(payload)
         if len(payload) > NAME_LIST_LIMIT:
-            events.append(Notice("warning", f"O: name list of {len(payload)} bytes exceeds {NAME_LIST_LIMIT}"))
+            events.append(
+                Notice(
+                    "info",
+                    f"O: name list of {len(payload)} bytes exceeds {NAME_LIST_LIMIT}",
+                    "long_name_list",
+                )
+            )
         types = [self._output_type(name) or NOT_FOUND for name in names]
         valid = bool(names) and NOT_FOUND not in types
-        recipe_id = 1 if valid else 0
-        body = ",".join(types).encode("ascii")
-        reply_payload = (_U8.pack(recipe_id) if self.protocol >= 2 else b"") + body
-        if len(reply_payload) + 3 > MAX_PACKAGE:
-            events.append(CloseConnection(f"O: reply for {len(names)} names would exceed {MAX_PACKAGE} bytes"))
-            return
-        replies.append(frame(SETUP_OUTPUTS, reply_payload))
+        recipe: Recipe | None = None
         if valid:
             recipe = Recipe.of(names, types)
-            self.output = OutputRecipe(recipe, frequency, output_divider(frequency, self.base_rate_hz))
+            if recipe.size + 4 > MAX_PACKAGE:
+                events.append(
+                    Notice(
+                        "warning",
+                        f"O: recipe of {recipe.size} bytes is too large for a data package, refused",
+                        "recipe_too_large",
+                    )
+                )
+                valid, recipe = False, None
+        body = ",".join(types).encode("ascii")
+        reply_payload = (_U8.pack(1 if valid else 0) if self.protocol >= 2 else b"") + body
+        if len(reply_payload) + 3 > MAX_PACKAGE:
+            events.append(
+                CloseConnection(f"O: the reply for {len(names)} names would exceed {MAX_PACKAGE} bytes")
+            )
+            return
+        replies.append(frame(SETUP_OUTPUTS, reply_payload))
+        if recipe is not None:
+            divider = output_divider(frequency, self.base_rate_hz)
+            if not (math.isfinite(frequency) and MIN_FREQUENCY_HZ <= frequency <= self.base_rate_hz):
+                rate = self.base_rate_hz / divider
+                events.append(
+                    Notice(
+                        "info", f"O: frequency {frequency!r} Hz served at {rate:g} Hz", "frequency_clamped"
+                    )
+                )
+            self.output = OutputRecipe(recipe, frequency, divider)
             self.setup_done = True
         else:
-            missing = [n for n, t in zip(names, types) if t == NOT_FOUND]
-            events.append(Notice("warning", f"O: recipe refused, NOT_FOUND: {', '.join(missing[:10])}"))
+            missing = [n for n, t in zip(names, types, strict=True) if t == NOT_FOUND]
+            if missing:
+                events.append(
+                    Notice("warning", f"O: recipe refused, NOT_FOUND: {_shown(missing)}", "not_found")
+                )
+            elif not names:
+                events.append(Notice("warning", "O: recipe refused, no names", "no_names"))
+            self._refuse_outputs(events)
+
+    def _refuse_outputs(self, events: list[ServerEvent]) -> None:
+        """A refused O leaves no output recipe: S is refused and a running stream stops."""
+        self.output = None
+        if self.started:
+            self.started = False
+            events.append(StreamingChanged(False))
 
     def _setup_inputs(self, payload: bytes, replies: list[bytes], events: list[ServerEvent]) -> None:
         names = parse_names(payload)
         if len(payload) > NAME_LIST_LIMIT:
-            events.append(Notice("warning", f"I: name list of {len(payload)} bytes exceeds {NAME_LIST_LIMIT}"))
+            events.append(
+                Notice(
+                    "info",
+                    f"I: name list of {len(payload)} bytes exceeds {NAME_LIST_LIMIT}",
+                    "long_name_list",
+                )
+            )
         types: list[str] = []
         for name in names:
             input_type = self._input_type(name)
@@ -354,36 +482,67 @@ class ServerSession:
         valid = bool(names) and NOT_FOUND not in types and IN_USE not in types
         # A failed recipe still uses up its number so that later ids never shift (pitfall P1/P2).
         number = self.next_input_id
-        self.next_input_id = min(number + 1, 256)
-        recipe_id = number if valid and number <= 255 else 0
+        self.next_input_id = min(number + 1, MAX_INPUT_RECIPES + 1)
+        recipe_id = number if valid and number <= MAX_INPUT_RECIPES else 0
         reply_payload = _U8.pack(recipe_id) + ",".join(types).encode("ascii")
         if len(reply_payload) + 3 > MAX_PACKAGE:
-            events.append(CloseConnection(f"I: reply for {len(names)} names would exceed {MAX_PACKAGE} bytes"))
+            events.append(
+                CloseConnection(f"I: the reply for {len(names)} names would exceed {MAX_PACKAGE} bytes")
+            )
             return
+        recipe = Recipe.of(names, types) if recipe_id else None
+        if recipe is not None and recipe.size + 4 > MAX_PACKAGE:
+            recipe_id, recipe = 0, None
+            reply_payload = _U8.pack(0) + reply_payload[1:]
+            events.append(
+                Notice(
+                    "warning", f"I: recipe {number} does not fit a data package, refused", "recipe_too_large"
+                )
+            )
         replies.append(frame(SETUP_INPUTS, reply_payload))
-        if recipe_id:
-            self.input_recipes[recipe_id] = Recipe.of(names, types)
+        if recipe is not None:
+            self.input_recipes[recipe_id] = recipe
             self.ownership.claim(self.connection_id, names)
             self.setup_done = True
-        else:
-            bad = [f"{n}={t}" for n, t in zip(names, types) if t in (NOT_FOUND, IN_USE)]
-            why = ", ".join(bad[:10]) if bad else ("no names" if not names else "more than 255 recipes")
-            events.append(Notice("warning", f"I: recipe {number} refused: {why}"))
+            return
+        missing = [n for n, t in zip(names, types, strict=True) if t == NOT_FOUND]
+        in_use = [n for n, t in zip(names, types, strict=True) if t == IN_USE]
+        if missing:
+            events.append(
+                Notice("warning", f"I: recipe {number} refused, NOT_FOUND: {_shown(missing)}", "not_found")
+            )
+        if in_use:
+            events.append(
+                Notice("warning", f"I: recipe {number} refused, IN_USE: {_shown(in_use)}", "in_use")
+            )
+        if not names:
+            events.append(Notice("warning", f"I: recipe {number} refused, no names", "no_names"))
+        elif valid and number > MAX_INPUT_RECIPES:
+            events.append(
+                Notice(
+                    "warning", f"I: refused, more than {MAX_INPUT_RECIPES} input recipes", "too_many_recipes"
+                )
+            )
 
     def _data(self, payload: bytes, events: list[ServerEvent]) -> None:
         if not payload:
-            events.append(Notice("warning", "U: empty data package dropped"))
+            events.append(Notice("warning", "U: empty data package dropped", "empty_data"))
             return
         recipe_id = payload[0]
         recipe = self.input_recipes.get(recipe_id)
         if recipe is None:
-            events.append(Notice("warning", f"U: unknown input recipe id {recipe_id}, package dropped"))
+            events.append(
+                Notice(
+                    "warning", f"U: unknown input recipe id {recipe_id}, package dropped", "unknown_recipe"
+                )
+            )
             return
         if len(payload) - 1 != recipe.size:
             events.append(
                 Notice(
                     "warning",
-                    f"U: recipe {recipe_id} needs {recipe.size} bytes, got {len(payload) - 1}, package dropped",
+                    f"U: recipe {recipe_id} needs {recipe.size} bytes, got {len(payload) - 1}, dropped",
+                    "wrong_length",
                 )
             )
             return
@@ -393,10 +552,15 @@ class ServerSession:
     def data_package(self, values: Sequence[Any]) -> bytes:
         """Encode one output data package for this connection's recipe (values in recipe order)."""
         assert self.output is not None
-        body = self.output.recipe.pack(values)
-        if self.protocol >= 2:
-            return HEADER.pack(len(body) + 4, DATA_PACKAGE) + b"\x01" + body
-        return HEADER.pack(len(body) + 3, DATA_PACKAGE) + body
+        return encode_data(self.output.recipe, self.protocol, values)
+
+
+def encode_data(recipe: Recipe, protocol: int, values: Sequence[Any]) -> bytes:
+    """One output data package: v2 carries the output recipe id (always 1), v1 does not."""
+    body = recipe.pack(values)
+    if protocol >= 2:
+        return HEADER.pack(len(body) + 4, DATA_PACKAGE) + b"\x01" + body
+    return HEADER.pack(len(body) + 3, DATA_PACKAGE) + body
 
 
 # ----------------------------------------------------------------------------------------------
@@ -472,14 +636,19 @@ ClientEvent = (
 
 @dataclass
 class ClientSession:
-    """An application's side of one RTDE connection: requests out, replies and data in."""
+    """An application's side of one RTDE connection: requests out, replies and data in.
+
+    Only the newest data package of each chunk of received bytes is decoded (a controller
+    client wants the latest state); ``skipped_packages`` counts the ones passed over.
+    """
 
     protocol: int = 1
     output_names: tuple[str, ...] = ()
     output_recipe: Recipe | None = None
     input_recipes: dict[int, Recipe] = field(default_factory=dict)
+    skipped_packages: int = 0
     _framer: Framer = field(default_factory=Framer)
-    _pending_outputs: tuple[str, ...] = ()
+    _pending_outputs: list[tuple[str, ...]] = field(default_factory=list)
     _pending_inputs: list[tuple[str, ...]] = field(default_factory=list)
     _pending_protocol: list[int] = field(default_factory=list)
 
@@ -492,7 +661,8 @@ class ClientSession:
         return frame(GET_URCONTROL_VERSION)
 
     def setup_outputs(self, names: Sequence[str], frequency_hz: float = 125.0) -> bytes:
-        self._pending_outputs = tuple(names)
+        """O: in v2 with the frequency; v1 has no frequency field (the controller's maximum)."""
+        self._pending_outputs.append(tuple(names))
         body = ",".join(names).encode("ascii")
         if self.protocol >= 2:
             body = _F64.pack(frequency_hz) + body
@@ -509,8 +679,19 @@ class ClientSession:
         return frame(PAUSE)
 
     def send_inputs(self, recipe_id: int, values: Sequence[Any]) -> bytes:
-        recipe = self.input_recipes[recipe_id]
-        return frame(DATA_PACKAGE, _U8.pack(recipe_id) + recipe.pack(values))
+        """U with input recipe ``recipe_id`` (the id byte is there in v1 and v2). Raises ValueError."""
+        recipe = self.input_recipes.get(recipe_id)
+        if recipe is None:
+            raise ValueError(f"input recipe {recipe_id} is not set up")
+        if len(values) != len(recipe.names):
+            raise ValueError(
+                f"input recipe {recipe_id} has {len(recipe.names)} variables, got {len(values)} values"
+            )
+        try:
+            body = recipe.pack(values)
+        except (struct.error, TypeError) as exc:
+            raise ValueError(f"input recipe {recipe_id} ({', '.join(recipe.names)}): {exc}") from None
+        return frame(DATA_PACKAGE, _U8.pack(recipe_id) + body)
 
     def text_message(self, message: str, source: str = "plc_runtime", level: int = 3) -> bytes:
         m, s = message.encode("ascii", "replace")[:255], source.encode("ascii", "replace")[:255]
@@ -518,7 +699,19 @@ class ClientSession:
 
     # -- replies ----------------------------------------------------------------------------
     def receive_data(self, data: bytes) -> list[ClientEvent]:
-        return [self._decode(t, p) for t, p in self._framer.feed(data)]
+        """Decode received bytes. Raises FramingError if the stream cannot be framed."""
+        packages = self._framer.feed(data)
+        newest_data = -1
+        for index, (package_type, _) in enumerate(packages):
+            if package_type == DATA_PACKAGE:
+                if newest_data >= 0:
+                    self.skipped_packages += 1
+                newest_data = index
+        return [
+            self._decode(t, p)
+            for index, (t, p) in enumerate(packages)
+            if t != DATA_PACKAGE or index == newest_data
+        ]
 
     def _decode(self, package_type: int, payload: bytes) -> ClientEvent:
         try:
@@ -544,21 +737,23 @@ class ClientSession:
         if package_type == GET_URCONTROL_VERSION:
             return ControllerVersionReply(*_VERSION.unpack(payload))
         if package_type == SETUP_OUTPUTS:
+            names = self._pending_outputs.pop(0) if self._pending_outputs else ()
             if self.protocol >= 2:
                 recipe_id, text = payload[0], payload[1:]
             else:
-                recipe_id, text = 1, payload
+                text = payload
+                recipe_id = 1 if payload and NOT_FOUND.encode() not in payload else 0
             types = tuple(t for t in _text(text).split(",") if t)
             reply = SetupReply(SETUP_OUTPUTS, recipe_id, types)
-            if reply.valid:
-                self.output_names = self._pending_outputs
-                self.output_recipe = Recipe.of(self._pending_outputs, types)
+            if reply.valid and len(types) == len(names) and all(t in variables.TYPE_FORMATS for t in types):
+                self.output_names = names
+                self.output_recipe = Recipe.of(names, types)
             return reply
         if package_type == SETUP_INPUTS:
             names = self._pending_inputs.pop(0) if self._pending_inputs else ()
             types = tuple(t for t in _text(payload[1:]).split(",") if t)
             reply = SetupReply(SETUP_INPUTS, payload[0], types)
-            if reply.valid:
+            if reply.valid and len(types) == len(names) and all(t in variables.TYPE_FORMATS for t in types):
                 self.input_recipes[reply.recipe_id] = Recipe.of(names, types)
             return reply
         if package_type == START:

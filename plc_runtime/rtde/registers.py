@@ -51,7 +51,9 @@ IN_STOP_REQUEST = "input_bit_register_65"
 REGISTER_MAP: tuple[Register, ...] = (
     Register(OUT_ZONE_LEFT, "output", "zone of the left quadrant (0 normal, 1 warning, 2 danger)"),
     Register(OUT_ZONE_RIGHT, "output", "zone of the right quadrant (0 normal, 1 warning, 2 danger)"),
-    Register(OUT_STOP_CATEGORY, "output", "stop category while a stop is commanded (1 or 2), -1 when running"),
+    Register(
+        OUT_STOP_CATEGORY, "output", "stop category while a stop is commanded (1 or 2), -1 when running"
+    ),
     Register(OUT_FAULT_BITS, "output", "active (latched) faults, one bit each (docs/journal.md)"),
     Register(OUT_ROBOT_QUADRANT, "output", "the robot's quadrant (0 left, 1 right)"),
     Register(OUT_FIRST_DIAG, "output", "DiagCode of the first failing function block (0 = none)"),

@@ -1,19 +1,24 @@
 """The RTDE server: asyncio transport around ``protocol.ServerSession`` and ``ControllerState``.
 
-Streams output data packages on the controller's own cycle (125 Hz CB3, 500 Hz e-Series)
-against absolute deadlines, skipping missed cycles and always sending the latest state; each
-connection gets every N-th cycle by the divider rule. One slow or hostile client never stalls
-the others: writes never wait, a client whose unread output exceeds about ``send_buffer_s``
-of data is dropped, a client that completes no setup within ``idle_timeout_s`` is closed,
-connections beyond ``max_connections`` or from outside ``allowed_clients`` are refused.
-The scan never waits on anything here: the server only reads the latest published image.
+Streams output data packages on the controller's own cycle (125 Hz CB3, 500 Hz e-Series),
+skipping missed cycles and always sending the latest state; each connection gets every N-th
+cycle by the divider rule, and connections with the same recipe share one encoded package
+per cycle. One slow or hostile client never stalls the others: writes never wait; a client
+whose unread output exceeds about ``send_buffer_s`` of its data is closed; a client that sets
+up no recipe within ``idle_timeout_s`` is closed and costs nothing meanwhile (it is not in
+the streaming set, only a timer waits for it); connections beyond ``max_connections`` or from
+outside ``allowed_clients`` are refused; a client's bad packages are ignored (or close that
+one connection) and logged at a bounded rate. The scan never waits on anything here: the
+server only reads the latest published image.
 """
 
 from __future__ import annotations
 
 import asyncio
 import ipaddress
+import socket
 import threading
+from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
@@ -21,16 +26,59 @@ from plc_runtime import log
 from plc_runtime.config import RtdeConfig
 from plc_runtime.image import OutputImage, forced_safe
 from plc_runtime.rtde import protocol
-from plc_runtime.rtde.controller import UPTIME_ORIGIN_S, ControllerState, CycleView, Getter, RobotSample, RtdeInputs
+from plc_runtime.rtde.controller import (
+    UPTIME_ORIGIN_S,
+    ControllerState,
+    CycleView,
+    Getter,
+    RobotSample,
+    RtdeInputs,
+)
 
 _log = log.get("rtde.server")
 
 ImageSource = Callable[[], OutputImage]
 RobotMirror = Callable[[RtdeInputs], RobotSample]
 
+NOTICES_LOGGED_PER_S = 10  # per connection; the rest are counted and summarised once a second
+REPLY_BUFFER_LIMIT = 256 * 1024  # unread setup replies: a client that floods requests and never reads
+KERNEL_SEND_BUFFER = 64 * 1024  # SO_SNDBUF per connection, so that "queued" stays near what we count
+
 
 def _home_robot(_: RtdeInputs) -> RobotSample:
     return RobotSample()
+
+
+class _NoticeLog:
+    """Logs one connection's notices, at most ``per_s`` a second; counts and summarises the rest."""
+
+    def __init__(self, peer: str, per_s: int = NOTICES_LOGGED_PER_S):
+        self.peer = peer
+        self.per_s = per_s
+        self._window_s = -1.0
+        self._logged = 0
+        self.suppressed: Counter[str] = Counter()
+
+    def log(self, now_s: float, notice: protocol.Notice) -> None:
+        if now_s - self._window_s >= 1.0:
+            self.flush()
+            self._window_s, self._logged = now_s, 0
+        if self._logged < self.per_s:
+            self._logged += 1
+            _log.log(
+                20 if notice.level == "info" else 30,
+                "package",
+                peer=self.peer,
+                kind=notice.kind,
+                detail=notice.message,
+            )
+        else:
+            self.suppressed[notice.kind] += 1
+
+    def flush(self) -> None:
+        if self.suppressed:
+            _log.warning("notices suppressed", peer=self.peer, counts=dict(self.suppressed))
+            self.suppressed.clear()
 
 
 class _Connection(asyncio.Protocol):
@@ -41,10 +89,9 @@ class _Connection(asyncio.Protocol):
         self.transport: asyncio.Transport | None = None
         self.session: protocol.ServerSession | None = None
         self.peer = "?"
-        self._getters: list[Getter] = []
-        self._getters_for: protocol.OutputRecipe | None = None
-        self._start_cycle = 0
+        self.start_cycle = 0
         self._idle_handle: asyncio.TimerHandle | None = None
+        self._notices = _NoticeLog(self.peer)
         self.closed = False
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
@@ -52,17 +99,22 @@ class _Connection(asyncio.Protocol):
         self.transport = transport
         peer = transport.get_extra_info("peername")
         self.peer = f"{peer[0]}:{peer[1]}" if peer else "?"
+        self._notices.peer = self.peer
         server = self.server
+        refusal = None
         if not server.allowed(peer[0] if peer else ""):
-            _log.warning("connection refused", peer=self.peer, reason="address not in rtde.allowed_clients")
+            refusal = "address not in rtde.allowed_clients"
+        elif len(server.connections) >= server.cfg.max_connections:
+            refusal = f"rtde.max_connections={server.cfg.max_connections} reached"
+        if refusal is not None:
+            _log.warning("connection refused", peer=self.peer, reason=refusal)
+            server.refused[refusal.split(" ", 1)[0]] += 1
             transport.abort()
             self.closed = True
             return
-        if len(server.connections) >= server.cfg.max_connections:
-            _log.warning("connection refused", peer=self.peer, reason=f"rtde.max_connections={server.cfg.max_connections}")
-            transport.abort()
-            self.closed = True
-            return
+        sock = transport.get_extra_info("socket")
+        if sock is not None:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, KERNEL_SEND_BUFFER)
         server.next_id += 1
         self.session = protocol.ServerSession(
             server.next_id, server.cfg.controller_version, server.cfg.base_rate_hz, server.ownership
@@ -74,55 +126,73 @@ class _Connection(asyncio.Protocol):
 
     def _idle_check(self) -> None:
         if self.session is not None and not self.session.setup_done and not self.closed:
-            _log.info("client closed", peer=self.peer, reason=f"no setup within {self.server.cfg.idle_timeout_s:g} s")
-            self.abort()
+            self.drop(f"no recipe set up within rtde.idle_timeout_s={self.server.cfg.idle_timeout_s:g} s")
 
     def data_received(self, data: bytes) -> None:
-        session = self.session
-        if session is None or self.closed:
+        session, transport = self.session, self.transport
+        if session is None or transport is None or self.closed:
             return
         try:
             reply, events = session.receive_data(data)
-            if reply and self.transport is not None:
-                self.transport.write(reply)
+            if reply:
+                transport.write(reply)
             for event in events:
                 self._handle(event)
+            if not self.closed and transport.get_write_buffer_size() > REPLY_BUFFER_LIMIT:
+                self.drop(f"not reading its replies: over {REPLY_BUFFER_LIMIT} bytes unsent")
         except Exception as exc:  # never let one client's bytes take the server down
             _log.error("client dropped after an internal error", peer=self.peer, error=repr(exc))
             self.abort()
 
     def _handle(self, event: protocol.ServerEvent) -> None:
+        server = self.server
         if isinstance(event, protocol.InputsWritten):
-            for notice in self.server.controller.apply(event.names, event.values):
-                _log.warning("input refused", peer=self.peer, detail=notice)
+            for notice in server.controller.apply(event.names, event.values):
+                server.notice_counts["input_refused"] += 1
+                self._notices.log(server.now(), protocol.Notice("warning", notice, "input_refused"))
         elif isinstance(event, protocol.StreamingChanged):
-            if event.started:
-                self._start_cycle = self.server.cycle + 1
-            _log.info("streaming " + ("started" if event.started else "paused"), peer=self.peer)
+            session = self.session
+            assert session is not None
+            if event.started and session.output is not None:
+                self.start_cycle = server.cycle + 1
+                server.streaming[self] = None
+                output = session.output
+                _log.info(
+                    "streaming started",
+                    peer=self.peer,
+                    variables=len(output.recipe.names),
+                    rate_hz=round(output.rate_hz(server.cfg.base_rate_hz), 3),
+                    protocol=session.protocol,
+                )
+            else:
+                server.streaming.pop(self, None)
+                _log.info("streaming paused", peer=self.peer)
         elif isinstance(event, protocol.Notice):
-            _log.warning("package", peer=self.peer, detail=event.message)
+            server.notice_counts[event.kind] += 1
+            self._notices.log(server.now(), event)
         elif isinstance(event, protocol.CloseConnection):
-            _log.warning("client closed", peer=self.peer, reason=event.reason)
-            self.abort()
+            server.notice_counts["closed"] += 1
+            self.drop(event.reason)
 
-    def send_data(self, view: CycleView, cycle: int) -> None:
-        session, transport = self.session, self.transport
-        if session is None or transport is None or not session.started or session.output is None:
+    def send_data(self, package: bytes, rate_hz: float) -> None:
+        """Queue one data package, or close a client that has stopped reading (never wait)."""
+        transport = self.transport
+        if transport is None or self.closed:
             return
-        output = session.output
-        if (cycle - self._start_cycle) % output.divider:
-            return
-        if self._getters_for is not output:
-            self._getters = self.server.controller.getters(output.recipe.names)
-            self._getters_for = output
-        package = session.data_package([get(view) for get in self._getters])
-        rate = self.server.cfg.base_rate_hz / output.divider
-        cap = max(65536.0, len(package) * rate * self.server.cfg.send_buffer_s)
+        cap = max(len(package) * rate_hz * self.server.cfg.send_buffer_s, 2.0 * len(package))
         if transport.get_write_buffer_size() > cap:
-            _log.warning("client closed", peer=self.peer, reason=f"not reading: over {cap:.0f} bytes unsent")
-            self.abort()
+            self.drop(f"not reading: over {cap:.0f} bytes (rtde.send_buffer_s of its data) unsent")
             return
         transport.write(package)
+        self.server.packages_sent += 1
+
+    def drop(self, reason: str) -> None:
+        """Close this connection at once (RST) for ``reason``; the others are not touched."""
+        if self.closed:
+            return
+        _log.warning("client closed", peer=self.peer, reason=reason)
+        self.server.dropped[reason.split(":", 1)[0]] += 1
+        self.abort()
 
     def abort(self) -> None:
         if self.transport is not None and not self.closed:
@@ -143,6 +213,8 @@ class _Connection(asyncio.Protocol):
             self._idle_handle.cancel()
         if self.session is not None:
             self.session.close()
+        self._notices.flush()
+        self.server.streaming.pop(self, None)
         self.server.connections.discard(self)
 
     def connection_lost(self, exc: Exception | None) -> None:
@@ -179,12 +251,19 @@ class RtdeServer:
         self.paced_by_scan = paced_by_scan
         self.ownership = protocol.InputOwnership()
         self.connections: set[_Connection] = set()
+        self.streaming: dict[_Connection, None] = {}  # started connections, in start order
         self.next_id = 0
         self.cycle = 0
         self.period_s = 1.0 / cfg.base_rate_hz
         self.stall_s = max(3 * self.period_s, 0.05)
         self.skipped_cycles = 0
         self.stalled_cycles = 0
+        self.packages_sent = 0
+        self.cycle_errors = 0
+        self.notice_counts: Counter[str] = Counter()  # by Notice kind, for every connection
+        self.dropped: Counter[str] = Counter()  # connections closed by the server, by reason
+        self.refused: Counter[str] = Counter()  # connections refused at accept, by rule
+        self._getters: dict[protocol.Recipe, list[Getter]] = {}
         self._networks = [ipaddress.ip_network(n, strict=False) for n in cfg.allowed_clients]
         self._server: asyncio.base_events.Server | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -199,7 +278,12 @@ class RtdeServer:
             ip = ipaddress.ip_address(address.split("%")[0])
         except ValueError:
             return False
+        if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
+            ip = ip.ipv4_mapped  # a dual-stack socket reports IPv4 clients as ::ffff:a.b.c.d
         return any(ip.version == n.version and ip in n for n in self._networks)
+
+    def now(self) -> float:
+        return self._loop.time() if self._loop is not None else 0.0
 
     async def start(self) -> None:
         loop = self._loop = asyncio.get_running_loop()
@@ -236,6 +320,7 @@ class RtdeServer:
         self._timer = self._loop.call_at(self._next_s, self._on_timer)
 
     def view(self, stalled: bool = False) -> CycleView:
+        """The snapshot of the current cycle: every field of its packages comes from it."""
         image = self.images()
         if stalled:
             image = forced_safe(image, image.scan, image.t_s, "scan_stalled")
@@ -243,7 +328,16 @@ class RtdeServer:
             image,
             UPTIME_ORIGIN_S + self.cycle * self.period_s,
             self.robot_mirror(self.controller.scan_inputs),
+            self.cycle,
         )
+
+    def _recipe_getters(self, recipe: protocol.Recipe) -> list[Getter]:
+        getters = self._getters.get(recipe)
+        if getters is None:
+            if len(self._getters) >= 64:  # recipes of connections long gone
+                self._getters.clear()
+            getters = self._getters[recipe] = self.controller.getters(recipe.names)
+        return getters
 
     def _run_cycle(self, cycle: int, stalled: bool) -> None:
         if cycle <= self.cycle:
@@ -254,13 +348,27 @@ class RtdeServer:
         if not stalled:
             assert self._loop is not None
             self._last_cycle_s = self._loop.time()
-        if not self.connections:
+        if not self.streaming:
             return
-        view = self.view(stalled)
-        for connection in list(self.connections):
+        view: CycleView | None = None
+        packages: dict[tuple[protocol.Recipe, int], bytes] = {}
+        base_rate_hz = self.cfg.base_rate_hz
+        for connection in list(self.streaming):
+            session = connection.session
+            output = session.output if session is not None else None
+            if session is None or output is None or (cycle - connection.start_cycle) % output.divider:
+                continue
+            key = (output.recipe, session.protocol)
             try:
-                connection.send_data(view, cycle)
-            except Exception as exc:
+                if view is None:
+                    view = self.view(stalled)
+                package = packages.get(key)
+                if package is None:
+                    values = self.controller.values(self._recipe_getters(output.recipe), view)
+                    package = packages[key] = protocol.encode_data(output.recipe, session.protocol, values)
+                connection.send_data(package, output.rate_hz(base_rate_hz))
+            except Exception as exc:  # a bug must cost one client, never the stream of the others
+                self.cycle_errors += 1
                 _log.error("client dropped after an internal error", peer=connection.peer, error=repr(exc))
                 connection.abort()
 
