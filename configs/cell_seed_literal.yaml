@@ -17,6 +17,10 @@ rtde:
   port: 30004
   controller_version: [3, 15, 8, 106339]
   base_rate_hz: 125
+  max_connections: 8                       # more are refused at once
+  allowed_clients: [127.0.0.0/8, "::1/128"] # client addresses (CIDR); add your network to serve it
+  idle_timeout_s: 10.0                     # a client with no recipe set up by then is closed
+  send_buffer_s: 1.0                       # a client that stops reading is closed at this much unsent data
 
 robot:
   model: ur5

@@ -24,6 +24,10 @@ rtde:
   port: 30004
   controller_version: [5, 15, 0, 0]        # e-Series, PolyScope 5.15
   base_rate_hz: 500
+  max_connections: 8                       # more are refused at once
+  allowed_clients: [127.0.0.0/8, "::1/128"] # client addresses (CIDR); add your network to serve it
+  idle_timeout_s: 10.0                     # a client with no recipe set up by then is closed
+  send_buffer_s: 1.0                       # a client that stops reading is closed at this much unsent data
 
 robot:
   model: ur5e

@@ -13,6 +13,7 @@ y < centre.
 
 from __future__ import annotations
 
+import ipaddress
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -59,16 +60,34 @@ class RtdeConfig:
         default=(3, 15, 0, 0), metadata=rule(doc="major, minor, bugfix, build reported by 'v'")
     )
     base_rate_hz: float = field(default=125.0, metadata=rule(gt=0, le=1000, doc="Controller cycle (125 CB3, 500 e-Series)"))
-    max_connections: int = field(default=8, metadata=rule(ge=1, doc="More connections are refused"))
+    max_connections: int = field(default=8, metadata=rule(ge=1, doc="More connections are refused at once"))
     allowed_clients: tuple[str, ...] = field(
         default=("127.0.0.0/8", "::1/128"), metadata=rule(doc="Client address allow-list (CIDR)")
     )
     idle_timeout_s: float = field(
-        default=10.0, metadata=rule(gt=0, doc="Close a connection that completes no setup within this time")
+        default=10.0, metadata=rule(gt=0, doc="Close a connection that sets up no recipe (O or I) within this time")
     )
     send_buffer_s: float = field(
-        default=1.0, metadata=rule(gt=0, doc="Close a client whose unread output exceeds this much data")
+        default=1.0, metadata=rule(gt=0, doc="Close a client whose unsent output exceeds this many seconds of its stream")
     )
+
+
+def rtde_problems(rtde: RtdeConfig, source: str) -> list[str]:
+    """Rules of the rtde section that a field's bounds cannot say."""
+    problems: list[str] = []
+    for i, part in enumerate(rtde.controller_version):
+        if not 0 <= part <= 0xFFFFFFFF:
+            problems.append(f"{source}: rtde.controller_version[{i}]: must be in 0..4294967295, got {part}")
+    if rtde.controller_version[0] < 3:
+        problems.append(f"{source}: rtde.controller_version: major must be >= 3, got {rtde.controller_version[0]}")
+    for i, network in enumerate(rtde.allowed_clients):
+        try:
+            ipaddress.ip_network(network, strict=False)
+        except ValueError:
+            problems.append(
+                f"{source}: rtde.allowed_clients[{i}]: must be an IP address or network (CIDR), got {network!r}"
+            )
+    return problems
 
 
 @dataclass(frozen=True, slots=True)
@@ -236,9 +255,7 @@ def _cross_checks(cfg: CellConfig, source: str) -> list[str]:
             f"{source}: speeds: must satisfy danger_fraction <= warning_fraction <= normal_fraction, got "
             f"{speeds.danger_fraction:g} / {speeds.warning_fraction:g} / {speeds.normal_fraction:g}"
         )
-    major = cfg.rtde.controller_version[0]
-    if major < 3:
-        problems.append(f"{source}: rtde.controller_version: major must be >= 3, got {major}")
+    problems += rtde_problems(cfg.rtde, source)
     return problems
 
 
