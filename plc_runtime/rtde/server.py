@@ -271,6 +271,8 @@ class RtdeServer:
         self._next_s = 0.0
         self._last_cycle_s = 0.0
         self._last_notified = -1
+        self._scan_offset = 0  # cycles the fallback timer ran ahead of the scan's clock
+        self._in_fallback = False
         self.port = cfg.port
 
     def allowed(self, address: str) -> bool:
@@ -340,6 +342,16 @@ class RtdeServer:
         return getters
 
     def _run_cycle(self, cycle: int, stalled: bool) -> None:
+        if not stalled and self.paced_by_scan:
+            cycle += self._scan_offset
+            if self._in_fallback and cycle <= self.cycle:
+                # The fallback timer ran ahead of the scan's clock while it stalled: go on from
+                # the timer's count, so that timestamps never step back.
+                self._scan_offset += self.cycle + 1 - cycle
+                cycle = self.cycle + 1
+            self._in_fallback = False
+        elif stalled:
+            self._in_fallback = True
         if cycle <= self.cycle:
             return
         if cycle > self.cycle + 1:

@@ -12,6 +12,8 @@ import pytest
 rtde_receive = pytest.importorskip("rtde_receive")
 rtde_io = pytest.importorskip("rtde_io")
 
+import itertools
+
 from plc_runtime.rtde.client import RtdeClient  # noqa: E402
 from plc_runtime.rtde.controller import CONSTANTS, HOME_Q  # noqa: E402
 from tests.conftest import CONFIGS, poll  # noqa: E402
@@ -33,7 +35,7 @@ def _timestamp_steps(receive: Any, duration_s: float) -> list[float]:
         if stamp != seen[-1]:
             seen.append(stamp)
         time.sleep(0.0005)
-    return [b - a for a, b in zip(seen, seen[1:], strict=False)]
+    return [b - a for a, b in itertools.pairwise(seen)]
 
 
 async def _read_back(host: str, names: list[str]) -> dict[str, Any]:
@@ -93,7 +95,9 @@ def test_ur_rtde_default_recipe_decodes_for_each_controller_version(
 
 def test_ur_rtde_user_variables_at_10_hz_get_about_20_packages_in_2_s(daemon_factory: Any) -> None:
     daemon = daemon_factory(str(CONFIGS / "cell_ur5e.yaml"))
-    receive = rtde_receive.RTDEReceiveInterface(daemon.host, 10.0, ["timestamp", "speed_scaling", "safety_mode"])
+    receive = rtde_receive.RTDEReceiveInterface(
+        daemon.host, 10.0, ["timestamp", "speed_scaling", "safety_mode"]
+    )
     try:
         steps = _timestamp_steps(receive, 2.0)
         assert 17 <= len(steps) <= 22
@@ -127,8 +131,12 @@ def test_ur_rtde_io_setters_land_in_their_read_back_outputs(daemon_factory: Any)
         assert receive.getStandardAnalogOutput1() == 0.25 and receive.getStandardAnalogOutput0() == 0.0
         assert receive.getSpeedScaling() == 1.0  # the slider never changes the scan's fraction
         names = [
-            "input_int_register_18", "input_int_register_22", "input_double_register_20",
-            "actual_configurable_digital_output_bits", "analog_io_types", "input_int_register_23",
+            "input_int_register_18",
+            "input_int_register_22",
+            "input_double_register_20",
+            "actual_configurable_digital_output_bits",
+            "analog_io_types",
+            "input_int_register_23",
         ]
         back = asyncio.run(_read_back(daemon.host, names))
         assert back["input_int_register_18"] == -7 and back["input_int_register_22"] == 123456
@@ -152,8 +160,10 @@ def test_ur_rtde_io_setters_land_in_their_read_back_outputs(daemon_factory: Any)
         upper.setInputIntRegister(42, 99)
         upper.setInputDoubleRegister(46, -1.5)
         poll(
-            lambda: asyncio.run(_read_back(daemon.host, ["input_int_register_42", "input_double_register_46"]))
-            == {"input_int_register_42": 99, "input_double_register_46": -1.5},
+            lambda: (
+                asyncio.run(_read_back(daemon.host, ["input_int_register_42", "input_double_register_46"]))
+                == {"input_int_register_42": 99, "input_double_register_46": -1.5}
+            ),
             3.0,
             what="upper-range registers read back",
         )
@@ -195,7 +205,9 @@ def test_four_receivers_and_one_io_client_keep_flowing_for_10_s(daemon_factory: 
         assert max(longest_gap_s) < 0.25, longest_gap_s
         assert all(r.isConnected() for r in receivers) and io.isConnected()
         final = sliders[((step - 1) // 10) % 4]
-        poll(lambda: all(r.getTargetSpeedFraction() == final for r in receivers), 2.0, what="last slider seen")
+        poll(
+            lambda: all(r.getTargetSpeedFraction() == final for r in receivers), 2.0, what="last slider seen"
+        )
     finally:
         io.disconnect()
         for receiver in receivers:

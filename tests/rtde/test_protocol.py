@@ -14,7 +14,9 @@ from plc_runtime.rtde.protocol import ClientSession, InputOwnership, Recipe, Ser
 IO_RECIPE_4 = ("input_int_register_23", "speed_slider_mask", "speed_slider_fraction")
 
 
-def server(connection_id: int = 1, ownership: InputOwnership | None = None, version=(5, 15, 0, 0)) -> ServerSession:
+def server(
+    connection_id: int = 1, ownership: InputOwnership | None = None, version=(5, 15, 0, 0)
+) -> ServerSession:
     return ServerSession(connection_id, version, 500.0, ownership or InputOwnership())
 
 
@@ -152,8 +154,10 @@ def _value_strategy(type_name: str) -> st.SearchStrategy[object]:
     if type_name in scalars:
         return scalars[type_name]
     n = variables.TYPE_LENGTHS[type_name]
-    element = st.integers(-(2**31), 2**31 - 1) if type_name == "VECTOR6INT32" else (
-        st.integers(0, 2**32 - 1) if type_name == "VECTOR6UINT32" else finite
+    element = (
+        st.integers(-(2**31), 2**31 - 1)
+        if type_name == "VECTOR6INT32"
+        else (st.integers(0, 2**32 - 1) if type_name == "VECTOR6UINT32" else finite)
     )
     return st.tuples(*[element] * n)
 
