@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import json
 import time
 from typing import Any
@@ -11,8 +12,6 @@ import pytest
 
 rtde_receive = pytest.importorskip("rtde_receive")
 rtde_io = pytest.importorskip("rtde_io")
-
-import itertools
 
 from plc_runtime.rtde.client import RtdeClient  # noqa: E402
 from plc_runtime.rtde.controller import CONSTANTS, HOME_Q  # noqa: E402
