@@ -185,3 +185,115 @@ def test_framer_gives_the_same_packages_however_the_stream_is_cut(chunks: list[b
     for i in range(0, len(stream), 7):
         pieces += framer.feed(stream[i : i + 7])
     assert pieces == whole == [(ord("M"), chunk) for chunk in chunks]
+
+
+@pytest.mark.parametrize(
+    ("frequency_hz", "base_rate_hz", "divider"),
+    [
+        (125.0, 125.0, 1),
+        (100.0, 125.0, 1),  # floor(125 / 100): the actual rate 125 Hz is >= the one asked for
+        (50.0, 125.0, 2),  # 62.5 Hz
+        (10.0, 125.0, 12),
+        (10.0, 500.0, 50),
+        (1000.0, 500.0, 1),  # above the base rate: the base rate
+        (0.0, 500.0, 1),
+        (-3.0, 500.0, 1),
+        (float("nan"), 500.0, 1),
+        (float("inf"), 500.0, 1),
+        (0.5, 125.0, 125),  # below the guide's 1 Hz: 1 Hz
+        (5e-324, 500.0, 500),
+    ],
+)
+def test_output_divider_follows_the_controller_rule(
+    frequency_hz: float, base_rate_hz: float, divider: int
+) -> None:
+    assert protocol.output_divider(frequency_hz, base_rate_hz) == divider
+
+
+def test_protocol_1_has_no_frequency_and_no_recipe_id_in_outputs() -> None:
+    session = server()
+    reply, _ = session.receive_data(protocol.frame(protocol.SETUP_OUTPUTS, b"timestamp,speed_scaling"))
+    assert reply == protocol.frame(protocol.SETUP_OUTPUTS, b"DOUBLE,DOUBLE")
+    assert session.output is not None and session.output.divider == 1
+    assert session.data_package([42.0, 1.0]) == protocol.frame(
+        protocol.DATA_PACKAGE, struct.pack(">dd", 42.0, 1.0)
+    )
+    client = ClientSession()
+    client.setup_outputs(["timestamp", "speed_scaling"])
+    client.receive_data(reply)
+    assert client.receive_data(session.data_package([42.0, 1.0])) == [protocol.DataReceived(1, (42.0, 1.0))]
+
+
+def test_input_data_carries_its_recipe_id_in_protocol_1_too() -> None:
+    session = server()
+    session.receive_data(protocol.frame(protocol.SETUP_INPUTS, b"input_int_register_30"))
+    _, events = session.receive_data(protocol.frame(protocol.DATA_PACKAGE, struct.pack(">Bi", 1, -5)))
+    assert events == [protocol.InputsWritten(1, ("input_int_register_30",), (-5,))]
+
+
+def test_a_refused_output_recipe_replaces_the_old_one_and_stops_the_stream() -> None:
+    session = server()
+    session.receive_data(bytes.fromhex("0005560002"))
+    session.receive_data(protocol.frame(protocol.SETUP_OUTPUTS, struct.pack(">d", 500.0) + b"timestamp"))
+    _, events = session.receive_data(protocol.frame(protocol.START))
+    assert events == [protocol.StreamingChanged(True)]
+    _, events = session.receive_data(
+        protocol.frame(protocol.SETUP_OUTPUTS, struct.pack(">d", 500.0) + b"nope")
+    )
+    assert protocol.StreamingChanged(False) in events
+    assert session.output is None and not session.started
+    reply, _ = session.receive_data(protocol.frame(protocol.START))
+    assert reply == protocol.frame(protocol.START, b"\x00")
+
+
+def test_a_valid_output_recipe_while_started_switches_the_layout() -> None:
+    session = server()
+    session.receive_data(bytes.fromhex("0005560002"))
+    session.receive_data(protocol.frame(protocol.SETUP_OUTPUTS, struct.pack(">d", 500.0) + b"timestamp"))
+    session.receive_data(protocol.frame(protocol.START))
+    session.receive_data(protocol.frame(protocol.SETUP_OUTPUTS, struct.pack(">d", 250.0) + b"safety_mode"))
+    assert session.started and session.output is not None
+    assert session.output.recipe.names == ("safety_mode",) and session.output.divider == 2
+
+
+def test_after_255_input_recipes_the_ids_are_refused_but_never_reused() -> None:
+    session = server()
+    ids = []
+    for _ in range(257):
+        reply, _ = session.receive_data(protocol.frame(protocol.SETUP_INPUTS, b"input_int_register_30"))
+        ids.append(reply[3])
+    assert ids[:255] == list(range(1, 256)) and ids[255:] == [0, 0]
+
+
+def test_the_same_connection_may_put_one_input_in_many_recipes() -> None:
+    session = server()
+    for _ in range(16):  # ur_rtde IO puts its command register into all 16 recipes
+        session.receive_data(protocol.frame(protocol.SETUP_INPUTS, b"input_int_register_23,"))
+    assert sorted(session.input_recipes) == list(range(1, 17))
+
+
+def test_equal_recipes_are_one_object_so_connections_share_their_package() -> None:
+    first = Recipe.of(("timestamp", "actual_q"), ("DOUBLE", "VECTOR6D"))
+    assert Recipe.of(["timestamp", "actual_q"], ["DOUBLE", "VECTOR6D"]) is first
+
+
+def test_the_client_decodes_only_the_newest_of_several_buffered_data_packages() -> None:
+    srv, cli = server(), ClientSession()
+    cli.setup_outputs(["timestamp"])
+    reply, _ = srv.receive_data(protocol.frame(protocol.SETUP_OUTPUTS, b"timestamp"))
+    cli.receive_data(reply)
+    stream = b"".join(srv.data_package([float(t)]) for t in range(5))
+    assert cli.receive_data(stream) == [protocol.DataReceived(1, (4.0,))]
+    assert cli.skipped_packages == 4
+
+
+@given(recipes_with_values())
+def test_compiled_pack_equals_a_per_field_struct_pack(
+    recipe_and_values: tuple[Recipe, tuple[object, ...]],
+) -> None:
+    recipe, values = recipe_and_values
+    expected = b"".join(
+        struct.pack(">" + variables.TYPE_FORMATS[t], *(v if isinstance(v, tuple) else (v,)))
+        for t, v in zip(recipe.types, values, strict=True)
+    )
+    assert recipe.pack(values) == expected

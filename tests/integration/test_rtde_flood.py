@@ -1,0 +1,96 @@
+"""Thousands of malformed packets at the live daemon while a well-behaved client keeps receiving.
+
+The stream must keep flowing (no gap over 250 ms here; the exact gap is a benchmark figure),
+never be forced safe (no stalled scan, no watchdog), and the log stays bounded.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import random
+import struct
+import time
+from typing import Any
+
+from plc_runtime.rtde import protocol
+from plc_runtime.rtde.client import RtdeClient
+from tests.conftest import CONFIGS
+
+NORMAL = 1
+
+
+def malformed_batch(rng: random.Random, size: int) -> bytes:
+    """Framed packages that each get "ignore and log": every kind the reaction table lists."""
+    choices = [
+        protocol.frame(ord("X"), b"junk"),
+        protocol.frame(ord("U"), struct.pack(">BId", 1, 1, 0.5) + b"\x00"),  # wrong length
+        protocol.frame(ord("U"), struct.pack(">BId", 7, 1, 0.5)),  # unknown recipe id
+        protocol.frame(ord("U"), struct.pack(">BId", 1, 1, math.nan)),  # NaN slider
+        protocol.frame(ord("U"), struct.pack(">BId", 1, 1, math.inf)),
+        protocol.frame(ord("U")),
+        protocol.frame(ord("V"), b"\x07"),
+        protocol.frame(ord("M"), b"\x05hello\x01x\x02"),
+        protocol.frame(ord("O"), b"\x00\x01"),
+        protocol.frame(ord("O"), struct.pack(">d", 500.0) + "tïmestamp,\u20ac".encode()),
+    ]
+    return b"".join(rng.choice(choices) for _ in range(size))
+
+
+async def flood(host: str, duration_s: float) -> int:
+    rng = random.Random(3)
+    reader, writer = await asyncio.open_connection(host, 30004)
+    writer.write(protocol.frame(ord("V"), b"\x00\x02"))
+    writer.write(protocol.frame(ord("I"), b"speed_slider_mask,speed_slider_fraction"))
+    replies = asyncio.create_task(reader.read(-1))  # the replies (V, O) are read, as a real client would
+    sent = 0
+    end = time.monotonic() + duration_s
+    while time.monotonic() < end:
+        writer.write(malformed_batch(rng, 100))
+        await writer.drain()
+        sent += 100
+        if sent % 1000 == 0:  # and now and then a connection whose stream cannot be framed
+            _, broken = await asyncio.open_connection(host, 30004)
+            broken.write(b"\x00\x01V" + bytes(50))
+            await broken.drain()
+            broken.close()
+            sent += 1
+        await asyncio.sleep(0.01)
+    writer.close()
+    await replies
+    return sent
+
+
+async def receive_during_flood(host: str, duration_s: float) -> tuple[float, int, list[dict[str, Any]], int]:
+    good = RtdeClient(host)
+    await good.connect()
+    await good.negotiate()
+    await good.setup_outputs(
+        ["timestamp", "safety_mode", "output_int_register_39", "target_speed_fraction"], 500.0
+    )
+    await good.start()
+    await good.receive()
+    flooding = asyncio.create_task(flood(host, duration_s))
+    longest_gap_s, last, seen = 0.0, time.monotonic(), []
+    while not flooding.done():
+        seen.append(await good.receive(1.0))
+        now = time.monotonic()
+        longest_gap_s, last = max(longest_gap_s, now - last), now
+    sent = await flooding
+    await good.close()
+    return longest_gap_s, sent, seen, good.packages_received
+
+
+def test_a_flood_of_malformed_packets_never_interrupts_a_good_client(daemon_factory: Any) -> None:
+    daemon = daemon_factory(str(CONFIGS / "cell_ur5e.yaml"))
+    longest_gap_s, sent, seen, received = asyncio.run(receive_during_flood(daemon.host, 2.5))
+    assert sent >= 2000
+    assert longest_gap_s < 0.25, f"longest gap {longest_gap_s * 1e3:.0f} ms"
+    assert received > 200
+    assert {values["safety_mode"] for values in seen} == {NORMAL}  # never forced safe: the scan kept up
+    assert {values["output_int_register_39"] for values in seen} == {0}  # no fault latched (no watchdog)
+    assert {values["target_speed_fraction"] for values in seen} == {1.0}  # NaN / inf never reached it
+    code, _, err = daemon.stop()
+    assert code == 0
+    assert len(err.splitlines()) < 400  # notices are rate-limited, not one line per bad package
+    assert "notices suppressed" in err
