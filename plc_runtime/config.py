@@ -59,16 +59,24 @@ class RtdeConfig:
     controller_version: tuple[int, int, int, int] = field(
         default=(3, 15, 0, 0), metadata=rule(doc="major, minor, bugfix, build reported by 'v'")
     )
-    base_rate_hz: float = field(default=125.0, metadata=rule(gt=0, le=1000, doc="Controller cycle (125 CB3, 500 e-Series)"))
+    base_rate_hz: float = field(
+        default=125.0, metadata=rule(gt=0, le=1000, doc="Controller cycle (125 CB3, 500 e-Series)")
+    )
     max_connections: int = field(default=8, metadata=rule(ge=1, doc="More connections are refused at once"))
     allowed_clients: tuple[str, ...] = field(
         default=("127.0.0.0/8", "::1/128"), metadata=rule(doc="Client address allow-list (CIDR)")
     )
     idle_timeout_s: float = field(
-        default=10.0, metadata=rule(gt=0, doc="Close a connection that sets up no recipe (O or I) within this time")
+        default=10.0,
+        metadata=rule(gt=0, doc="Close a connection that sets up no recipe (O or I) within this time"),
     )
     send_buffer_s: float = field(
-        default=1.0, metadata=rule(gt=0, doc="Close a client whose unsent output exceeds this many seconds of its stream")
+        default=1.0,
+        metadata=rule(gt=0, doc="Close a client whose unsent output exceeds this many seconds of its stream"),
+    )
+    max_packages_per_s: int = field(
+        default=2000,
+        metadata=rule(ge=1, doc="A client sending more packages a second is read slower (TCP backpressure)"),
     )
 
 
@@ -79,13 +87,14 @@ def rtde_problems(rtde: RtdeConfig, source: str) -> list[str]:
         if not 0 <= part <= 0xFFFFFFFF:
             problems.append(f"{source}: rtde.controller_version[{i}]: must be in 0..4294967295, got {part}")
     if rtde.controller_version[0] < 3:
-        problems.append(f"{source}: rtde.controller_version: major must be >= 3, got {rtde.controller_version[0]}")
+        major = rtde.controller_version[0]
+        problems.append(f"{source}: rtde.controller_version: major must be >= 3, got {major}")
     for i, network in enumerate(rtde.allowed_clients):
         try:
             ipaddress.ip_network(network, strict=False)
         except ValueError:
             problems.append(
-                f"{source}: rtde.allowed_clients[{i}]: must be an IP address or network (CIDR), got {network!r}"
+                f"{source}: rtde.allowed_clients[{i}]: must be an IP address or CIDR network, got {network!r}"
             )
     return problems
 

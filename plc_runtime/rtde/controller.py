@@ -141,6 +141,7 @@ def _item(values: list[Any], index: int) -> Getter:
 def _bit(state: InputState, index: int) -> Getter:
     return lambda view: bool(state.bit_registers >> index & 1)
 
+
 _DIGITAL_OUTPUTS = (
     ("standard_digital_output", "standard_digital", 0xFF),
     ("configurable_digital_output", "configurable_digital", 0xFF),

@@ -304,6 +304,7 @@ class ServerSession:
         self.input_recipes: dict[int, Recipe] = {}
         self.next_input_id = 1  # the number the next I request uses up, success or not
         self.setup_done = False  # a valid recipe (O or I) exists: the idle timeout no longer applies
+        self.packages_received = 0  # whole packages handled, good or bad
         self.framer = Framer()
 
     # -- bytes in ---------------------------------------------------------------------------
@@ -320,6 +321,7 @@ class ServerSession:
             packages, failure = [], str(exc)
         replies: list[bytes] = []
         events: list[ServerEvent] = []
+        self.packages_received += len(packages)
         for package_type, payload in packages:
             self._handle(package_type, payload, replies, events)
             if events and isinstance(events[-1], CloseConnection):

@@ -43,6 +43,7 @@ RobotMirror = Callable[[RtdeInputs], RobotSample]
 NOTICES_LOGGED_PER_S = 10  # per connection; the rest are counted and summarised once a second
 REPLY_BUFFER_LIMIT = 256 * 1024  # unread setup replies: a client that floods requests and never reads
 KERNEL_SEND_BUFFER = 64 * 1024  # SO_SNDBUF per connection, so that "queued" stays near what we count
+READ_SLICE = 4096  # bytes handled between two checks of a connection's package budget
 
 
 def _home_robot(_: RtdeInputs) -> RobotSample:
@@ -91,7 +92,11 @@ class _Connection(asyncio.Protocol):
         self.peer = "?"
         self.start_cycle = 0
         self._idle_handle: asyncio.TimerHandle | None = None
+        self._resume_handle: asyncio.TimerHandle | None = None
         self._notices = _NoticeLog(self.peer)
+        self._budget_window_s = -1.0
+        self._budget_start = 0
+        self._backlog = b""
         self.closed = False
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
@@ -129,20 +134,55 @@ class _Connection(asyncio.Protocol):
             self.drop(f"no recipe set up within rtde.idle_timeout_s={self.server.cfg.idle_timeout_s:g} s")
 
     def data_received(self, data: bytes) -> None:
-        session, transport = self.session, self.transport
-        if session is None or transport is None or self.closed:
+        if self.session is None or self.transport is None or self.closed:
             return
         try:
-            reply, events = session.receive_data(data)
+            self._consume(data)
+        except Exception as exc:  # never let one client's bytes take the server down
+            _log.error("client dropped after an internal error", peer=self.peer, error=repr(exc))
+            self.abort()
+
+    def _consume(self, data: bytes) -> None:
+        """Handle ``data`` slice by slice within this connection's package budget.
+
+        A client sending more than ``max_packages_per_s`` has the rest of its bytes kept and
+        its reading paused until the next second: the kernel buffers fill and TCP slows it
+        down. So a flood costs the loop (and the scan, which shares the GIL with it) a bounded
+        amount of work, and is never a reason to drop the client.
+        """
+        session, transport = self.session, self.transport
+        assert session is not None and transport is not None
+        budget = self.server.cfg.max_packages_per_s
+        for offset in range(0, len(data), READ_SLICE):
+            now = self.server.now()
+            if now - self._budget_window_s >= 1.0:
+                self._budget_window_s, self._budget_start = now, session.packages_received
+            if session.packages_received - self._budget_start >= budget:
+                self._backlog = data[offset:]
+                transport.pause_reading()
+                self._resume_handle = asyncio.get_running_loop().call_at(
+                    self._budget_window_s + 1.0, self._resume
+                )
+                self.server.throttled += 1
+                return
+            reply, events = session.receive_data(data[offset : offset + READ_SLICE])
             if reply:
                 transport.write(reply)
             for event in events:
                 self._handle(event)
-            if not self.closed and transport.get_write_buffer_size() > REPLY_BUFFER_LIMIT:
+            if self.closed:
+                return
+            if transport.get_write_buffer_size() > REPLY_BUFFER_LIMIT:
                 self.drop(f"not reading its replies: over {REPLY_BUFFER_LIMIT} bytes unsent")
-        except Exception as exc:  # never let one client's bytes take the server down
-            _log.error("client dropped after an internal error", peer=self.peer, error=repr(exc))
-            self.abort()
+                return
+
+    def _resume(self) -> None:
+        self._resume_handle = None
+        if self.closed or self.transport is None:
+            return
+        backlog, self._backlog = self._backlog, b""
+        self.transport.resume_reading()
+        self.data_received(backlog)
 
     def _handle(self, event: protocol.ServerEvent) -> None:
         server = self.server
@@ -209,8 +249,9 @@ class _Connection(asyncio.Protocol):
         if self.closed:
             return
         self.closed = True
-        if self._idle_handle is not None:
-            self._idle_handle.cancel()
+        for handle in (self._idle_handle, self._resume_handle):
+            if handle is not None:
+                handle.cancel()
         if self.session is not None:
             self.session.close()
         self._notices.flush()
@@ -260,6 +301,7 @@ class RtdeServer:
         self.stalled_cycles = 0
         self.packages_sent = 0
         self.cycle_errors = 0
+        self.throttled = 0  # times a connection's reading was paused for its package budget
         self.notice_counts: Counter[str] = Counter()  # by Notice kind, for every connection
         self.dropped: Counter[str] = Counter()  # connections closed by the server, by reason
         self.refused: Counter[str] = Counter()  # connections refused at accept, by rule
@@ -307,8 +349,10 @@ class RtdeServer:
     def _on_timer(self) -> None:
         assert self._loop is not None
         now = self._loop.time()
-        if self.paced_by_scan and now - self._last_cycle_s <= self.stall_s:
-            self._next_s = now + self.stall_s / 2  # the scan drives the cycle; only watch for a stall
+        if self.paced_by_scan and (self._last_notified < 0 or now - self._last_cycle_s <= self.stall_s):
+            # The scan drives the cycle; only watch for a stall, from its first notification on
+            # (the daemon serves before its scan loop starts, and that start is no stall).
+            self._next_s = now + self.stall_s / 2
         else:
             if self.paced_by_scan:
                 self.stalled_cycles += 1
@@ -395,6 +439,18 @@ class RtdeServer:
         if self._server is not None:
             await self._server.wait_closed()
         await asyncio.sleep(0)
+        _log.info(
+            "rtde closed",
+            cycles=self.cycle,
+            packages_sent=self.packages_sent,
+            skipped_cycles=self.skipped_cycles,
+            stalled_cycles=self.stalled_cycles,
+            scan_offset_cycles=self._scan_offset,
+            notices=dict(self.notice_counts),
+            throttled=self.throttled,
+            dropped=dict(self.dropped),
+            refused=dict(self.refused),
+        )
 
 
 class LoopThread:

@@ -64,6 +64,7 @@ CASES = {
     "10 kB of unknown names": Case(
         outputs(b"nope," * 2000), "not_found", ("O", b"\x00" + b",".join([b"NOT_FOUND"] * 2000))
     ),
+    "O with an empty name list": Case(outputs(b","), "no_names", ("O", b"\x00")),
     "a recipe too large for a package": Case(outputs(b"actual_q," * 1400), "recipe_too_large"),
     "a list whose reply cannot be framed": Case(outputs(b"a," * 30000), "closed"),
     "I naming an input another connection owns": Case(
