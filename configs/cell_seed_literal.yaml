@@ -21,6 +21,7 @@ rtde:
   allowed_clients: [127.0.0.0/8, "::1/128"] # client addresses (CIDR); add your network to serve it
   idle_timeout_s: 10.0                     # a client with no recipe set up by then is closed
   send_buffer_s: 1.0                       # a client that stops reading is closed at this much unsent data
+  max_packages_per_s: 2000                 # a client sending more is read more slowly (TCP backpressure)
 
 robot:
   model: ur5
