@@ -32,21 +32,10 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.common import machine, table  # noqa: E402
 from benchmarks.rtde_codec import DEFAULT_RECIPE  # noqa: E402
 from plc_runtime.rtde import protocol, variables  # noqa: E402
+from tests.conftest import free_loopback_host  # noqa: E402
 
 PERIOD_S = 0.002
 TICKS = os.sysconf("SC_CLK_TCK")
-
-
-def free_host() -> str:
-    for n in range(200, 250):
-        host = f"127.0.9.{n}"
-        with socket.socket() as probe:
-            try:
-                probe.bind((host, 30004))
-            except OSError:
-                continue
-            return host
-    raise RuntimeError("no free loopback address 127.0.9.200-249 for port 30004")
 
 
 def cpu_s(pid: int) -> float:
@@ -201,7 +190,7 @@ def main() -> int:
         print(json.dumps(asyncio.run(run_clients(host, float(duration), args.clients))), flush=True)
         return 0
 
-    host = free_host()
+    host = free_loopback_host()
     with tempfile.TemporaryDirectory() as tmp:
         daemon = subprocess.Popen(
             [
