@@ -13,6 +13,7 @@ import time
 
 import pytest
 
+from plc_runtime.config import RtdeConfig
 from plc_runtime.image import SafetyMode
 from plc_runtime.rtde import protocol
 from plc_runtime.rtde.client import RtdeClient, RtdeError
@@ -176,6 +177,8 @@ async def test_connections_beyond_the_limit_are_refused_and_the_others_go_on(ser
 
 
 async def test_clients_outside_the_allow_list_are_refused(serve: ServeFactory) -> None:
+    defaults = RtdeConfig()
+    assert defaults.host == "127.0.0.1" and defaults.allowed_clients == ("127.0.0.0/8", "::1/128")
     server = await serve(host="127.0.0.1", allowed_clients=("127.0.0.77/32",))
     outsider = await RawClient.open(server)
     assert await outsider.closed_by_server(2.0)
