@@ -302,6 +302,8 @@ class RtdeServer:
         self.packages_sent = 0
         self.cycle_errors = 0
         self.throttled = 0  # times a connection's reading was paused for its package budget
+        self.mirror_errors = 0
+        self._last_robot = RobotSample()
         self.notice_counts: Counter[str] = Counter()  # by Notice kind, for every connection
         self.dropped: Counter[str] = Counter()  # connections closed by the server, by reason
         self.refused: Counter[str] = Counter()  # connections refused at accept, by rule
@@ -370,12 +372,15 @@ class RtdeServer:
         image = self.images()
         if stalled:
             image = forced_safe(image, image.scan, image.t_s, "scan_stalled")
-        return CycleView(
-            image,
-            UPTIME_ORIGIN_S + self.cycle * self.period_s,
-            self.robot_mirror(self.controller.scan_inputs),
-            self.cycle,
-        )
+        try:
+            robot = self._last_robot = self.robot_mirror(self.controller.scan_inputs)
+        except Exception as exc:  # the robot's pose is unknown: keep streaming, as a stop
+            self.mirror_errors += 1
+            if self.mirror_errors == 1 or self.mirror_errors % 1000 == 0:
+                _log.error("robot mirror failed", error=repr(exc), times=self.mirror_errors)
+            robot = self._last_robot
+            image = forced_safe(image, image.scan, image.t_s, "robot_mirror_failed")
+        return CycleView(image, UPTIME_ORIGIN_S + self.cycle * self.period_s, robot, self.cycle)
 
     def _recipe_getters(self, recipe: protocol.Recipe) -> list[Getter]:
         getters = self._getters.get(recipe)
@@ -448,6 +453,7 @@ class RtdeServer:
             scan_offset_cycles=self._scan_offset,
             notices=dict(self.notice_counts),
             throttled=self.throttled,
+            mirror_errors=self.mirror_errors,
             dropped=dict(self.dropped),
             refused=dict(self.refused),
         )

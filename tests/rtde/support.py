@@ -11,7 +11,7 @@ from typing import Any
 from plc_runtime.config import RtdeConfig
 from plc_runtime.image import OutputImage, SafetyMode, Zone
 from plc_runtime.rtde import protocol
-from plc_runtime.rtde.controller import ControllerState
+from plc_runtime.rtde.controller import ControllerState, RobotSample, RtdeInputs
 from plc_runtime.rtde.server import RtdeServer
 
 E_SERIES = {"controller_version": (5, 15, 0, 0), "base_rate_hz": 500.0}
@@ -48,12 +48,18 @@ ServeFactory = Callable[..., Awaitable[RtdeServer]]
 async def serve_factory() -> AsyncIterator[ServeFactory]:
     servers: list[RtdeServer] = []
 
-    async def serve(images: ImageSource | None = None, paced_by_scan: bool = False, **cfg: Any) -> RtdeServer:
+    async def serve(
+        images: ImageSource | None = None,
+        paced_by_scan: bool = False,
+        robot_mirror: Callable[[RtdeInputs], RobotSample] | None = None,
+        **cfg: Any,
+    ) -> RtdeServer:
         settings: dict[str, Any] = {"host": "127.0.0.1", "port": 0, **E_SERIES, **cfg}
         server = RtdeServer(
             dataclasses.replace(RtdeConfig(), **settings),
             ControllerState(),
             images or ImageSource(),
+            robot_mirror=robot_mirror or (lambda inputs: RobotSample()),
             paced_by_scan=paced_by_scan,
         )
         await server.start()

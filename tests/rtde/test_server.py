@@ -15,8 +15,9 @@ import pytest
 
 from plc_runtime.config import RtdeConfig
 from plc_runtime.image import SafetyMode
-from plc_runtime.rtde import protocol
+from plc_runtime.rtde import protocol, registers
 from plc_runtime.rtde.client import RtdeClient, RtdeError
+from plc_runtime.rtde.controller import RobotSample, RtdeInputs
 from tests.rtde.support import ImageSource, RawClient, ServeFactory, image
 
 BIG_RECIPE = ",".join(
@@ -132,6 +133,34 @@ async def test_scan_paced_cycle_falls_back_to_a_safe_stream_when_the_scan_stalls
             pass
     await scan_task
     await client.close()
+
+
+async def test_the_robot_mirror_drives_the_pose_and_its_failure_streams_a_stop(serve: ServeFactory) -> None:
+    pose = (0.1, -0.2, 0.3, 0.0, 3.14, 0.0)
+    failing = False
+
+    def mirror(inputs: RtdeInputs) -> RobotSample:
+        if failing:
+            raise ValueError("no kinematics")
+        return RobotSample(q=inputs.q_rad, tcp_pose=pose, running=True)
+
+    server = await serve(robot_mirror=mirror)
+    client = await client_for(server, ["actual_q", "actual_TCP_pose", "runtime_state", "safety_mode"])
+    writer = await client_for(server, ["timestamp"])
+    recipe = await writer.setup_inputs(list(registers.IN_Q))
+    await writer.send(recipe, [0.5, -1.0, 1.0, 0.0, 0.0, 0.25])
+    async with asyncio.timeout(2.0):
+        while (values := await client.receive())["actual_q"][0] != 0.5:
+            pass
+    assert values["actual_TCP_pose"] == pose and values["runtime_state"] == 2
+    failing = True
+    async with asyncio.timeout(2.0):
+        while (values := await client.receive())["safety_mode"] != SafetyMode.PROTECTIVE_STOP:
+            pass
+    assert values["actual_q"] == (0.5, -1.0, 1.0, 0.0, 0.0, 0.25)  # the last pose known
+    assert server.mirror_errors > 0 and len(server.connections) == 2
+    await client.close()
+    await writer.close()
 
 
 async def test_a_client_that_sets_up_nothing_is_closed_after_the_idle_timeout(serve: ServeFactory) -> None:
