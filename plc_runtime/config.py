@@ -13,6 +13,7 @@ y < centre.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -100,6 +101,147 @@ class RobotConfig:
     )
     working_quadrant: Quadrant = field(
         default="left", metadata=rule(doc="The robot's quadrant while no robot client reports one")
+    )
+    # -- the robot client's arm (plc_runtime/robot/, docs/robot.md) --
+    tcp_offset_m: tuple[float, float, float] = field(
+        default=(0.0, 0.0, 0.15), metadata=rule(doc="TCP in the flange frame (x, y, z), as UR's set_tcp")
+    )
+    tcp_rotation_rad: tuple[float, float, float] = field(
+        default=(0.0, 0.0, 0.0), metadata=rule(doc="TCP rotation in the flange frame (rotation vector)")
+    )
+    payload_kg: float = field(default=1.0, metadata=rule(ge=0, le=5.0, doc="Gripper and part, at the TCP"))
+    home_q_rad: tuple[float, float, float, float, float, float] = field(
+        default=(3.14159265, -1.57079633, 1.57079633, -1.57079633, -1.57079633, 0.0),
+        metadata=rule(doc="Joint positions at start-up (and reported until a robot client connects)"),
+    )
+    joint_speed_limits_rad_s: tuple[float, float, float, float, float, float] = field(
+        default=(3.14159265,) * 6, metadata=rule(doc="Joint speed limits (180 deg/s is the arm's own)")
+    )
+    joint_acceleration_limits_rad_s2: tuple[float, float, float, float, float, float] = field(
+        default=(15.0,) * 6, metadata=rule(doc="Joint acceleration limits")
+    )
+    category_1_deceleration_mps2: float = field(
+        default=5.0, metadata=rule(gt=0, doc="TCP deceleration of a category 1 stop (then brakes)")
+    )
+    category_2_deceleration_mps2: float = field(
+        default=4.0, metadata=rule(gt=0, doc="TCP deceleration of a category 2 stop and of any slow-down")
+    )
+    speed_up_acceleration_mps2: float = field(
+        default=2.0, metadata=rule(gt=0, doc="TCP acceleration when the applied fraction rises")
+    )
+    standstill_speed_rad_s: float = field(
+        default=0.01, metadata=rule(gt=0, doc="Every joint slower than this = arm at standstill (status bit 1)")
+    )
+    client_watchdog_s: float = field(
+        default=0.0, metadata=rule(ge=0, doc="No data package for this long = link lost; 0 = max(3 RTDE periods, 0.1 s)")
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class ControlConfig:
+    """The robot client's velocity laws (DESIGN 5, docs/robot.md)."""
+
+    task_space: Literal["position_and_axis", "pose"] = field(
+        default="position_and_axis",
+        metadata=rule(doc="pose = 6-D task; position_and_axis = 5-D, rotation about the tool axis left to the null space"),
+    )
+    kp_per_s2: tuple[float, float, float, float, float, float] = field(
+        default=(900.0,) * 6, metadata=rule(doc="PD position gains K_p per joint")
+    )
+    kd_per_s: tuple[float, float, float, float, float, float] = field(
+        default=(60.0,) * 6, metadata=rule(doc="PD velocity gains K_d per joint (2 sqrt(K_p) = critically damped)")
+    )
+    path_gain_per_s: float = field(
+        default=20.0, metadata=rule(ge=0, doc="Feedback of the Cartesian path error into eq. 5 (closed-loop IK)")
+    )
+    damping_max: float = field(default=0.05, metadata=rule(gt=0, doc="Damping lambda of J+ at a singularity"))
+    manipulability_threshold: float = field(
+        default=0.01, metadata=rule(gt=0, doc="Below this manipulability sqrt(det(J J')) the damping grows")
+    )
+    null_space_gain: float = field(default=1.0, metadata=rule(ge=0, doc="k_0 of the null-space term"))
+    null_space_objective: Literal["energy", "joint_limits"] = field(
+        default="energy",
+        metadata=rule(doc="w(q): energy = gravity torques (motor currents); joint_limits = distance from the limits"),
+    )
+    lyapunov_tolerance: float = field(
+        default=1e-9, metadata=rule(ge=0, doc="Relative rise of V over one step that still counts as rounding")
+    )
+    violation_hold_s: float = field(
+        default=0.1, metadata=rule(ge=0, doc="A Lyapunov violation stays reported (status bit 0) this long")
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class Point3:
+    x_m: float = field(metadata=rule(doc="Cell frame"))
+    y_m: float = field(metadata=rule(doc="Cell frame"))
+    z_m: float = field(metadata=rule(doc="Cell frame, above the floor"))
+
+
+@dataclass(frozen=True, slots=True)
+class BinConfig:
+    part: str = field(metadata=rule(doc="The part sorted into this bin"))
+    at: Point3
+
+
+@dataclass(frozen=True, slots=True)
+class QuadrantTask:
+    pick: Point3
+    handover: Point3
+    bins: tuple[BinConfig, ...] = field(metadata=rule(doc="One bin per part type"))
+
+
+@dataclass(frozen=True, slots=True)
+class PartConfig:
+    name: str = field(metadata=rule(doc="Part name (the stent gun: gear, pawl, spring, cover)"))
+    count: int = field(default=1, metadata=rule(ge=1, doc="Parts of this type per unit"))
+
+
+@dataclass(frozen=True, slots=True)
+class AssemblyStep:
+    name: str = field(metadata=rule(doc="Assembly operation (autonomous mode only)"))
+    duration_s: float = field(metadata=rule(gt=0, doc="How long the robot takes for it"))
+
+
+def _default_quadrant(side: float) -> QuadrantTask:
+    def point(x: float, y: float, z: float = 0.82) -> Point3:
+        return Point3(x, side * y, z)
+
+    return QuadrantTask(
+        pick=point(0.50, 0.20),
+        handover=point(0.68, 0.16, 0.86),
+        bins=(
+            BinConfig("gear", point(0.36, 0.34)),
+            BinConfig("pawl", point(0.50, 0.38)),
+            BinConfig("spring", point(0.64, 0.32)),
+            BinConfig("cover", point(0.34, 0.16)),
+        ),
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class TaskConfig:
+    """The seed's sorting task (plc_runtime/robot/task.py): pick, sort into bins, hand over, per quadrant."""
+
+    units: int = field(default=0, metadata=rule(ge=0, doc="Units to complete, then hold; 0 = keep cycling"))
+    parts: tuple[PartConfig, ...] = field(
+        default=(PartConfig("gear", 2), PartConfig("pawl", 1), PartConfig("spring", 1), PartConfig("cover", 2)),
+        metadata=rule(doc="Parts per unit (stent gun)"),
+    )
+    left: QuadrantTask = field(default_factory=lambda: _default_quadrant(1.0))
+    right: QuadrantTask = field(default_factory=lambda: _default_quadrant(-1.0))
+    nominal_speed_mps: float = field(default=1.0, metadata=rule(gt=0, doc="Cruise TCP speed of transfer moves"))
+    approach_speed_mps: float = field(default=0.25, metadata=rule(gt=0, doc="Cruise TCP speed down to and up from a point"))
+    acceleration_mps2: float = field(default=2.5, metadata=rule(gt=0, doc="Trapezoidal profile acceleration"))
+    approach_height_m: float = field(default=0.08, metadata=rule(gt=0, doc="Transfers run this high above the points"))
+    grasp_dwell_s: float = field(default=0.4, metadata=rule(ge=0, doc="Gripper closing time"))
+    release_dwell_s: float = field(default=0.3, metadata=rule(ge=0, doc="Gripper opening time"))
+    avoid_occupied_quadrants: bool = field(
+        default=True, metadata=rule(doc="At each job, work in the quadrant with the calmer zone (the seed's point)")
+    )
+    assembly: tuple[AssemblyStep, ...] = field(
+        default=(AssemblyStep("gear_train", 20.0), AssemblyStep("pawls_and_springs", 25.0), AssemblyStep("covers", 15.0)),
+        metadata=rule(doc="Autonomous mode: the robot assembles each unit at the hand-over point"),
     )
 
 
@@ -198,6 +340,8 @@ class CellConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     journal: JournalConfig = field(default_factory=JournalConfig)
     source: str = field(default="", metadata=rule(doc="Set by the loader: the file it came from"))
+    control: ControlConfig = field(default_factory=ControlConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
 
     def scanner_index(self, name: str) -> int:
         return [s.name for s in self.scanners].index(name)
@@ -239,6 +383,57 @@ def _cross_checks(cfg: CellConfig, source: str) -> list[str]:
     major = cfg.rtde.controller_version[0]
     if major < 3:
         problems.append(f"{source}: rtde.controller_version: major must be >= 3, got {major}")
+    problems += _robot_checks(cfg, source)
+    return problems
+
+
+def _robot_checks(cfg: CellConfig, source: str) -> list[str]:
+    """The robot client's keys that must agree with each other and with the cell's safety sizing."""
+    problems: list[str] = []
+    robot = cfg.robot
+    offset = math.sqrt(sum(v * v for v in robot.tcp_offset_m))
+    if offset > robot.tool_length_m + 1e-9:
+        problems.append(
+            f"{source}: robot.tcp_offset_m: must lie within robot.tool_length_m ({robot.tool_length_m:g}) of the "
+            f"flange (the fields are sized for that tool), got {offset:g} m"
+        )
+    for key in ("category_1_deceleration_mps2", "category_2_deceleration_mps2"):
+        needed = cfg.speeds.full_tcp_mps / robot.stopping_time_s if robot.stopping_time_s > 0 else math.inf
+        value = getattr(robot, key)
+        if value < needed:
+            problems.append(
+                f"{source}: robot.{key}: must stop from speeds.full_tcp_mps within robot.stopping_time_s "
+                f"(needs >= {needed:.3g}), got {value:g}"
+            )
+    for key in ("joint_speed_limits_rad_s", "joint_acceleration_limits_rad_s2"):
+        for i, value in enumerate(getattr(robot, key)):
+            if not value > 0:
+                problems.append(f"{source}: robot.{key}[{i}]: must be > 0, got {value:g}")
+    for key in ("kp_per_s2", "kd_per_s"):
+        for i, value in enumerate(getattr(cfg.control, key)):
+            if not value > 0:
+                problems.append(f"{source}: control.{key}[{i}]: must be > 0, got {value:g}")
+    task = cfg.task
+    names = [p.name for p in task.parts]
+    if not names:
+        problems.append(f"{source}: task.parts: must list at least one part")
+    for i, name in enumerate(names):
+        if names.count(name) > 1:
+            problems.append(f"{source}: task.parts[{i}].name: must be unique, {name!r} is used {names.count(name)} times")
+    for quadrant in QUADRANTS:
+        work: QuadrantTask = getattr(task, quadrant)
+        binned = [b.part for b in work.bins]
+        for name in names:
+            if name not in binned:
+                problems.append(f"{source}: task.{quadrant}.bins: no bin for part {name!r}")
+        points = [("pick", work.pick), ("handover", work.handover)]
+        points += [(f"bins[{i}].at", b.at) for i, b in enumerate(work.bins)]
+        for key, point in points:
+            if quadrant_of_y(cfg, point.y_m) != quadrant:
+                problems.append(
+                    f"{source}: task.{quadrant}.{key}.y_m: must lie in the {quadrant} quadrant "
+                    f"(split at area.centre_y_m = {cfg.area.centre_y_m:g}), got {point.y_m:g}"
+                )
     return problems
 
 

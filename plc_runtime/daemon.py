@@ -29,6 +29,7 @@ from plc_runtime.io.devices import DeviceSet
 from plc_runtime.io.scenario import ScenarioConfig
 from plc_runtime.journal import JournalWriter
 from plc_runtime.logic.program import CellProgram
+from plc_runtime.robot.mirror import RobotMirror
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.rtde.server import LoopThread, RtdeServer
 from plc_runtime.scan import ScanExecutor, ScanStats
@@ -67,6 +68,7 @@ class Daemon:
         self.controller = ControllerState()
         self.devices = DeviceSet(cfg, scenario.persons if scenario else ())
         self.program = CellProgram(cfg)
+        self.mirror = RobotMirror(cfg)  # forward kinematics of the robot client's joints
         self.journal: JournalWriter | None = None
         self.cycle: CellCycle | None = None
         self.executor: ScanExecutor | None = None
@@ -112,14 +114,14 @@ class Daemon:
         cfg = self.cfg
         sys.setswitchinterval(cfg.scan.switch_interval_s)
         self.journal = JournalWriter(self.journal_path, threaded=True)
-        self.cycle = CellCycle(self.program, self.devices, self.controller, self.journal)
+        self.cycle = CellCycle(self.program, self.devices, self.controller, self.journal, geometry=self.mirror.geometry)
         clock = MonotonicClock(spin_ns=round(cfg.scan.spin_s * 1e9))
         self.executor = self.executor_class(clock, self.cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity)
         self.executor.run(max_scans=1)  # the first image exists before anyone can connect
 
         loop_thread = LoopThread("rtde")
         loop_thread.start()
-        self.server = RtdeServer(cfg.rtde, self.controller, self._latest, paced_by_scan=True)
+        self.server = RtdeServer(cfg.rtde, self.controller, self._latest, robot_mirror=self.mirror.sample, paced_by_scan=True)
         self.cycle.on_publish = self.server.notify_scan
         status_task: asyncio.Future[None] | None = None
         try:

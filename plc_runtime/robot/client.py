@@ -1,0 +1,124 @@
+"""The robot client over RTDE: connect like any external application, then one step per data package.
+
+Sets up an output recipe (the safety and speed outputs of ``step.OUTPUT_NAMES``) at the
+controller's base rate and one input recipe (q, qd, V, the seed's V, heartbeat, target
+quadrant, status), writes the arm's state once before streaming starts (the daemon sees the
+arm at once) and then answers every data package with ``RobotStep.step``.
+
+Watchdog: no fresh data package within ``RobotStep.watchdog_s`` (or the connection closing)
+means the link is lost: the arm stops (category 1) and holds, a line containing ``link lost``
+is printed, and ``run`` reports it (``plc-runtime robot`` exits 3); with ``reconnect`` it
+keeps the arm held and retries every ``retry_s`` until the controller answers again.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from dataclasses import dataclass
+from typing import TextIO
+
+from plc_runtime.robot.step import INPUT_NAMES, OUTPUT_NAMES, RobotStep
+from plc_runtime.rtde.client import RtdeClient, RtdeError
+
+
+@dataclass
+class ClientOptions:
+    host: str = "127.0.0.1"
+    port: int = 30004
+    reconnect: bool = False
+    retry_s: float = 0.5
+    status_interval_s: float = 1.0
+    duration_s: float | None = None  # None = until stopped
+
+
+class RobotClient:
+    """``RobotStep`` on a socket: the RTDE session, the watchdog, the status line."""
+
+    def __init__(self, robot: RobotStep, options: ClientOptions, out: TextIO):
+        self.robot = robot
+        self.options = options
+        self.out = out
+        self.rtde = RtdeClient(options.host, options.port, timeout_s=2.0)
+        self.recipe_id = 0
+        self.link_losses = 0
+        self._stop = False
+        self._last_status = 0.0
+
+    def stop(self) -> None:
+        """End the loop after the current step (safe from a signal handler)."""
+        self._stop = True
+
+    def _say(self, line: str) -> None:
+        self.out.write(line + "\n")
+        self.out.flush()
+
+    async def _setup(self) -> None:
+        rtde = self.rtde
+        await rtde.connect()
+        await rtde.negotiate()
+        await rtde.setup_outputs(OUTPUT_NAMES, self.robot.cfg.rtde.base_rate_hz)
+        self.recipe_id = await rtde.setup_inputs(INPUT_NAMES)
+        await rtde.send(self.recipe_id, self.robot.inputs())
+        await rtde.start()
+
+    async def _reconnect(self) -> None:
+        """Hold the arm and retry until the controller answers again."""
+        while not self._stop:
+            started = time.monotonic()
+            try:
+                await self.rtde.reconnect()
+                self._say(f"link restored to {self.options.host}:{self.options.port}")
+                return
+            except RtdeError:
+                pass
+            await asyncio.sleep(max(0.0, self.options.retry_s - (time.monotonic() - started)))
+            self.robot.hold_without_link(time.monotonic() - started)
+
+    def _status(self) -> None:
+        now = time.monotonic()
+        if now - self._last_status >= self.options.status_interval_s:
+            self._last_status = now
+            self._say(self.robot.status_line())
+
+    async def run(self) -> bool:
+        """Connect, run until stopped or the duration ends; True if it ended because the link was lost."""
+        robot, options = self.robot, self.options
+        try:
+            await self._setup()
+        except RtdeError as exc:
+            self._say(f"link lost: cannot set up RTDE with {options.host}:{options.port}: {exc}")
+            await self._drop()
+            return True
+        self._say(
+            f"connected to {options.host}:{options.port}, {robot.cfg.robot.model}, "
+            f"watchdog {robot.watchdog_s * 1e3:.0f} ms"
+        )
+        end = None if options.duration_s is None else time.monotonic() + options.duration_s
+        try:
+            while not self._stop and (end is None or time.monotonic() < end):
+                try:
+                    values = await self.rtde.receive(timeout_s=robot.watchdog_s)
+                    await self.rtde.send(self.recipe_id, robot.step(values))
+                except RtdeError as exc:
+                    self.link_losses += 1
+                    robot.hold_without_link(robot.cfg.robot.stopping_time_s + robot.watchdog_s)
+                    state = "arm stopped (category 1) and held"
+                    if not options.reconnect:
+                        self._say(f"link lost: {exc}; {state}")
+                        await self._drop()
+                        return True
+                    self._say(f"link lost: {exc}; {state}, reconnecting every {options.retry_s:g} s")
+                    await self._reconnect()
+                    continue
+                self._status()
+        finally:
+            await self.rtde.close()
+            for line in robot.summary_lines():
+                self._say(line)
+        return False
+
+    async def _drop(self) -> None:
+        """Close without the orderly pause: a controller that stopped answering would make it wait."""
+        self.rtde.timeout_s = 0.05
+        await self.rtde.close()
