@@ -33,6 +33,16 @@ robot:
   reaction_time_s: 0.05
   stopping_time_s: 0.35
   working_quadrant: left
+  # the robot client's arm (docs/robot.md)
+  tcp_offset_m: [0.0, 0.0, 0.15]           # gripper TCP, as set_tcp; within tool_length_m
+  payload_kg: 1.0
+  home_q_rad: [3.14159265, -1.57079633, 1.57079633, -1.57079633, -1.57079633, 0.0]   # tool down over the left quadrant
+  joint_speed_limits_rad_s: [3.14159265, 3.14159265, 3.14159265, 3.14159265, 3.14159265, 3.14159265]
+  joint_acceleration_limits_rad_s2: [15.0, 15.0, 15.0, 15.0, 15.0, 15.0]
+  category_1_deceleration_mps2: 6.0         # path 1 m/s -> 0 in 0.17 s, then brakes
+  category_2_deceleration_mps2: 5.0         # path 1 m/s -> 0 in 0.2 s, joints still within ~0.1 s more; also every slow-down
+  speed_up_acceleration_mps2: 2.0
+  client_watchdog_s: 0.0                    # 0 = max(3 RTDE periods, 0.1 s)
 
 speeds:
   full_tcp_mps: 1.0
@@ -70,3 +80,45 @@ safety:
 
 journal:
   path: out/journal.jsonl
+
+control:
+  task_space: position_and_axis      # tool axis down; rotation about it is the null space
+  kp_per_s2: [2500.0, 2500.0, 2500.0, 2500.0, 2500.0, 2500.0]   # 50 rad/s joint loop
+  kd_per_s: [100.0, 100.0, 100.0, 100.0, 100.0, 100.0]         # critically damped
+  path_gain_per_s: 20.0
+  damping_max: 0.05
+  manipulability_threshold: 0.01
+  null_space_gain: 1.0
+  null_space_objective: energy       # the seed's: gravity torques ~ motor currents
+
+# The seed's sorting task (stent gun parts), cell frame; the robot base is at z 0.8 m.
+task:
+  units: 0                           # keep cycling
+  parts:
+    - {name: gear, count: 2}
+    - {name: pawl, count: 1}
+    - {name: spring, count: 1}
+    - {name: cover, count: 2}
+  left:
+    pick: {x_m: 0.50, y_m: 0.20, z_m: 0.82}
+    handover: {x_m: 0.68, y_m: 0.16, z_m: 0.86}
+    bins:
+      - {part: gear, at: {x_m: 0.36, y_m: 0.34, z_m: 0.82}}
+      - {part: pawl, at: {x_m: 0.50, y_m: 0.38, z_m: 0.82}}
+      - {part: spring, at: {x_m: 0.64, y_m: 0.32, z_m: 0.82}}
+      - {part: cover, at: {x_m: 0.34, y_m: 0.16, z_m: 0.82}}
+  right:
+    pick: {x_m: 0.50, y_m: -0.20, z_m: 0.82}
+    handover: {x_m: 0.68, y_m: -0.16, z_m: 0.86}
+    bins:
+      - {part: gear, at: {x_m: 0.36, y_m: -0.34, z_m: 0.82}}
+      - {part: pawl, at: {x_m: 0.50, y_m: -0.38, z_m: 0.82}}
+      - {part: spring, at: {x_m: 0.64, y_m: -0.32, z_m: 0.82}}
+      - {part: cover, at: {x_m: 0.34, y_m: -0.16, z_m: 0.82}}
+  nominal_speed_mps: 1.0
+  approach_speed_mps: 0.25
+  acceleration_mps2: 2.5
+  approach_height_m: 0.08
+  grasp_dwell_s: 0.4
+  release_dwell_s: 0.3
+  avoid_occupied_quadrants: true

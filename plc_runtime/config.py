@@ -121,10 +121,10 @@ class RobotConfig:
         default=(15.0,) * 6, metadata=rule(doc="Joint acceleration limits")
     )
     category_1_deceleration_mps2: float = field(
-        default=5.0, metadata=rule(gt=0, doc="TCP deceleration of a category 1 stop (then brakes)")
+        default=6.0, metadata=rule(gt=0, doc="TCP deceleration of a category 1 stop (then brakes)")
     )
     category_2_deceleration_mps2: float = field(
-        default=4.0, metadata=rule(gt=0, doc="TCP deceleration of a category 2 stop and of any slow-down")
+        default=5.0, metadata=rule(gt=0, doc="TCP deceleration of a category 2 stop and of any slow-down")
     )
     speed_up_acceleration_mps2: float = field(
         default=2.0, metadata=rule(gt=0, doc="TCP acceleration when the applied fraction rises")
@@ -146,10 +146,10 @@ class ControlConfig:
         metadata=rule(doc="pose = 6-D task; position_and_axis = 5-D, rotation about the tool axis left to the null space"),
     )
     kp_per_s2: tuple[float, float, float, float, float, float] = field(
-        default=(900.0,) * 6, metadata=rule(doc="PD position gains K_p per joint")
+        default=(2500.0,) * 6, metadata=rule(doc="PD position gains K_p per joint")
     )
     kd_per_s: tuple[float, float, float, float, float, float] = field(
-        default=(60.0,) * 6, metadata=rule(doc="PD velocity gains K_d per joint (2 sqrt(K_p) = critically damped)")
+        default=(100.0,) * 6, metadata=rule(doc="PD velocity gains K_d per joint (2 sqrt(K_p) = critically damped)")
     )
     path_gain_per_s: float = field(
         default=20.0, metadata=rule(ge=0, doc="Feedback of the Cartesian path error into eq. 5 (closed-loop IK)")

@@ -172,7 +172,7 @@ class SortingTask:
         length = operation.motion.duration_s if operation.motion is not None else operation.dwell_s
         if self._t_s < length:
             return
-        self._t_s = 0.0
+        self._t_s -= length  # the rest of the step belongs to the next operation
         self._operations.pop(0)
         if operation.motion is not None:
             self.position_m = operation.motion.end_m

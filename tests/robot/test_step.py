@@ -1,0 +1,161 @@
+"""The robot client's step: the stop rule, the register layout, start-up, bad values, config errors."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from plc_runtime.cli import main
+from plc_runtime.config import load_cell
+from plc_runtime.robot.step import INPUT_NAMES, OUTPUT_NAMES, RobotStep, stop_category
+from plc_runtime.rtde import registers as reg
+from plc_runtime.rtde import variables
+from plc_runtime.schema import ConfigError
+from tests.conftest import CONFIGS
+
+CELL = load_cell(CONFIGS / "cell.yaml")
+
+
+def package(t_s: float, **changes: Any) -> dict[str, Any]:
+    values: dict[str, Any] = {
+        "timestamp": 42.0 + t_s,
+        "speed_scaling": 1.0,
+        "target_speed_fraction": 1.0,
+        "safety_mode": 1,
+        reg.OUT_STOP: False,
+        reg.OUT_STOP_CATEGORY: -1,
+        reg.OUT_ZONE_LEFT: 0,
+        reg.OUT_ZONE_RIGHT: 0,
+    }
+    values.update(changes)
+    return values
+
+
+@pytest.mark.parametrize(
+    ("changes", "expected"),
+    [
+        ({}, -1),
+        ({"safety_mode": 2, "speed_scaling": 0.5}, -1),  # REDUCED still runs
+        ({"safety_mode": 5, reg.OUT_STOP: True, reg.OUT_STOP_CATEGORY: 2}, 2),
+        ({"safety_mode": 3, reg.OUT_STOP: True, reg.OUT_STOP_CATEGORY: 1}, 1),
+        ({"safety_mode": 7}, 1),  # e-stop without a category: the harder stop
+        ({reg.OUT_STOP: True, reg.OUT_STOP_CATEGORY: 2}, 2),  # the stop bit alone
+        ({"speed_scaling": 0.0, reg.OUT_STOP_CATEGORY: 2}, 2),  # speed_scaling 0 alone
+        ({"speed_scaling": float("nan")}, 1),
+        ({"safety_mode": 9, reg.OUT_STOP_CATEGORY: 7}, 1),
+    ],
+)
+def test_what_counts_as_a_stop_and_its_category(changes: dict[str, Any], expected: int) -> None:
+    assert stop_category(package(0.0, **changes)) == expected
+
+
+def test_recipes_name_real_variables_of_the_right_direction() -> None:
+    for name in OUTPUT_NAMES:
+        assert variables.output_type(name) is not None, name
+    for name in INPUT_NAMES:
+        assert variables.input_type(name) is not None, name
+    assert INPUT_NAMES[:12] == (*reg.IN_Q, *reg.IN_QD)
+
+
+def test_the_arm_moves_within_two_seconds_and_the_registers_carry_its_state() -> None:
+    robot = RobotStep(CELL)
+    first = robot.inputs()
+    assert first[:6] == CELL.robot.home_q_rad and first[-1] & reg.ROBOT_STATUS_STANDSTILL
+    values: tuple[Any, ...] = first
+    moving_at = None
+    for k in range(1, 251):
+        values = robot.step(package(k * 0.008))
+        if moving_at is None and robot.tcp_speed_mps > 0.05:
+            moving_at = k * 0.008
+    assert moving_at is not None and moving_at < 2.0
+    assert values[INPUT_NAMES.index(reg.IN_HEARTBEAT)] == 250
+    assert np.allclose(values[:6], robot.arm.q) and np.allclose(values[6:12], robot.arm.qd)
+    assert values[INPUT_NAMES.index(reg.IN_LYAPUNOV_V)] == robot.report.lyapunov_v  # type: ignore[union-attr]
+    assert values[INPUT_NAMES.index(reg.IN_TARGET_QUADRANT)] in (0, 1)
+
+
+def test_a_stop_brings_the_arm_to_standstill_and_holds_it() -> None:
+    robot = RobotStep(CELL)
+    k = 1
+    while robot.tcp_speed_mps < 0.6:  # stop in the middle of a fast transfer
+        robot.step(package(k * 0.008))
+        k += 1
+    stop = {"safety_mode": 5, reg.OUT_STOP: True, reg.OUT_STOP_CATEGORY: 2, "speed_scaling": 0.0}
+    standstill_at = None
+    start = k
+    for k in range(start, start + 200):
+        values = robot.step(package(k * 0.008, **stop))
+        if standstill_at is None and values[-1] & reg.ROBOT_STATUS_STANDSTILL:
+            standstill_at = (k - start + 1) * 0.008
+        if standstill_at is not None:
+            assert values[-1] & reg.ROBOT_STATUS_STANDSTILL
+    assert standstill_at is not None and standstill_at <= CELL.robot.stopping_time_s
+    held = robot.arm.q.copy()
+    for k in range(start + 200, start + 250):
+        robot.step(package(k * 0.008, **stop))
+    assert np.allclose(robot.arm.q, held, atol=1e-6)
+
+
+def test_category_1_engages_the_brakes_at_standstill_and_category_2_holds_by_control() -> None:
+    for category, braked in ((1, True), (2, False)):
+        robot = RobotStep(CELL)
+        for k in range(1, 150):
+            robot.step(package(k * 0.008))
+        for k in range(150, 300):
+            robot.step(package(k * 0.008, safety_mode=3, **{reg.OUT_STOP: True, reg.OUT_STOP_CATEGORY: category}))
+        assert robot.arm.braked is braked
+
+
+def test_bad_values_in_a_package_stop_the_arm_instead_of_crashing() -> None:
+    robot = RobotStep(CELL)
+    for k in range(1, 150):
+        robot.step(package(k * 0.008))
+    for k in range(150, 300):
+        values = robot.step(package(k * 0.008, speed_scaling=float("nan"), timestamp=float("nan")))
+        assert all(np.isfinite(values[:14]))
+    assert robot.report is not None and robot.report.standstill and robot.commanded == 0.0
+
+
+def test_reduced_speed_is_the_product_of_scaling_and_slider() -> None:
+    robot = RobotStep(CELL)
+    for k in range(1, 300):
+        robot.step(package(k * 0.008, speed_scaling=0.5, target_speed_fraction=0.6))
+    assert robot.commanded == pytest.approx(0.3) and robot.arm.applied_fraction == pytest.approx(0.3)
+
+
+def test_watchdog_defaults_to_three_rtde_periods_or_100_ms() -> None:
+    assert RobotStep(CELL).watchdog_s == 0.1
+    slow = dataclasses.replace(CELL, rtde=dataclasses.replace(CELL.rtde, base_rate_hz=10.0))
+    assert RobotStep(slow, check_reach=False).watchdog_s == pytest.approx(0.3)
+    set_cfg = dataclasses.replace(CELL, robot=dataclasses.replace(CELL.robot, client_watchdog_s=0.25))
+    assert RobotStep(set_cfg).watchdog_s == 0.25
+
+
+def test_an_unreachable_task_point_is_a_config_error_naming_the_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(ConfigError) as error:
+        RobotStep(load_cell(CONFIGS / "cell.yaml", ["task.left.pick.x_m=1.4"]))
+    assert "task.left.pick: not reachable by the ur5" in str(error.value)
+    assert main(["robot", str(CONFIGS / "cell.yaml"), "--set", "task.right.handover.x_m=2.0", "--port", "9"]) == 2
+    assert "task.right.handover: not reachable" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("robot.category_2_deceleration_mps2=2.0", "robot.category_2_deceleration_mps2: must stop from speeds.full_tcp_mps"),
+        ("robot.tcp_offset_m=[0, 0, 0.3]", "robot.tcp_offset_m: must lie within robot.tool_length_m"),
+        ("task.left.pick.y_m=-0.1", "task.left.pick.y_m: must lie in the left quadrant"),
+        ("task.parts[1].name=gear", "task.parts[1].name: must be unique"),
+        ("task.right.bins[0].part=sprocket", "task.right.bins: no bin for part 'gear'"),
+        ("control.kp_per_s2=[900, 900, 0, 900, 900, 900]", "control.kp_per_s2[2]: must be > 0"),
+        ("robot.home_q_rad=[0, 0, 0]", "robot.home_q_rad: must be a list of 6 items"),
+    ],
+)
+def test_robot_config_errors_name_the_key_and_the_rule(override: str, message: str) -> None:
+    with pytest.raises(ConfigError) as error:
+        load_cell(CONFIGS / "cell.yaml", [override])
+    assert message in str(error.value)
