@@ -64,13 +64,18 @@ def test_damped_inverse_stays_bounded_near_the_elbow_and_wrist_singularities() -
 
 @settings(max_examples=200, deadline=None)
 @given(angles, unit, st.sampled_from([1e-3, 1e-2, 0.05, 0.2]))
-def test_null_space_term_disturbs_the_task_by_at_most_the_damping_bound(q: np.ndarray, z: np.ndarray, lam: float) -> None:
+def test_null_space_term_disturbs_the_task_by_at_most_the_damping_bound(
+    q: np.ndarray, z: np.ndarray, lam: float
+) -> None:
     jacobian = task_jacobian(q)
     with_null = resolved_rate(jacobian, np.zeros(6), z, 1.0, lam)
     # task velocity caused by the null-space term alone: ||J (I - J+ J) z|| <= lambda / 2 ||z||
     assert np.linalg.norm(jacobian @ with_null) <= lam / 2 * np.linalg.norm(z) + 1e-9
     five = np.vstack((jacobian[:3], jacobian[3:5]))
-    assert np.linalg.norm(five @ resolved_rate(five, np.zeros(5), z, 1.0, lam)) <= lam / 2 * np.linalg.norm(z) + 1e-9
+    assert (
+        np.linalg.norm(five @ resolved_rate(five, np.zeros(5), z, 1.0, lam))
+        <= lam / 2 * np.linalg.norm(z) + 1e-9
+    )
 
 
 @settings(max_examples=200, deadline=None)
@@ -122,10 +127,14 @@ def test_objective_gradients_match_finite_differences_of_their_objectives() -> N
     for q in np.random.default_rng(8).uniform(-np.pi, np.pi, (10, 6)):
         analytic = energy_gradient(MODEL.gravity_nm(q), MODEL.gravity_derivative(q), effort)
         assert np.allclose(analytic, _numeric_gradient(energy, q), atol=1e-7)
-        assert np.allclose(joint_limit_gradient(q, MODEL.lower_rad, MODEL.upper_rad), _numeric_gradient(limits, q))
+        assert np.allclose(
+            joint_limit_gradient(q, MODEL.lower_rad, MODEL.upper_rad), _numeric_gradient(limits, q)
+        )
 
 
-def run_fixed_target(kp: float, kd: float, e0: np.ndarray, ed0: np.ndarray, dt: float, steps: int) -> list[tuple[float, float]]:
+def run_fixed_target(
+    kp: float, kd: float, e0: np.ndarray, ed0: np.ndarray, dt: float, steps: int
+) -> list[tuple[float, float]]:
     """The PD joints towards a fixed target (q_d = 0, qd_d = 0) with limits far away: (V, V_seed) per step."""
     kp_v, kd_v = np.full(6, kp), np.full(6, kd)
     big = np.full(6, 1e9)

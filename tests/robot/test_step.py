@@ -106,7 +106,9 @@ def test_category_1_engages_the_brakes_at_standstill_and_category_2_holds_by_con
         for k in range(1, 150):
             robot.step(package(k * 0.008))
         for k in range(150, 300):
-            robot.step(package(k * 0.008, safety_mode=3, **{reg.OUT_STOP: True, reg.OUT_STOP_CATEGORY: category}))
+            robot.step(
+                package(k * 0.008, safety_mode=3, **{reg.OUT_STOP: True, reg.OUT_STOP_CATEGORY: category})
+            )
         assert robot.arm.braked is braked
 
 
@@ -135,18 +137,26 @@ def test_watchdog_defaults_to_three_rtde_periods_or_100_ms() -> None:
     assert RobotStep(set_cfg).watchdog_s == 0.25
 
 
-def test_an_unreachable_task_point_is_a_config_error_naming_the_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_an_unreachable_task_point_is_a_config_error_naming_the_key(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     with pytest.raises(ConfigError) as error:
         RobotStep(load_cell(CONFIGS / "cell.yaml", ["task.left.pick.x_m=1.4"]))
     assert "task.left.pick: not reachable by the ur5" in str(error.value)
-    assert main(["robot", str(CONFIGS / "cell.yaml"), "--set", "task.right.handover.x_m=2.0", "--port", "9"]) == 2
+    assert (
+        main(["robot", str(CONFIGS / "cell.yaml"), "--set", "task.right.handover.x_m=2.0", "--port", "9"])
+        == 2
+    )
     assert "task.right.handover: not reachable" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
     ("override", "message"),
     [
-        ("robot.category_2_deceleration_mps2=2.0", "robot.category_2_deceleration_mps2: must stop from speeds.full_tcp_mps"),
+        (
+            "robot.category_2_deceleration_mps2=2.0",
+            "robot.category_2_deceleration_mps2: must stop from speeds.full_tcp_mps",
+        ),
         ("robot.tcp_offset_m=[0, 0, 0.3]", "robot.tcp_offset_m: must lie within robot.tool_length_m"),
         ("task.left.pick.y_m=-0.1", "task.left.pick.y_m: must lie in the left quadrant"),
         ("task.parts[1].name=gear", "task.parts[1].name: must be unique"),

@@ -34,7 +34,9 @@ def test_trapezoid_reaches_the_end_never_exceeds_the_speed_and_integrates_to_its
     assert abs(travelled - length) <= 1e-3 * length + 1e-9
 
 
-def run(task: SortingTask, rate: float, zones: tuple[int, int] = (0, 0), dt: float = 0.008, limit_s: float = 600.0):
+def run(
+    task: SortingTask, rate: float, zones: tuple[int, int] = (0, 0), dt: float = 0.008, limit_s: float = 600.0
+):
     """Step the task with a perfect arm at path rate ``rate`` until it is done or ``limit_s``."""
     t = 0.0
     log = []
@@ -57,7 +59,9 @@ def test_one_unit_sorts_every_part_then_hands_over() -> None:
 
 
 def test_a_slowed_robot_takes_longer_in_proportion() -> None:
-    cfg = dataclasses.replace(CELL, task=dataclasses.replace(CELL.task, units=1, grasp_dwell_s=0.0, release_dwell_s=0.0))
+    cfg = dataclasses.replace(
+        CELL, task=dataclasses.replace(CELL.task, units=1, grasp_dwell_s=0.0, release_dwell_s=0.0)
+    )
     full, _ = run(SortingTask(cfg, LEFT_HOME, DOWN), 1.0)
     half, _ = run(SortingTask(cfg, LEFT_HOME, DOWN), 0.5)
     assert abs(half / full - 2.0) < 0.01

@@ -32,7 +32,9 @@ def test_model_from_the_urdf_string_equals_the_model_from_dh(name: str) -> None:
     from_dh = ArmModel(arm, TOOL_M, (0.1, -0.2, 0.3), payload_kg=2.0)
     from_urdf = ArmModel(arm, TOOL_M, (0.1, -0.2, 0.3), payload_kg=2.0, source="urdf")
     assert from_urdf.model.nq == 6
-    assert np.allclose(from_urdf.upper_rad, from_dh.upper_rad) and np.allclose(from_urdf.speed_limits_rad_s, np.pi)
+    assert np.allclose(from_urdf.upper_rad, from_dh.upper_rad) and np.allclose(
+        from_urdf.speed_limits_rad_s, np.pi
+    )
     for q in CONFIGS[:40]:
         a, b = from_dh.tcp(q), from_urdf.tcp(q)
         assert np.allclose(a.translation, b.translation, atol=1e-10)
@@ -101,4 +103,11 @@ def test_the_urdf_string_is_self_contained_and_parses_without_files() -> None:
     text = urdf_text(UR5, payload_kg=1.0)
     assert "mesh" not in text and "package://" not in text
     model = build_from_urdf(text, tcp_offset((0, 0, 0), (0, 0, 0)))
-    assert [model.names[i] for i in range(1, 7)] == ["shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3"]
+    assert [model.names[i] for i in range(1, 7)] == [
+        "shoulder_pan",
+        "shoulder_lift",
+        "elbow",
+        "wrist_1",
+        "wrist_2",
+        "wrist_3",
+    ]
