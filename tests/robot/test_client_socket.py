@@ -1,4 +1,4 @@
-"""The robot client over real sockets: a daemon child process, the client as its own process, ur_rtde watching."""
+"""The robot client over real sockets: the daemon and the client as child processes, ur_rtde watching."""
 
 from __future__ import annotations
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -158,7 +160,7 @@ def test_v_never_increases_for_a_fixed_target_under_the_pd_law(
     kp: float, kd: float, e0: np.ndarray, ed0: np.ndarray, dt: float
 ) -> None:
     values = [v for v, _ in run_fixed_target(kp, kd, e0, ed0, dt, 200)]
-    for before, after in zip(values, values[1:], strict=False):
+    for before, after in itertools.pairwise(values):
         assert after <= before * (1 + 1e-12) + 1e-15
 
 
@@ -167,7 +169,7 @@ def test_the_seeds_v_rises_where_the_monitored_v_falls() -> None:
     values = run_fixed_target(2500.0, 100.0, np.full(6, 0.1), np.zeros(6), 0.008, 40)
     energy = [v for v, _ in values]
     seed = [s for _, s in values]
-    assert all(b <= a for a, b in zip(energy, energy[1:], strict=False))
+    assert all(b <= a for a, b in itertools.pairwise(energy))
     rises = [i for i in range(len(seed) - 1) if seed[i + 1] > seed[i] * (1 + 1e-6)]
     assert rises and rises[0] == 0  # from the first step on: K_d e_dot'e_dot grows faster than K_p e'e falls
     assert max(seed) > 5 * seed[0]

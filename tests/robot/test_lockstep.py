@@ -55,7 +55,7 @@ def trace(cycle: LockstepCycle) -> list[TraceRow]:
 
 
 def test_in_the_warning_field_of_its_quadrant_the_tcp_never_exceeds_the_collaborative_speed() -> None:
-    # The person stops 3.5 m out in the left quadrant: inside the warning field (4.0), outside the protective (3.0).
+    # The person stops 3.5 m out in the left quadrant: in the warning field (4.0), not the protective (3.0).
     rows = trace(run(CELL, [person((4.6, 0.22, 1.0, 0.0), (3.5, 0.22, 1.0, 30.0))], 8.0))
     full = CELL.speeds.full_tcp_mps
     allowance_s = (1.0 - CELL.speeds.warning_fraction) * full / CELL.robot.category_2_deceleration_mps2 + 0.1

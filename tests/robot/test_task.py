@@ -51,7 +51,7 @@ def run(
 def test_one_unit_sorts_every_part_then_hands_over() -> None:
     cfg = dataclasses.replace(CELL, task=dataclasses.replace(CELL.task, units=1))
     task = SortingTask(cfg, LEFT_HOME, DOWN)
-    duration, log = run(task, 1.0)
+    _, log = run(task, 1.0)
     assert task.progress.done and task.progress.units_done == 1 and task.progress.parts_sorted == 6
     assert all(point[1] > 0 for _, _, point in log)  # one unit, all in the left quadrant
     pick = cfg.task.left.pick

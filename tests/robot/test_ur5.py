@@ -49,7 +49,7 @@ def test_tcp_jacobian_matches_the_geometric_jacobian_and_finite_differences(name
     tool = dh_reference.translation(*TOOL_M)
     step = 1e-6
     for q in CONFIGS[:40]:
-        placement, jacobian = model.tcp_jacobian(q)
+        _, jacobian = model.tcp_jacobian(q)
         assert np.allclose(jacobian, dh_reference.geometric_jacobian(arm, q, tool), atol=1e-10)
         numeric = np.zeros((6, 6))
         for j in range(6):
