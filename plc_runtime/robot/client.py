@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import asyncio
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TextIO
+from typing import Any, TextIO
 
 from plc_runtime.robot.step import INPUT_NAMES, OUTPUT_NAMES, RobotStep
 from plc_runtime.rtde.client import RtdeClient, RtdeError
@@ -42,6 +43,9 @@ class RobotClient:
         self.rtde = RtdeClient(options.host, options.port, timeout_s=2.0)
         self.recipe_id = 0
         self.link_losses = 0
+        # Called after every step with (package values, received, applied) in CLOCK_MONOTONIC ns:
+        # the reaction-time benchmark's view of when the client applied a new speed.
+        self.observer: Callable[[Mapping[str, Any], int, int], None] | None = None
         self._stop = False
         self._last_status = 0.0
 
@@ -99,7 +103,11 @@ class RobotClient:
             while not self._stop and (end is None or time.monotonic() < end):
                 try:
                     values = await self.rtde.receive(timeout_s=robot.watchdog_s)
-                    await self.rtde.send(self.recipe_id, robot.step(values))
+                    received_ns = time.perf_counter_ns()
+                    inputs = robot.step(values)
+                    if self.observer is not None:
+                        self.observer(values, received_ns, time.perf_counter_ns())
+                    await self.rtde.send(self.recipe_id, inputs)
                 except RtdeError as exc:
                     self.link_losses += 1
                     robot.hold_without_link(robot.cfg.robot.stopping_time_s + robot.watchdog_s)

@@ -128,8 +128,10 @@ def pd_step(
     (1 + dt K_d + dt^2 K_p); the acceleration and then the speed are clamped before q integrates.
     """
     qd_next = (qd + dt_s * (kp * (q_ref - q) + kd * qd_ref)) / (1.0 + dt_s * kd + dt_s * dt_s * kp)
-    acceleration = np.clip((qd_next - qd) / dt_s, -acceleration_limits, acceleration_limits)
-    qd_next = np.clip(qd + dt_s * acceleration, -speed_limits, speed_limits)
+    # Clamped as velocity changes: |qd' - qd| <= a_max dt, then |qd'| <= v_max (np.clip is slower).
+    change = acceleration_limits * dt_s
+    qd_next = np.minimum(np.maximum(qd_next, qd - change), qd + change)
+    qd_next = np.minimum(np.maximum(qd_next, -speed_limits), speed_limits)
     return q + dt_s * qd_next, qd_next
 
 
@@ -207,6 +209,8 @@ def commanded_fraction(speed_scaling: float, target_speed_fraction: float) -> fl
 
 # -- the arm: reference by eq. 5, joints by the PD loop -------------------------------------------
 TaskSpace = Literal["pose", "position_and_axis"]
+_ZERO: FloatArray = np.zeros(6)
+_ZERO.flags.writeable = False  # shared "at rest" vector: never written in place
 
 
 @dataclass(frozen=True, slots=True)
@@ -273,6 +277,8 @@ class ArmController:
         self.qd_ref = np.zeros(6)
         self.applied_fraction = 0.0
         self.braked = False
+        self._task_jacobian = np.zeros((5, 6))
+        self._task_velocity = np.zeros(5)
         self.speed_limits = np.minimum(gains.speed_limits_rad_s, model.speed_limits_rad_s)
 
     def _gradient(self, q: FloatArray) -> FloatArray:
@@ -295,8 +301,13 @@ class ArmController:
             # Only the tool axis is a task: rotation about it is left to the null space.
             axis_error = cross(rotation[:, 2], setpoint.rotation[:, 2])
             plane = rotation[:, :2].T
-            task_jacobian = np.vstack((jacobian[:3], plane @ jacobian[3:]))
-            task_velocity = np.concatenate((linear, plane @ (fraction * gains.path_gain_per_s * axis_error)))
+            task_jacobian = self._task_jacobian
+            task_jacobian[:3] = jacobian[:3]
+            task_jacobian[3:] = plane @ jacobian[3:]
+            task_velocity = self._task_velocity
+            task_velocity[:3] = linear
+            task_velocity[3:] = plane @ axis_error
+            task_velocity[3:] *= fraction * gains.path_gain_per_s
         damping_value = damping(
             manipulability(task_jacobian), gains.manipulability_threshold, gains.damping_max
         )
@@ -319,14 +330,15 @@ class ArmController:
             velocity, limit_scale = scale_to_limits(
                 self._reference_velocity(setpoint, fraction), self.speed_limits
             )
-            q_ref = np.clip(self.q_ref + dt_s * velocity, self.model.lower_rad, self.model.upper_rad)
+            q_ref = self.q_ref + dt_s * velocity
+            q_ref = np.minimum(np.maximum(q_ref, self.model.lower_rad), self.model.upper_rad)
             self.qd_ref = (q_ref - self.q_ref) / dt_s
             self.q_ref = q_ref
         else:
-            self.qd_ref = np.zeros(6)
-        target_fixed = not self.qd_ref.any()
+            self.qd_ref = _ZERO
+        target_fixed = self.qd_ref is _ZERO or not self.qd_ref.any()
         if self.braked:
-            self.qd = np.zeros(6)
+            self.qd = _ZERO
         else:
             self.q, self.qd = pd_step(
                 self.q,
@@ -339,11 +351,11 @@ class ArmController:
                 self.speed_limits,
                 dt_s,
             )
-        standstill = bool(np.all(np.abs(self.qd) <= gains.standstill_rad_s))
+        standstill = float(np.abs(self.qd).max()) <= gains.standstill_rad_s
         if stop_category == 1 and fraction == 0.0 and standstill and not self.braked:
             # Category 1: power is removed at standstill; the brakes hold the arm where it is.
             self.braked = True
-            self.qd = np.zeros(6)
+            self.qd = _ZERO
             self.q_ref = self.q.copy()
         v, v_seed = lyapunov(self.q_ref - self.q, self.qd_ref - self.qd, gains.kp_per_s2, gains.kd_per_s)
         self.monitor.update(v, target_fixed, dt_s)

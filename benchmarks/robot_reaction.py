@@ -1,0 +1,230 @@
+"""Controller part of the reaction time over real sockets in real time (DESIGN 8), split in parts.
+
+Runs the daemon as a child process with two scripted persons (one per quadrant, mirrored)
+stepping in and out of the protective fields at known times, and the robot client
+(``RobotClient`` on the real asyncio RTDE client) in this process. Every OSSD edge (the
+person crossing the field boundary, plus the scanner's response time: the sensor part, not
+counted here) is matched to the scan that published the new speed and to the data package in
+which the client applied it. Both processes stamp CLOCK_MONOTONIC (``time.perf_counter_ns``).
+
+- scan: OSSD edge -> the scan that read it has published (waiting for the scan + execution);
+- transport: publish -> the client holds the decoded data package (RTDE cycle + TCP + decode);
+- client: package -> the control step has applied the new speed.
+
+Target p99 <= 2 scan periods + 1 RTDE period + 1 ms; the seed reports about 8 ms (proposed)
+and 11 ms (traditional), which can only be a controller part.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import io
+import json
+import subprocess
+import sys
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from benchmarks.common import machine, table  # noqa: E402
+from plc_runtime.config import CellConfig, load_cell  # noqa: E402
+from plc_runtime.io.person import PersonConfig, ScriptedPerson, Waypoint  # noqa: E402
+from plc_runtime.io.scenario import ScenarioConfig  # noqa: E402
+
+START_S = 3.0  # the persons start stepping once the client runs
+LEG_M, SPEED_MPS, DWELL_S = 0.2, 1.6, 0.12
+
+
+def persons(cfg: CellConfig, edges: int) -> tuple[PersonConfig, ...]:
+    """Two persons, one per quadrant, across the protective boundary and back, ``edges`` times."""
+    boundary = cfg.area.near_x_m + cfg.scanners[0].protective_field.depth_m
+    out, inside = boundary + LEG_M, boundary - LEG_M
+    points = [(out if k % 2 == 0 else inside) for k in range(edges + 1)]
+    return tuple(
+        PersonConfig(
+            f"operator_{side}", tuple(Waypoint(x, y, SPEED_MPS, DWELL_S) for x in points), appear_s=START_S
+        )
+        for side, y in (("left", 0.22), ("right", -0.22))
+    )
+
+
+def edge_times_s(cfg: CellConfig, people: tuple[PersonConfig, ...]) -> list[tuple[float, bool]]:
+    """(OSSD edge time, entering) of the left person: boundary crossings + the scanner response time."""
+    boundary = cfg.area.near_x_m + cfg.scanners[0].protective_field.depth_m
+    person = ScriptedPerson(people[0])
+    edges, t, step = [], START_S, 1e-4
+    position = person.position(t)
+    inside = position is not None and position[0] <= boundary
+    end = person.end_s
+    while t < end:
+        t += step
+        position = person.position(t)
+        now_inside = position is not None and position[0] <= boundary
+        if now_inside != inside:
+            edges.append((t - step / 2 + cfg.scanners[0].response_time_s, now_inside))
+            inside = now_inside
+    return edges
+
+
+def serve(cell: str, host: str, edges: int, out: str) -> None:
+    """The daemon, recording when each change of the safe fraction was published."""
+    from plc_runtime.daemon import Daemon
+
+    cfg = load_cell(cell, [f"rtde.host={host}"])
+    people = persons(cfg, edges)
+    duration = START_S + edges * (2 * LEG_M / SPEED_MPS + DWELL_S) + 2.0
+    scenario = ScenarioConfig(name="reaction", duration_s=duration, persons=people)
+    daemon = Daemon(cfg, scenario, journal_path=str(ROOT / "out" / "bench_reaction.jsonl"), out=io.StringIO())
+    changes: list[tuple[float, int, float]] = []
+    origin = [2**63]
+
+    class Recording:
+        def __init__(self, inner: Any):
+            self.inner = inner
+
+        def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
+            start = time.perf_counter_ns()
+            if t_ns > 0:  # scan 0 runs before the executor's real-time origin is set
+                origin[0] = min(origin[0], start - t_ns)  # release = origin + t: the least late scan shows it
+            before = self.inner.latest.safe_fraction if self.inner.latest is not None else None
+            self.inner.run_scan(scan, t_ns, dt_ns, watchdog_tripped)
+            after = self.inner.latest.safe_fraction
+            if after != before:
+                changes.append((t_ns / 1e9, time.perf_counter_ns(), after))
+
+        def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
+            self.inner.force_safe(scan, t_ns, cause)
+
+    from plc_runtime.scan import ScanExecutor
+
+    class RecordingExecutor(ScanExecutor):
+        def __init__(self, clock: Any, cycle: Any, *args: Any):
+            super().__init__(clock, Recording(cycle), *args)
+
+    daemon.executor_class = RecordingExecutor
+    daemon.run(install_signals=True)
+    Path(out).write_text(json.dumps({"origin_ns": origin[0], "changes": changes}))
+
+
+async def client(cell: str, host: str) -> list[tuple[float, int, int]]:
+    from plc_runtime.robot.client import ClientOptions, RobotClient
+    from plc_runtime.robot.step import RobotStep
+
+    cfg = load_cell(cell)
+    robot = RobotStep(cfg)
+    records: list[tuple[float, int, int]] = []
+    last = [-1.0]
+
+    def observe(values: Mapping[str, Any], received_ns: int, applied_ns: int) -> None:
+        scaling = float(values["speed_scaling"])
+        if scaling != last[0]:
+            last[0] = scaling
+            records.append((scaling, received_ns, applied_ns))
+
+    robot_client = RobotClient(robot, ClientOptions(host=host, status_interval_s=1e9), io.StringIO())
+    robot_client.observer = observe
+    await robot_client.run()
+    return records
+
+
+def measure(
+    cell: str, host: str, edges: int
+) -> tuple[list[float], list[float], list[float], list[float], int]:
+    cfg = load_cell(cell)
+    out = ROOT / "out" / "bench_reaction.json"
+    out.parent.mkdir(exist_ok=True)
+    daemon = subprocess.Popen(
+        [sys.executable, __file__, "--serve", cell, "--host", host, "--edges", str(edges), "--out", str(out)],
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 20
+        records: list[tuple[float, int, int]] = []
+        while time.monotonic() < deadline:
+            records = asyncio.run(client(cell, host))
+            if records:
+                break
+            time.sleep(0.2)  # not serving yet
+        daemon.wait(timeout=60)
+    finally:
+        if daemon.poll() is None:
+            daemon.kill()
+    data = json.loads(out.read_text())
+    print(
+        f"{Path(cell).name}: {len(data['changes'])} published changes, {len(records)} client changes",
+        file=sys.stderr,
+    )
+    origin, changes = data["origin_ns"], data["changes"]
+    fractions = {True: cfg.speeds.danger_fraction, False: cfg.speeds.warning_fraction}
+    scan, transport, client_part, total = [], [], [], []
+    edge_list = edge_times_s(cfg, persons(cfg, edges))
+    for k, (edge_s, entering) in enumerate(edge_list):
+        edge_ns = origin + round(edge_s * 1e9)
+        next_edge_ns = origin + round(edge_list[k + 1][0] * 1e9) if k + 1 < len(edge_list) else 2**63
+        new = fractions[entering]
+        published = next((c for c in changes if c[0] >= edge_s - 2e-4 and c[2] == new), None)  # search step
+        if published is None:
+            continue
+        # the client's package with the new speed, before the next edge (else it missed this one)
+        applied = next((r for r in records if r[0] == new and published[1] <= r[1] < next_edge_ns), None)
+        if applied is None:
+            continue
+        scan.append((published[1] - edge_ns) / 1e6)
+        transport.append((applied[1] - published[1]) / 1e6)
+        client_part.append((applied[2] - applied[1]) / 1e6)
+        total.append((applied[2] - edge_ns) / 1e6)
+    return scan, transport, client_part, total, len(edge_times_s(cfg, persons(cfg, edges)))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--edges", type=int, default=200, help="OSSD edges per config (about 0.37 s each)")
+    parser.add_argument("--host", default="127.0.0.3")
+    parser.add_argument("--serve", help=argparse.SUPPRESS)
+    parser.add_argument("--out", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.serve:
+        serve(args.serve, args.host, args.edges, args.out)
+        return
+    rows = []
+    for name in ("cell.yaml", "cell_ur5e.yaml"):
+        cell = str(ROOT / "configs" / name)
+        cfg = load_cell(cell)
+        scan, transport, client_part, total, expected = measure(cell, args.host, args.edges)
+        target_ms = (2 * cfg.scan.period_s + 1 / cfg.rtde.base_rate_hz + 0.001) * 1e3
+        for part, values in (
+            ("scan", scan),
+            ("transport", transport),
+            ("client", client_part),
+            ("total", total),
+        ):
+            a = np.array(values) if values else np.zeros(1)
+            rows.append(
+                [
+                    f"{name} ({cfg.rtde.base_rate_hz:g} Hz)",
+                    part,
+                    f"{len(values)}/{expected}",
+                    float(np.percentile(a, 50)),
+                    float(np.percentile(a, 99)),
+                    float(a.max()),
+                    f"{target_ms:.0f}" if part == "total" else "",
+                ]
+            )
+    rows.append(["seed paper, proposed", "total", "", 8.0, "", "", ""])
+    rows.append(["seed paper, traditional", "total", "", 11.0, "", "", ""])
+    print(f"machine: {machine()}")
+    print("controller part of the reaction time: OSSD edge -> the robot client applied the new speed (ms)")
+    print(table(["config", "part", "edges", "p50 ms", "p99 ms", "max ms", "target p99 ms"], rows))
+
+
+if __name__ == "__main__":
+    main()
