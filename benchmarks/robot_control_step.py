@@ -24,23 +24,15 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.common import machine, table  # noqa: E402
 from plc_runtime.config import load_cell  # noqa: E402
 from plc_runtime.robot import control  # noqa: E402
-from plc_runtime.robot.step import RobotStep  # noqa: E402
-from plc_runtime.rtde import registers as reg  # noqa: E402
+from plc_runtime.robot.step import RobotStep, clear_cell_package  # noqa: E402
 
 PERIOD_S = 0.008
 
 
 def package(k: int) -> dict[str, object]:
-    return {
-        "timestamp": 42.0 + k * PERIOD_S,
-        "speed_scaling": 1.0 if (k // 500) % 3 else 0.5,  # full and collaborative speed in turns
-        "target_speed_fraction": 1.0,
-        "safety_mode": 1,
-        reg.OUT_STOP: False,
-        reg.OUT_STOP_CATEGORY: -1,
-        reg.OUT_ZONE_LEFT: 0,
-        reg.OUT_ZONE_RIGHT: 0,
-    }
+    values = clear_cell_package(42.0 + k * PERIOD_S)
+    values["speed_scaling"] = 1.0 if (k // 500) % 3 else 0.5  # full and collaborative speed in turns
+    return values
 
 
 def textbook_rate(

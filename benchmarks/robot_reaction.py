@@ -75,9 +75,14 @@ def edge_times_s(cfg: CellConfig, people: tuple[PersonConfig, ...]) -> list[tupl
 
 def serve(cell: str, host: str, edges: int, out: str) -> None:
     """The daemon, recording when each change of the safe fraction was published."""
+    from plc_runtime import log
     from plc_runtime.daemon import Daemon
 
-    cfg = load_cell(cell, [f"rtde.host={host}"])
+    log.configure("console", level="warning")
+
+    # A watchdog trip latches a stop until a Reset, which would end the measurement on a busy
+    # machine; the watchdog is not what this measures, so it is made very tolerant here.
+    cfg = load_cell(cell, [f"rtde.host={host}", "scan.watchdog_s=1.0", "scan.watchdog_sensitivity=1000000"])
     people = persons(cfg, edges)
     duration = START_S + edges * (2 * LEG_M / SPEED_MPS + DWELL_S) + 2.0
     scenario = ScenarioConfig(name="reaction", duration_s=duration, persons=people)
@@ -113,7 +118,7 @@ def serve(cell: str, host: str, edges: int, out: str) -> None:
     Path(out).write_text(json.dumps({"origin_ns": origin[0], "changes": changes}))
 
 
-async def client(cell: str, host: str) -> list[tuple[float, int, int]]:
+async def client(cell: str, host: str, edges: int) -> list[tuple[float, int, int]]:
     from plc_runtime.robot.client import ClientOptions, RobotClient
     from plc_runtime.robot.step import RobotStep
 
@@ -128,7 +133,10 @@ async def client(cell: str, host: str) -> list[tuple[float, int, int]]:
             last[0] = scaling
             records.append((scaling, received_ns, applied_ns))
 
-    robot_client = RobotClient(robot, ClientOptions(host=host, status_interval_s=1e9), io.StringIO())
+    # A daemon stalled past the client's watchdog on a busy machine must not end the measurement.
+    duration = START_S + edges * (2 * LEG_M / SPEED_MPS + DWELL_S) + 1.0
+    options = ClientOptions(host=host, reconnect=True, status_interval_s=1e9, duration_s=duration)
+    robot_client = RobotClient(robot, options, io.StringIO())
     robot_client.observer = observe
     await robot_client.run()
     return records
@@ -148,11 +156,11 @@ def measure(
         deadline = time.monotonic() + 20
         records: list[tuple[float, int, int]] = []
         while time.monotonic() < deadline:
-            records = asyncio.run(client(cell, host))
+            records = asyncio.run(client(cell, host, edges))
             if records:
                 break
             time.sleep(0.2)  # not serving yet
-        daemon.wait(timeout=60)
+        daemon.wait(timeout=120)
     finally:
         if daemon.poll() is None:
             daemon.kill()
@@ -189,6 +197,9 @@ def main() -> None:
     )
     parser.add_argument("--edges", type=int, default=200, help="OSSD edges per config (about 0.37 s each)")
     parser.add_argument("--host", default="127.0.0.3")
+    parser.add_argument(
+        "--configs", nargs="+", default=["cell.yaml", "cell_ur5e.yaml"], help="cells of configs/"
+    )
     parser.add_argument("--serve", help=argparse.SUPPRESS)
     parser.add_argument("--out", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -196,7 +207,7 @@ def main() -> None:
         serve(args.serve, args.host, args.edges, args.out)
         return
     rows = []
-    for name in ("cell.yaml", "cell_ur5e.yaml"):
+    for name in args.configs:
         cell = str(ROOT / "configs" / name)
         cfg = load_cell(cell)
         scan, transport, client_part, total, expected = measure(cell, args.host, args.edges)

@@ -56,6 +56,20 @@ _RUNNING_MODES = (int(SafetyMode.NORMAL), int(SafetyMode.REDUCED))
 _INT32_MAX = 2**31 - 1
 
 
+def clear_cell_package(timestamp_s: float) -> dict[str, Any]:
+    """The values of ``OUTPUT_NAMES`` a clear cell at full speed sends (a dry run, tests, benchmarks)."""
+    return {
+        "timestamp": timestamp_s,
+        "speed_scaling": 1.0,
+        "target_speed_fraction": 1.0,
+        "safety_mode": int(SafetyMode.NORMAL),
+        reg.OUT_STOP: False,
+        reg.OUT_STOP_CATEGORY: -1,
+        reg.OUT_ZONE_LEFT: 0,
+        reg.OUT_ZONE_RIGHT: 0,
+    }
+
+
 def arm_model(cfg: CellConfig) -> ArmModel:
     """The pin model of the cell's arm with its TCP and payload (client and daemon build the same)."""
     robot = cfg.robot

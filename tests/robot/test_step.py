@@ -11,7 +11,7 @@ import pytest
 
 from plc_runtime.cli import main
 from plc_runtime.config import load_cell
-from plc_runtime.robot.step import INPUT_NAMES, OUTPUT_NAMES, RobotStep, stop_category
+from plc_runtime.robot.step import INPUT_NAMES, OUTPUT_NAMES, RobotStep, clear_cell_package, stop_category
 from plc_runtime.rtde import registers as reg
 from plc_runtime.rtde import variables
 from plc_runtime.schema import ConfigError
@@ -21,16 +21,7 @@ CELL = load_cell(CONFIGS / "cell.yaml")
 
 
 def package(t_s: float, **changes: Any) -> dict[str, Any]:
-    values: dict[str, Any] = {
-        "timestamp": 42.0 + t_s,
-        "speed_scaling": 1.0,
-        "target_speed_fraction": 1.0,
-        "safety_mode": 1,
-        reg.OUT_STOP: False,
-        reg.OUT_STOP_CATEGORY: -1,
-        reg.OUT_ZONE_LEFT: 0,
-        reg.OUT_ZONE_RIGHT: 0,
-    }
+    values = clear_cell_package(42.0 + t_s)
     values.update(changes)
     return values
 
@@ -169,3 +160,29 @@ def test_robot_config_errors_name_the_key_and_the_rule(override: str, message: s
     with pytest.raises(ConfigError) as error:
         load_cell(CONFIGS / "cell.yaml", [override])
     assert message in str(error.value)
+
+
+def test_pose_task_space_keeps_the_whole_tool_orientation() -> None:
+    import pinocchio as pin
+
+    for task_space, bound in (("pose", 0.01), ("position_and_axis", None)):
+        cfg = load_cell(CONFIGS / "cell.yaml", [f"control.task_space={task_space}"])
+        robot = RobotStep(cfg)
+        start = robot.model.tcp(robot.arm.q).rotation
+        worst = 0.0
+        for k in range(1, 500):
+            robot.step(package(k * 0.008))
+            rotation = robot.model.tcp(robot.arm.q).rotation
+            worst = max(worst, float(np.linalg.norm(pin.log3(rotation @ start.T))))
+            axis_angle = float(np.arccos(np.clip(rotation[:, 2] @ start[:, 2], -1.0, 1.0)))
+            assert axis_angle < 0.02  # the tool keeps pointing down in both
+        assert robot.task.progress.parts_sorted >= 1
+        if bound is not None:
+            assert worst < bound
+
+
+def test_without_a_daemon_the_client_reports_link_lost_and_exits_3(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["robot", str(CONFIGS / "cell.yaml"), "--host", "127.0.0.1", "--port", "9"]) == 3
+    assert "link lost: cannot set up RTDE with 127.0.0.1:9" in capsys.readouterr().out
