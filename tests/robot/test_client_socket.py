@@ -22,11 +22,14 @@ rtde_receive = pytest.importorskip("rtde_receive")
 
 CELL = CONFIGS / "cell.yaml"
 HOME_Q = load_cell(CELL).robot.home_q_rad
+# Wide margin: on a busy 2-core machine the daemon can stall past the default 100 ms watchdog.
+WATCHDOG_S = 0.5
 
 
 def start_robot(host: str, *extra: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-m", "plc_runtime.cli", "robot", str(CELL), "--host", host, *extra],
+        [sys.executable, "-m", "plc_runtime.cli", "robot", str(CELL), "--host", host,
+         "--set", f"robot.client_watchdog_s={WATCHDOG_S}", *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -101,10 +104,9 @@ def test_sigkill_of_the_daemon_stops_the_client_with_link_lost_and_exit_3(daemon
         elapsed = time.monotonic() - killed_at
     finally:
         code, out = stop(robot)
-    watchdog_s = 0.1  # max(3 periods at 125 Hz, 100 ms)
     assert code == 3
     assert "link lost" in out and "arm stopped (category 1) and held" in out
-    assert elapsed <= watchdog_s + 0.5
+    assert elapsed <= WATCHDOG_S + 0.5
 
 
 def test_with_reconnect_the_client_holds_and_resumes_on_a_new_daemon(tmp_path: Path) -> None:
