@@ -24,6 +24,9 @@ CELL = CONFIGS / "cell.yaml"
 HOME_Q = load_cell(CELL).robot.home_q_rad
 # Wide margin: on a busy 2-core machine the daemon can stall past the default 100 ms watchdog.
 WATCHDOG_S = 0.5
+# ...and its scan can overrun often enough to trip the scan watchdog, which latches a stop until a
+# Reset; these tests are about the client, so the daemons get a tolerant scan watchdog.
+TOLERANT = ("--set", "scan.watchdog_s=1.0", "--set", "scan.watchdog_sensitivity=100000")
 
 
 def start_robot(host: str, *extra: str) -> subprocess.Popen[str]:
@@ -63,7 +66,7 @@ def stop(proc: subprocess.Popen[str]) -> tuple[int, str]:
 
 
 def test_the_arm_moves_within_two_seconds_and_every_package_is_one_consistent_arm(daemon_factory) -> None:  # type: ignore[no-untyped-def]
-    daemon = daemon_factory(str(CELL))
+    daemon = daemon_factory(str(CELL), *TOLERANT)
     robot = start_robot(daemon.host)
     try:
         assert robot.stdout is not None
@@ -94,7 +97,7 @@ def test_the_arm_moves_within_two_seconds_and_every_package_is_one_consistent_ar
 
 
 def test_sigkill_of_the_daemon_stops_the_client_with_link_lost_and_exit_3(daemon_factory) -> None:  # type: ignore[no-untyped-def]
-    daemon = daemon_factory(str(CELL))
+    daemon = daemon_factory(str(CELL), *TOLERANT)
     robot = start_robot(daemon.host)
     try:
         wait_until_moving(daemon.host, 8.0)
@@ -111,7 +114,7 @@ def test_sigkill_of_the_daemon_stops_the_client_with_link_lost_and_exit_3(daemon
 
 def test_with_reconnect_the_client_holds_and_resumes_on_a_new_daemon(tmp_path: Path) -> None:
     (tmp_path / "a").mkdir()
-    first = DaemonProcess(tmp_path / "a", str(CELL))
+    first = DaemonProcess(tmp_path / "a", str(CELL), *TOLERANT)
     robot = start_robot(first.host, "--reconnect")
     second: DaemonProcess | None = None
     try:
@@ -120,7 +123,7 @@ def test_with_reconnect_the_client_holds_and_resumes_on_a_new_daemon(tmp_path: P
         first.proc.communicate()
         assert robot.poll() is None  # without a controller it holds the arm and keeps trying
         (tmp_path / "b").mkdir()
-        second = DaemonProcess(tmp_path / "b", str(CELL), host=first.host)
+        second = DaemonProcess(tmp_path / "b", str(CELL), *TOLERANT, host=first.host)
         wait_until_moving(second.host, 10.0)
     finally:
         code, out = stop(robot)
