@@ -12,6 +12,17 @@ from typing import Literal
 import structlog
 
 
+class _CurrentStderr:
+    """Writes to whatever ``sys.stderr`` is at the time of the write, not at configure time
+    (a test harness or a daemoniser may replace it, and the replaced stream may be closed)."""
+
+    def write(self, text: str) -> int:
+        return sys.stderr.write(text)
+
+    def flush(self) -> None:
+        sys.stderr.flush()
+
+
 def configure(style: Literal["json", "console"] = "console", level: str = "info", stream: object = None) -> None:
     """Route structlog to ``stream`` (stderr by default) in the given style."""
     renderer: structlog.types.Processor
@@ -26,7 +37,7 @@ def configure(style: Literal["json", "console"] = "console", level: str = "info"
             renderer,
         ],
         wrapper_class=structlog.make_filtering_bound_logger(logging.getLevelName(level.upper())),
-        logger_factory=structlog.PrintLoggerFactory(file=stream or sys.stderr),  # type: ignore[arg-type]
+        logger_factory=structlog.PrintLoggerFactory(file=stream or _CurrentStderr()),  # type: ignore[arg-type]
         cache_logger_on_first_use=False,
     )
 

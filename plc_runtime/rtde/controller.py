@@ -22,7 +22,7 @@ from plc_runtime.rtde import variables
 
 UPTIME_ORIGIN_S = 42.0  # above 40 s so URCL's boot check passes at once (rtde.md P15)
 HOME_Q = (0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0)
-HOME_TCP_POSE = (0.1092, -0.4869, 0.4319, 0.0, 3.1416, 0.0)  # UR5 tool0 at HOME_Q, UR base frame
+HOME_TCP_POSE = (-0.4869, -0.1091, 0.4319, -2.2214, -2.2214, 0.0)  # UR5 tool0 at HOME_Q, UR base frame
 HOME_ELBOW = (0.0, 0.0, 0.5142)  # UR5 elbow joint at HOME_Q: d1 + |a2| straight above the base
 
 # Plausible constants for quantities the runtime does not model: a UR5 standing at HOME_Q,

@@ -14,7 +14,8 @@ rtde_receive = pytest.importorskip("rtde_receive")
 rtde_io = pytest.importorskip("rtde_io")
 
 from plc_runtime.rtde.client import RtdeClient  # noqa: E402
-from plc_runtime.rtde.controller import CONSTANTS, HOME_Q  # noqa: E402
+from plc_runtime.config import load_cell  # noqa: E402
+from plc_runtime.rtde.controller import CONSTANTS  # noqa: E402
 from tests.conftest import CONFIGS, poll  # noqa: E402
 
 NORMAL = 1
@@ -70,7 +71,8 @@ def test_ur_rtde_default_recipe_decodes_for_each_controller_version(
         assert receive.getRobotMode() == 7 and receive.getSafetyMode() == NORMAL
         assert receive.getSafetyStatusBits() == 1 and receive.getRobotStatus() == 1
         assert receive.getSpeedScaling() == 1.0 and receive.getTargetSpeedFraction() == 1.0
-        assert receive.getActualQ() == pytest.approx(HOME_Q)
+        # no robot client yet: the daemon reports the arm at the cell's home pose
+        assert receive.getActualQ() == pytest.approx(load_cell(CONFIGS / cell).robot.home_q_rad)
         assert receive.getJointTemperatures() == list(CONSTANTS["joint_temperatures"])
         assert receive.getActualMainVoltage() == 48.0
         assert receive.getPayload() == 1.0 and receive.getPayloadCog() == [0.0, 0.0, 0.05]
