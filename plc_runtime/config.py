@@ -13,11 +13,13 @@ y < centre.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+from plc_runtime import geometry
 from plc_runtime.schema import ConfigError, apply_overrides, build, read_yaml, rule
 
 Quadrant = Literal["left", "right"]
@@ -125,15 +127,66 @@ class FieldConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class PolygonConfig:
+    points_m: tuple[tuple[float, float], ...] = field(
+        metadata=rule(doc="Corners [x, y] in order (3 or more, not self-intersecting)")
+    )
+    frame: Literal["cell", "scanner"] = field(
+        default="cell", metadata=rule(doc="cell: corners in the cell frame; scanner: relative to the scanner's mount")
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class FieldSetConfig:
+    """One switchable field set: up to three protective fields (one OSSD pair each), up to two warning fields."""
+
+    protective_fields: tuple[PolygonConfig, ...] = field(
+        metadata=rule(doc="1 to 3 protective fields; field i drives OSSD pair i")
+    )
+    warning_fields: tuple[PolygonConfig, ...] = field(
+        default=(), metadata=rule(doc="0 to 2 warning fields; field j drives warning output j")
+    )
+    name: str = field(default="", metadata=rule(doc="A name for reports; switch input value = the set's index"))
+
+
+@dataclass(frozen=True, slots=True)
 class ScannerConfig:
+    """A safety laser scanner (PSENscan-like). Fields are the rectangle shorthand (``protective_field`` and
+    ``warning_field`` over the scanner's quadrant) or ``field_sets`` of polygons, not both."""
+
     name: str = field(metadata=rule(doc="Unique name; journal causes and traces use it"))
     quadrant: Quadrant = field(metadata=rule(doc="The quadrant whose zone this scanner's fields decide"))
-    protective_field: FieldConfig
-    warning_field: FieldConfig
+    protective_field: FieldConfig | None = field(
+        default=None, metadata=rule(doc="Shorthand: a rectangle over the quadrant's half of the area (field set 0)")
+    )
+    warning_field: FieldConfig | None = field(
+        default=None, metadata=rule(doc="Shorthand: the warning rectangle of field set 0")
+    )
     mount: Pose2D = field(default_factory=Pose2D)
     height_m: float = field(default=0.4, metadata=rule(ge=0, le=1.0, doc="Scan plane above the floor (H)"))
     response_time_s: float = field(default=0.062, metadata=rule(gt=0, doc="OSSD response time"))
     resolution_m: float = field(default=0.07, metadata=rule(gt=0, doc="Detection capability d"))
+    field_sets: tuple[FieldSetConfig, ...] = field(
+        default=(), metadata=rule(doc="Switchable field sets of polygons; the PLC selects one by index")
+    )
+    opening_angle_deg: float = field(
+        default=275.0, metadata=rule(gt=0, le=360, doc="Scanned angle, centred on the mount's heading")
+    )
+    range_m: float = field(default=5.5, metadata=rule(gt=0, doc="Protective (safety) field range"))
+    warning_range_m: float = field(default=40.0, metadata=rule(gt=0, doc="Warning field range"))
+    frame_period_s: float = field(default=0.030, metadata=rule(gt=0, le=1.0, doc="One revolution (one frame)"))
+    multiple_evaluation: int = field(
+        default=2, metadata=rule(ge=1, doc="Consecutive frames an object must be seen in before an output goes OFF")
+    )
+    switch_over_delay_s: float = field(
+        default=0.120, metadata=rule(ge=0, doc="A new field set is evaluated this long after its switch input")
+    )
+    test_pulse_period_s: float = field(
+        default=0.040, metadata=rule(gt=0, doc="Self-test pulse interval of each OSSD channel while it is high")
+    )
+    test_pulse_width_s: float = field(
+        default=0.0003, metadata=rule(gt=0, doc="Length of one self-test pulse (hidden by the safe input card)")
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,7 +204,7 @@ class CameraConfig:
 
     enabled: bool = field(default=True, metadata=rule(doc="False: no camera in the cell, no camera bound"))
     # -- the device --
-    mount: Pose3D = field(default_factory=lambda: Pose3D(x_m=2.5, y_m=0.0, z_m=2.2, yaw_rad=3.14159, pitch_rad=0.6))
+    mount: Pose3D = field(default_factory=lambda: Pose3D(x_m=-0.5, y_m=0.0, z_m=2.1, yaw_rad=0.0, pitch_rad=0.6))
     rate_hz: float = field(default=30.0, metadata=rule(gt=0, doc="Skeleton frame rate"))
     latency_s: float = field(default=0.05, metadata=rule(ge=0, doc="Capture to frame delivery"))
     # -- the secondary loop (DESIGN 5) --
@@ -169,6 +222,17 @@ class CameraConfig:
     )
     stale_action: Literal["cap", "stop"] = field(
         default="cap", metadata=rule(doc="A stale or invalid frame caps at V_c (cap) or stops (stop)")
+    )
+    # -- the device (continued) --
+    horizontal_fov_deg: float = field(default=87.0, metadata=rule(gt=0, lt=180, doc="Depth field of view across"))
+    vertical_fov_deg: float = field(default=58.0, metadata=rule(gt=0, lt=180, doc="Depth field of view up-down"))
+    min_range_m: float = field(default=0.3, metadata=rule(ge=0, doc="Joints nearer than this are not tracked"))
+    max_range_m: float = field(default=6.0, metadata=rule(gt=0, doc="Joints farther than this are not tracked"))
+    noise_m: float = field(
+        default=0.02, metadata=rule(ge=0, doc="Joint noise (std per axis) at 2 m; grows with distance squared")
+    )
+    dropout_probability: float = field(
+        default=0.0, metadata=rule(ge=0, lt=1, doc="Chance that a frame is lost (seeded per frame)")
     )
 
 
@@ -203,6 +267,134 @@ class CellConfig:
         return [s.name for s in self.scanners].index(name)
 
 
+def shorthand_rectangle(area: AreaConfig, quadrant: Quadrant, depth_m: float) -> tuple[tuple[float, float], ...]:
+    """The rectangle shorthand: the quadrant's half of the area, from ``near_x_m`` to ``near_x_m + depth_m``."""
+    half = area.width_m / 2.0
+    y_min, y_max = (area.centre_y_m, area.centre_y_m + half) if quadrant == "left" else (
+        area.centre_y_m - half, area.centre_y_m)
+    return geometry.rectangle(area.near_x_m, area.near_x_m + depth_m, y_min, y_max)
+
+
+def _in_cell(polygon: PolygonConfig, mount: Pose2D) -> PolygonConfig:
+    if polygon.frame == "cell":
+        return polygon
+    return PolygonConfig(geometry.to_frame(polygon.points_m, mount.x_m, mount.y_m, mount.yaw_rad), "cell")
+
+
+def scanner_field_sets(scanner: ScannerConfig, area: AreaConfig) -> tuple[FieldSetConfig, ...]:
+    """The scanner's field sets with every polygon in the cell frame; the shorthand is field set 0."""
+    if scanner.field_sets:
+        return tuple(
+            FieldSetConfig(
+                tuple(_in_cell(p, scanner.mount) for p in fs.protective_fields),
+                tuple(_in_cell(p, scanner.mount) for p in fs.warning_fields),
+                fs.name,
+            )
+            for fs in scanner.field_sets
+        )
+    protective = scanner.protective_field.depth_m if scanner.protective_field is not None else 0.0
+    warning = scanner.warning_field.depth_m if scanner.warning_field is not None else 0.0
+    return (
+        FieldSetConfig(
+            (PolygonConfig(shorthand_rectangle(area, scanner.quadrant, protective)),),
+            (PolygonConfig(shorthand_rectangle(area, scanner.quadrant, warning)),),
+            "shorthand",
+        ),
+    )
+
+
+def _outside_view(scanner: ScannerConfig, polygon: PolygonConfig, range_m: float) -> tuple[float, float] | None:
+    """The first boundary point of a (cell-frame) polygon the scanner cannot see, or None."""
+    mount = scanner.mount
+    half_angle = math.radians(scanner.opening_angle_deg) / 2.0
+    for x, y in geometry.boundary_samples(polygon.points_m):
+        distance = math.hypot(x - mount.x_m, y - mount.y_m)
+        if distance < 1e-9:
+            continue
+        if distance > range_m + 1e-9 or abs(geometry.bearing(mount.x_m, mount.y_m, mount.yaw_rad, x, y)) > half_angle + 1e-9:
+            return (x, y)
+    return None
+
+
+def _polygon_problems(where: str, polygon: PolygonConfig) -> list[str]:
+    points = polygon.points_m
+    if len(points) < 3:
+        return [f"{where}.points_m: must list at least 3 corners, got {len(points)}"]
+    if geometry.area(points) <= 1e-9:
+        return [f"{where}.points_m: must enclose an area, got corners on one line"]
+    if not geometry.is_simple(points):
+        return [f"{where}.points_m: must not cross itself"]
+    return []
+
+
+def _scanner_problems(scanner: ScannerConfig, area: AreaConfig, where: str) -> list[str]:
+    problems: list[str] = []
+    shorthand = scanner.protective_field is not None or scanner.warning_field is not None
+    if scanner.field_sets and shorthand:
+        return [f"{where}.field_sets: give either field_sets or protective_field/warning_field, not both"]
+    if not scanner.field_sets:
+        for key in ("protective_field", "warning_field"):
+            if getattr(scanner, key) is None:
+                problems.append(f"{where}.{key}: missing key (or give field_sets)")
+        if problems:
+            return problems
+        assert scanner.protective_field is not None and scanner.warning_field is not None
+        if scanner.warning_field.depth_m <= scanner.protective_field.depth_m:
+            problems.append(
+                f"{where}.warning_field.depth_m: must be larger than protective_field.depth_m "
+                f"({scanner.protective_field.depth_m:g}), got {scanner.warning_field.depth_m:g}"
+            )
+        if scanner.warning_field.depth_m > area.length_m:
+            problems.append(
+                f"{where}.warning_field.depth_m: must fit in area.length_m ({area.length_m:g}), "
+                f"got {scanner.warning_field.depth_m:g}"
+            )
+    for s, field_set in enumerate(scanner.field_sets):
+        set_where = f"{where}.field_sets[{s}]"
+        if not 1 <= len(field_set.protective_fields) <= 3:
+            problems.append(
+                f"{set_where}.protective_fields: must list 1 to 3 fields (one OSSD pair each), "
+                f"got {len(field_set.protective_fields)}"
+            )
+        if len(field_set.warning_fields) > 2:
+            problems.append(f"{set_where}.warning_fields: must list at most 2 fields, got {len(field_set.warning_fields)}")
+        for key in ("protective_fields", "warning_fields"):
+            for f, polygon in enumerate(getattr(field_set, key)):
+                problems += _polygon_problems(f"{set_where}.{key}[{f}]", polygon)
+    if problems:
+        return problems
+    for s, field_set in enumerate(scanner_field_sets(scanner, area)):
+        for key, range_m, range_key in (
+            ("protective_fields", scanner.range_m, "range_m"),
+            ("warning_fields", scanner.warning_range_m, "warning_range_m"),
+        ):
+            for f, polygon in enumerate(getattr(field_set, key)):
+                point = _outside_view(scanner, polygon, range_m)
+                if point is None:
+                    continue
+                if scanner.field_sets:
+                    key_path = f"{where}.field_sets[{s}].{key}[{f}]"
+                else:
+                    key_path = f"{where}.{key[:-1]}.depth_m"
+                problems.append(
+                    f"{key_path}: must lie within the scanner's view (opening_angle_deg "
+                    f"{scanner.opening_angle_deg:g}, {range_key} {range_m:g} from the mount), "
+                    f"got a point at ({point[0]:.3f}, {point[1]:.3f})"
+                )
+    minimum_s = scanner.multiple_evaluation * scanner.frame_period_s
+    if scanner.response_time_s < minimum_s - 1e-12:
+        problems.append(
+            f"{where}.response_time_s: must be >= multiple_evaluation x frame_period_s ({minimum_s:g}), "
+            f"got {scanner.response_time_s:g}"
+        )
+    if scanner.test_pulse_width_s >= scanner.test_pulse_period_s / 2.0:
+        problems.append(
+            f"{where}.test_pulse_width_s: must be < test_pulse_period_s / 2 ({scanner.test_pulse_period_s / 2.0:g}), "
+            f"got {scanner.test_pulse_width_s:g}"
+        )
+    return problems
+
+
 def _cross_checks(cfg: CellConfig, source: str) -> list[str]:
     problems: list[str] = []
     names = [s.name for s in cfg.scanners]
@@ -210,16 +402,13 @@ def _cross_checks(cfg: CellConfig, source: str) -> list[str]:
         where = f"{source}: scanners[{i}]"
         if names.count(scanner.name) > 1:
             problems.append(f"{where}.name: must be unique, {scanner.name!r} is used {names.count(scanner.name)} times")
-        if scanner.warning_field.depth_m <= scanner.protective_field.depth_m:
-            problems.append(
-                f"{where}.warning_field.depth_m: must be larger than protective_field.depth_m "
-                f"({scanner.protective_field.depth_m:g}), got {scanner.warning_field.depth_m:g}"
-            )
-        if scanner.warning_field.depth_m > cfg.area.length_m:
-            problems.append(
-                f"{where}.warning_field.depth_m: must fit in area.length_m ({cfg.area.length_m:g}), "
-                f"got {scanner.warning_field.depth_m:g}"
-            )
+        problems += _scanner_problems(scanner, cfg.area, where)
+    camera = cfg.camera
+    if camera.max_range_m <= camera.min_range_m:
+        problems.append(
+            f"{source}: camera.max_range_m: must be larger than camera.min_range_m ({camera.min_range_m:g}), "
+            f"got {camera.max_range_m:g}"
+        )
     if not cfg.scanners:
         problems.append(f"{source}: scanners: must list at least one scanner")
     for quadrant in QUADRANTS:
@@ -286,9 +475,17 @@ def summary_lines(cfg: CellConfig) -> list[str]:
         lines.append(f"  {quadrant}: " + ", ".join(s.name for s in guards))
     lines.append("fields:")
     for s in cfg.scanners:
-        lines.append(
-            f"  {s.name}: protective {area.near_x_m:g}..{area.near_x_m + s.protective_field.depth_m:g} m, "
-            f"warning ..{area.near_x_m + s.warning_field.depth_m:g} m, plane {s.height_m:g} m, "
-            f"response {s.response_time_s * 1e3:g} ms"
-        )
+        lines.append(f"  {s.name}: {_fields_summary(s, area)}, plane {s.height_m:g} m, response {s.response_time_s * 1e3:g} ms")
     return lines
+
+
+def _fields_summary(scanner: ScannerConfig, area: AreaConfig) -> str:
+    if scanner.protective_field is not None and scanner.warning_field is not None:
+        return (
+            f"protective {area.near_x_m:g}..{area.near_x_m + scanner.protective_field.depth_m:g} m, "
+            f"warning ..{area.near_x_m + scanner.warning_field.depth_m:g} m"
+        )
+    sets = scanner_field_sets(scanner, area)
+    return f"{len(sets)} field sets (" + "; ".join(
+        f"{i}: {len(fs.protective_fields)} protective, {len(fs.warning_fields)} warning" for i, fs in enumerate(sets)
+    ) + ")"

@@ -31,7 +31,8 @@ from plc_runtime.journal import JournalWriter
 from plc_runtime.logic.program import CellProgram
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.rtde.server import LoopThread, RtdeServer
-from plc_runtime.scan import ScanExecutor, ScanStats
+from plc_runtime.scan import ScanCycle, ScanExecutor, ScanStats
+from plc_runtime.sim.injection import FaultInjector, InjectingCycle, LinkLossController
 from plc_runtime.status import status_line, summary_lines
 
 _log = log.get("daemon")
@@ -60,12 +61,16 @@ class Daemon:
         self.cfg = cfg
         self.scenario = scenario
         self.journal_path = Path(journal_path or cfg.journal.path)
-        self.duration_s = duration_s if duration_s is not None else (scenario.duration_s if scenario else None)
+        self.duration_s = duration_s if duration_s is not None else (scenario.length_s if scenario else None)
         self.out = out if out is not None else sys.stdout
         self.status_interval_s = status_interval_s
         self.executor_class = executor_class
-        self.controller = ControllerState()
-        self.devices = DeviceSet(cfg, scenario.persons if scenario else ())
+        # with a scenario, robot_link_loss freezes the heartbeat the scan reads (sim/injection.py)
+        self.controller: ControllerState = LinkLossController() if scenario else ControllerState()
+        if scenario is not None:
+            self.devices = DeviceSet(cfg, scenario.persons, scenario.faults, scenario.seed, horizon_s=scenario.length_s)
+        else:
+            self.devices = DeviceSet(cfg)
         self.program = CellProgram(cfg)
         self.journal: JournalWriter | None = None
         self.cycle: CellCycle | None = None
@@ -114,7 +119,14 @@ class Daemon:
         self.journal = JournalWriter(self.journal_path, threaded=True)
         self.cycle = CellCycle(self.program, self.devices, self.controller, self.journal)
         clock = MonotonicClock(spin_ns=round(cfg.scan.spin_s * 1e9))
-        self.executor = self.executor_class(clock, self.cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity)
+        scan_cycle: ScanCycle = self.cycle
+        if self.scenario is not None:
+            # the scenario's faults are journalled, scan_overrun really takes long, robot_link_loss cuts the link
+            controller = self.controller
+            on_link = controller.set_link_lost if isinstance(controller, LinkLossController) else None
+            injector = FaultInjector(self.devices.plan, self.journal, time.sleep, on_link)
+            scan_cycle = InjectingCycle(self.cycle, injector)
+        self.executor = self.executor_class(clock, scan_cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity)
         self.executor.run(max_scans=1)  # the first image exists before anyone can connect
 
         loop_thread = LoopThread("rtde")

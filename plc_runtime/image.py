@@ -72,12 +72,18 @@ class ScannerFrame:
 
 @dataclass(frozen=True, slots=True)
 class SkeletonFrame:
-    """One depth-camera frame: 32 joints in the cell frame, with a validity flag each."""
+    """One depth-camera frame: 32 joints in the cell frame, with a validity flag each.
+
+    ``joints_m`` / ``valid`` is the tracked body nearest the robot base (Azure Kinect joint order,
+    docs/devices.md); no valid joint = nobody in view. ``other_bodies`` holds the other tracked
+    bodies as (joints_m, valid) pairs.
+    """
 
     frame: int
     capture_t_s: float
     joints_m: FloatArray
     valid: BoolArray
+    other_bodies: tuple[tuple[FloatArray, BoolArray], ...] = ()
 
 
 @dataclass(frozen=True, slots=True)

@@ -32,7 +32,13 @@ def transition(image: OutputImage, what: str, old: Any, new: Any, cause: str) ->
 
 
 def fault(image: OutputImage, kind: str, phase: str, **details: Any) -> Event:
-    return {**_head(image, "fault"), "kind": kind, "phase": phase, **details}
+    return fault_at(image.scan, image.t_s, kind, phase, **details)
+
+
+def fault_at(scan: int, t_s: float, kind: str, phase: str, **details: Any) -> Event:
+    """A fault line for a scan that has no published image yet (injected faults are journalled
+    before the scan's own transitions, so that the cause comes first)."""
+    return {"scan": scan, "t_s": t_s, "event": "fault", "kind": kind, "phase": phase, **details}
 
 
 def command(image: OutputImage, name: str, source: str) -> Event:

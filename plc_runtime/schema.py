@@ -70,7 +70,8 @@ def _type_name(tp: Any) -> str:
         return "a mapping"
     if origin in (types.UnionType, typing.Union):
         return " or ".join(_type_name(a) for a in get_args(tp))
-    return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}.get(tp, str(tp))
+    names = {float: "a number", int: "an integer", bool: "true or false", str: "a string", type(None): "null"}
+    return names.get(tp, str(tp))
 
 
 def _convert(tp: Any, value: Any, path: str, out: _Collector) -> Any:
@@ -79,6 +80,9 @@ def _convert(tp: Any, value: Any, path: str, out: _Collector) -> Any:
         options = get_args(tp)
         if value is None and type(None) in options:
             return None
+        others = [option for option in options if option is not type(None)]
+        if len(others) == 1:  # ``X | None`` with a value: it must be an X, and X's own errors are the clear ones
+            return _convert(others[0], value, path, out)
         for option in options:
             if option is type(None):
                 continue
@@ -253,22 +257,44 @@ def apply_overrides(raw: Any, overrides: Sequence[str], source: str) -> Any:
     return raw
 
 
-def describe(cls: type[Any], prefix: str = "") -> list[tuple[str, str, str, str]]:
-    """(key path, type, default, doc) for every key of a schema, for the config reference."""
+def _optional_of(tp: Any) -> Any:
+    """X for ``X | None``, else None."""
+    if get_origin(tp) in (types.UnionType, typing.Union):
+        others = [a for a in get_args(tp) if a is not type(None)]
+        if len(others) == 1 and len(get_args(tp)) == 2:
+            return others[0]
+    return None
+
+
+def describe(cls: type[Any], prefix: str = "", instance: Any = None) -> list[tuple[str, str, str, str]]:
+    """(key path, type, default, doc) for every key of a schema, for the config reference.
+
+    ``instance`` (optional) supplies the defaults, for a nested section whose parent builds it.
+    """
     rows: list[tuple[str, str, str, str]] = []
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
         tp = hints[f.name]
         path = join_path(prefix, f.name)
-        nested = tp if dataclasses.is_dataclass(tp) else None
+        optional = _optional_of(tp)
+        nested = tp if dataclasses.is_dataclass(tp) else optional if dataclasses.is_dataclass(optional) else None
         if get_origin(tp) is tuple and get_args(tp) and dataclasses.is_dataclass(get_args(tp)[0]):
             rows.append((path, "list", "", f.metadata.get("doc", "")))
             rows.extend(describe(get_args(tp)[0], path + "[i]"))
             continue
         if nested is not None:
-            rows.extend(describe(nested, path))  # type: ignore[arg-type]
+            if optional is not None:
+                rows.append((path, "a mapping or null", "null", f.metadata.get("doc", "")))
+            # a parent's default_factory may set other defaults than the nested class has
+            if instance is not None:
+                child = getattr(instance, f.name)
+            else:
+                child = f.default_factory() if f.default_factory is not dataclasses.MISSING else None
+            rows.extend(describe(nested, path, child))  # type: ignore[arg-type]
             continue
-        if f.default is not dataclasses.MISSING:
+        if instance is not None:
+            default = repr(getattr(instance, f.name))
+        elif f.default is not dataclasses.MISSING:
             default = repr(f.default)
         elif f.default_factory is not dataclasses.MISSING:
             default = repr(f.default_factory())

@@ -7,7 +7,7 @@ import sys
 from typing import Any
 
 from plc_runtime import log
-from plc_runtime.commands.common import EXIT_FAILED, EXIT_OK, add_cell_argument, load
+from plc_runtime.commands.common import EXIT_FAILED, EXIT_OK, add_cell_argument
 
 
 def register(commands: Any) -> None:
@@ -22,10 +22,14 @@ def register(commands: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from plc_runtime.daemon import Daemon, DaemonError
-    from plc_runtime.io.scenario import load_scenario
+    from plc_runtime.config import load_cell
+    from plc_runtime.io.scenario import check_against_cell, load_scenario
 
-    cfg = load(args)
     scenario = load_scenario(args.scenario) if args.scenario else None
+    # the scenario's own cell overrides apply to the cell given here, before --set
+    cfg = load_cell(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
+    if scenario is not None:
+        check_against_cell(scenario, cfg)
     log.configure(args.log)
     daemon = Daemon(cfg, scenario, journal_path=args.journal, duration_s=args.duration)
     try:

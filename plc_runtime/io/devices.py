@@ -1,18 +1,30 @@
 """The cell's devices and the people they see, sampled at one instant: what a scan reads.
 
-``DeviceSet.sample(t)`` is a pure function of time (the scripted people are too), so a run
-under the virtual clock is reproducible and the daemon shows the same thing live.
+``DeviceSet.sample(t, outputs)`` gives the frames of every device at scan time ``t``: the two
+(or more) laser scanners, the depth camera, the e-stop and the Reset button. Each device is a
+pure function of time, the world (the scenario's persons) and its part of the fault plan, so a
+run under the virtual clock is reproducible and the daemon shows the same thing live. The only
+input from the PLC is ``outputs.field_sets`` (the scanners' switch inputs).
+
+Devices compute a new frame only at their own frame instants (a scanner revolution, a test
+pulse, a camera delivery, a fault boundary) and hand out the cached frame between them, which
+is what keeps a 500 Hz scan cheap.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from plc_runtime.config import CellConfig
 from plc_runtime.image import EStopFrame, OutputImage, ScannerFrame, SkeletonFrame
-from plc_runtime.io.person import PersonConfig, ScriptedPerson
-from plc_runtime.io.scanner import FieldScanner
+from plc_runtime.io.buttons import Buttons
+from plc_runtime.io.camera import DepthCamera
+from plc_runtime.io.faults import CAMERA_KINDS, FaultConfig, FaultPlan
+from plc_runtime.io.person import PersonConfig
+from plc_runtime.io.scanner import LaserScanner
+from plc_runtime.io.world import World
 
 
 @dataclass(frozen=True, slots=True)
@@ -23,16 +35,52 @@ class DeviceFrames:
 
 
 class DeviceSet:
-    """Every device of a cell, looking at a set of scripted people."""
+    """Every device of a cell, looking at a set of scripted people, with a fault plan."""
 
-    def __init__(self, cfg: CellConfig, persons: Sequence[PersonConfig] = ()):
-        self.persons = [ScriptedPerson(p) for p in persons]
-        self.scanners = [FieldScanner(s, cfg.area) for s in cfg.scanners]
+    def __init__(
+        self,
+        cfg: CellConfig,
+        persons: Sequence[PersonConfig] = (),
+        faults: Sequence[FaultConfig] | FaultPlan = (),
+        seed: int = 0,
+        horizon_s: float = math.inf,
+    ):
+        self.cfg = cfg
+        self.plan = faults if isinstance(faults, FaultPlan) else FaultPlan(faults)
+        robot_xy = (cfg.robot.base.x_m, cfg.robot.base.y_m)
+        self.world = World(persons, robot_xy, seed, horizon_s)
+        self.scanners = [
+            LaserScanner(s, cfg.area, i, self.world, self.plan.for_target(s.name), seed)
+            for i, s in enumerate(cfg.scanners)
+        ]
+        self.camera = DepthCamera(cfg.camera, self.world, robot_xy, self.plan.for_target("camera", CAMERA_KINDS), seed)
+        self.buttons = Buttons(self.plan.for_target("estop"), self.plan.for_target("reset_button"))
+        self._last: DeviceFrames | None = None
+
+    @property
+    def persons(self) -> list[str]:
+        return [p.name for p in self.world.persons]
 
     def positions(self, t_s: float) -> list[tuple[float, float]]:
-        return [p for p in (person.position(t_s) for person in self.persons) if p is not None]
+        """Floor positions of the persons in the scene at ``t_s``."""
+        return [p for p in (person.position(t_s) for person in self.world.persons) if p is not None]
 
     def sample(self, t_s: float, outputs: OutputImage | None = None) -> DeviceFrames:
         """What every device reports at ``t_s``; ``outputs`` is the last published image (the
-        PLC's outputs the devices are wired to, e.g. field-set switch inputs)."""
-        return DeviceFrames(tuple(scanner.frame(t_s, self.positions) for scanner in self.scanners))
+        PLC's outputs the devices are wired to: ``field_sets`` per scanner, default set 0)."""
+        commanded = outputs.field_sets if outputs is not None else ()
+        scanners = tuple(
+            scanner.frame(t_s, commanded[i] if i < len(commanded) else 0) for i, scanner in enumerate(self.scanners)
+        )
+        skeleton = self.camera.frame(t_s)
+        estop = self.buttons.frame(t_s)
+        last = self._last
+        if (
+            last is not None
+            and last.skeleton is skeleton
+            and last.estop is estop
+            and all(a is b for a, b in zip(last.scanners, scanners))
+        ):
+            return last
+        self._last = DeviceFrames(scanners, skeleton, estop)
+        return self._last

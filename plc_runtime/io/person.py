@@ -1,17 +1,32 @@
-"""A scripted person: where they stand on the floor at any time, from waypoints and speeds.
+"""A person in the cell: their script (timeline or waypoints), behaviour, and pose at any time.
 
-The person is a pure function of time, so every device that looks at them is too, and a run
-is reproducible. They appear at the first waypoint at ``appear_s``, walk in straight lines to
-each next waypoint at that waypoint's ``speed_mps`` and wait ``dwell_s`` there.
+``Person.pose(t)`` is a pure function of time: the script and the behaviour's seeded choices
+are compiled once into a list of motion segments (walk, stand, reach), so every device that
+looks at the person is a pure function of time too and a run is reproducible.
+
+Scripts: a ``timeline`` of steps (``walk`` to a point, ``stand``, ``work`` at a station reaching
+over the table every n seconds, ``reach`` once, ``leave``), or the walking skeleton's
+``waypoints`` (walk to each point at its speed, stand ``dwell_s`` there). Behaviours after
+ARIAC's human operator (NIST ARIAC 2023): ``indifferent`` keeps to its script; ``antagonistic``
+now and then walks towards the robot, lingers and walks back; ``helpful`` keeps its distance
+from the robot (points of its script that come closer are pulled back) and now and then stops
+to give way. The robot is its base position: persons do not see the robot move, so they stay
+pure functions of time.
 """
 
 from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Literal
 
+import numpy as np
+
+from plc_runtime.io.body import BodyPose, Posture
 from plc_runtime.schema import rule
+
+WALKING_SPEED_LIMIT_MPS = 1.6  # ISO 13855 walking speed K
 
 
 @dataclass(frozen=True, slots=True)
@@ -23,50 +38,453 @@ class Waypoint:
 
 
 @dataclass(frozen=True, slots=True)
+class Point2:
+    x_m: float = field(metadata=rule(doc="Floor position in the cell frame"))
+    y_m: float = field(metadata=rule(doc="Floor position in the cell frame"))
+
+
+@dataclass(frozen=True, slots=True)
+class Point3:
+    x_m: float = field(metadata=rule(doc="Position in the cell frame"))
+    y_m: float = field(metadata=rule(doc="Position in the cell frame"))
+    z_m: float = field(metadata=rule(ge=0, doc="Height above the floor"))
+
+    def tuple(self) -> tuple[float, float, float]:
+        return (self.x_m, self.y_m, self.z_m)
+
+
+@dataclass(frozen=True, slots=True)
+class StartConfig:
+    x_m: float = field(metadata=rule(doc="Where the person appears, cell frame"))
+    y_m: float = field(metadata=rule(doc="Where the person appears, cell frame"))
+    heading_rad: float | None = field(default=None, metadata=rule(doc="Facing (0 = +x); null = towards the robot"))
+
+
+@dataclass(frozen=True, slots=True)
+class WalkStep:
+    x_m: float = field(metadata=rule(doc="Walk to this floor point"))
+    y_m: float = field(metadata=rule(doc="Walk to this floor point"))
+    speed_mps: float = field(default=1.0, metadata=rule(gt=0, doc="Walking speed"))
+
+
+@dataclass(frozen=True, slots=True)
+class StandStep:
+    duration_s: float = field(metadata=rule(gt=0, doc="How long the person stands"))
+    heading_rad: float | None = field(default=None, metadata=rule(doc="Turn to face this way; null = keep"))
+
+
+@dataclass(frozen=True, slots=True)
+class WorkStep:
+    duration_s: float = field(metadata=rule(gt=0, doc="How long the person works at this station"))
+    reach_to: Point3 = field(metadata=rule(doc="The point over the table the hand goes to"))
+    reach_every_s: float = field(default=10.0, metadata=rule(gt=0, doc="One reach starts every this many seconds"))
+    reach_s: float = field(default=2.0, metadata=rule(gt=0, doc="How long one reach lasts (out, hold, back)"))
+    arm: Literal["left", "right", "nearest"] = field(default="nearest", metadata=rule(doc="The arm that reaches"))
+
+
+@dataclass(frozen=True, slots=True)
+class ReachStep:
+    to: Point3 = field(metadata=rule(doc="The point the hand goes to"))
+    duration_s: float = field(default=2.0, metadata=rule(gt=0, doc="Out, hold, back"))
+    arm: Literal["left", "right", "nearest"] = field(default="nearest", metadata=rule(doc="The arm that reaches"))
+
+
+@dataclass(frozen=True, slots=True)
+class StepConfig:
+    """One step of a timeline: exactly one of its keys."""
+
+    walk: WalkStep | None = field(default=None, metadata=rule(doc="Walk to a point"))
+    stand: StandStep | None = field(default=None, metadata=rule(doc="Stand still"))
+    work: WorkStep | None = field(default=None, metadata=rule(doc="Work here, reaching over the table every n s"))
+    reach: ReachStep | None = field(default=None, metadata=rule(doc="Reach towards a point once"))
+    leave: WalkStep | None = field(default=None, metadata=rule(doc="Walk to a point and leave the scene"))
+
+    def keys(self) -> list[str]:
+        return [k for k in ("walk", "stand", "work", "reach", "leave") if getattr(self, k) is not None]
+
+
+Behaviour = Literal["indifferent", "antagonistic", "helpful"]
+
+
+@dataclass(frozen=True, slots=True)
+class BehaviourConfig:
+    kind: Behaviour = field(default="indifferent", metadata=rule(doc="indifferent | antagonistic | helpful (ARIAC)"))
+    mean_interval_s: float = field(
+        default=20.0, metadata=rule(gt=0, doc="Mean time between approaches (antagonistic) or pauses (helpful)")
+    )
+    approach_distance_m: float = field(
+        default=0.6, metadata=rule(ge=0, doc="antagonistic: how close (floor distance) it comes to the robot base")
+    )
+    linger_s: tuple[float, float] = field(
+        default=(1.0, 3.0), metadata=rule(doc="antagonistic: it stays near the robot this long (uniform min, max)")
+    )
+    keep_distance_m: float = field(
+        default=1.5, metadata=rule(ge=0, doc="helpful: never nearer the robot base than this (floor distance)")
+    )
+    pause_s: tuple[float, float] = field(
+        default=(1.0, 3.0), metadata=rule(doc="helpful: a pause to give way lasts this long (uniform min, max)")
+    )
+    speed_mps: float = field(default=1.2, metadata=rule(gt=0, doc="Walking speed of the behaviour's own moves"))
+
+
+@dataclass(frozen=True, slots=True)
 class PersonConfig:
     name: str = field(metadata=rule(doc="Name in traces"))
-    waypoints: tuple[Waypoint, ...] = field(metadata=rule(doc="The path, in order"))
+    waypoints: tuple[Waypoint, ...] = field(default=(), metadata=rule(doc="The path, in order (or give a timeline)"))
     appear_s: float = field(default=0.0, metadata=rule(ge=0, doc="When the person enters the scene"))
     leave_after_last: bool = field(default=False, metadata=rule(doc="Vanish after the last waypoint's dwell"))
+    height_m: float = field(default=1.75, metadata=rule(ge=1.0, le=2.2, doc="Body height H"))
+    start: StartConfig | None = field(default=None, metadata=rule(doc="Timeline scripts: where the person appears"))
+    timeline: tuple[StepConfig, ...] = field(default=(), metadata=rule(doc="Steps in order (or give waypoints)"))
+    behaviour: BehaviourConfig = field(default_factory=BehaviourConfig)
+    max_speed_mps: float = field(
+        default=WALKING_SPEED_LIMIT_MPS, metadata=rule(gt=0, doc="No speed of this person may exceed this")
+    )
 
 
-class ScriptedPerson:
-    """Floor position (x, y) of one person at time t, or None while they are not in the scene."""
+def person_problems(person: PersonConfig, where: str) -> list[str]:
+    """Checks that need more than one key of a person (the schema checked types and bounds)."""
+    problems: list[str] = []
+    if bool(person.waypoints) == bool(person.timeline):
+        problems.append(f"{where}: give either waypoints or a timeline (with start), got {'both' if person.waypoints else 'neither'}")
+    if person.timeline and person.start is None:
+        problems.append(f"{where}.start: missing key (a timeline starts at start)")
+    if person.waypoints and person.start is not None:
+        problems.append(f"{where}.start: waypoints start at the first waypoint; remove start")
+    limit = person.max_speed_mps
 
-    def __init__(self, cfg: PersonConfig):
+    def check_speed(path: str, speed: float) -> None:
+        if speed > limit:
+            problems.append(f"{path}: must be <= max_speed_mps ({limit:g}), got {speed:g}")
+
+    for i, wp in enumerate(person.waypoints):
+        check_speed(f"{where}.waypoints[{i}].speed_mps", wp.speed_mps)
+    for i, step in enumerate(person.timeline):
+        keys = step.keys()
+        if len(keys) != 1:
+            problems.append(
+                f"{where}.timeline[{i}]: must have exactly one of walk, stand, work, reach, leave, got {len(keys)}"
+            )
+            continue
+        walk = step.walk or step.leave
+        if walk is not None:
+            check_speed(f"{where}.timeline[{i}].{keys[0]}.speed_mps", walk.speed_mps)
+        if step.leave is not None and i != len(person.timeline) - 1:
+            problems.append(f"{where}.timeline[{i}].leave: must be the last step")
+        if step.work is not None and step.work.reach_s > step.work.reach_every_s:
+            problems.append(
+                f"{where}.timeline[{i}].work.reach_s: must be <= reach_every_s ({step.work.reach_every_s:g}), "
+                f"got {step.work.reach_s:g}"
+            )
+    behaviour = person.behaviour
+    check_speed(f"{where}.behaviour.speed_mps", behaviour.speed_mps)
+    for key in ("linger_s", "pause_s"):
+        low, high = getattr(behaviour, key)
+        if not 0 < low <= high:
+            problems.append(f"{where}.behaviour.{key}: must satisfy 0 < min <= max, got [{low:g}, {high:g}]")
+    return problems
+
+
+# -- compiled motion -------------------------------------------------------------------------
+
+@dataclass(frozen=True, slots=True)
+class Segment:
+    """One piece of motion on the absolute timeline: from (x0, y0) at t0 to (x1, y1) at t1.
+
+    A standing segment has equal ends; a reach segment also has a target and an arm. ``distance0_m``
+    is the distance walked before this segment (the gait phase continues across segments).
+    """
+
+    t0: float
+    t1: float
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+    heading_rad: float
+    posture: Posture
+    distance0_m: float = 0.0
+    reach_to_m: tuple[float, float, float] | None = None
+    arm: str = "right"
+    speed_mps: float = 0.0
+
+    def moved(self, t0: float) -> Segment:
+        return replace(self, t0=t0, t1=t0 + (self.t1 - self.t0))
+
+
+def _heading(x0: float, y0: float, x1: float, y1: float, fallback: float) -> float:
+    if math.hypot(x1 - x0, y1 - y0) < 1e-9:
+        return fallback
+    return math.atan2(y1 - y0, x1 - x0)
+
+
+def _arm_for(arm: str, x: float, y: float, heading: float, target: tuple[float, float, float]) -> str:
+    if arm != "nearest":
+        return arm
+    # the target's side of the body: positive cross product = to the person's left
+    cross = math.cos(heading) * (target[1] - y) - math.sin(heading) * (target[0] - x)
+    return "left" if cross > 0 else "right"
+
+
+class _Builder:
+    """Appends segments while tracking where the person is, which way they face and how far they walked."""
+
+    def __init__(self, t: float, x: float, y: float, heading: float):
+        self.t, self.x, self.y, self.heading = t, x, y, heading
+        self.distance = 0.0
+        self.segments: list[Segment] = []
+
+    def walk(self, x: float, y: float, speed: float, posture: Posture = Posture.WALKING) -> None:
+        length = math.hypot(x - self.x, y - self.y)
+        if length < 1e-9:
+            return
+        self.heading = _heading(self.x, self.y, x, y, self.heading)
+        duration = length / speed
+        self.segments.append(Segment(self.t, self.t + duration, self.x, self.y, x, y, self.heading, posture,
+                                     self.distance, speed_mps=speed))
+        self.t += duration
+        self.distance += length
+        self.x, self.y = x, y
+
+    def stand(self, duration: float, heading: float | None = None) -> None:
+        if heading is not None:
+            self.heading = heading
+        if duration <= 0:
+            return
+        self.segments.append(Segment(self.t, self.t + duration, self.x, self.y, self.x, self.y, self.heading,
+                                     Posture.STANDING, self.distance))
+        self.t += duration
+
+    def reach(self, target: tuple[float, float, float], duration: float, arm: str) -> None:
+        towards = _heading(self.x, self.y, target[0], target[1], self.heading)
+        bearing = math.atan2(math.sin(towards - self.heading), math.cos(towards - self.heading))
+        if abs(bearing) > math.pi / 2:  # a point behind: turn to it; one in front: reach without turning
+            self.heading = towards
+        side = _arm_for(arm, self.x, self.y, self.heading, target)
+        self.segments.append(Segment(self.t, self.t + duration, self.x, self.y, self.x, self.y, self.heading,
+                                     Posture.REACHING, self.distance, target, side))
+        self.t += duration
+
+    def work(self, step: WorkStep) -> None:
+        end = self.t + step.duration_s
+        target = step.reach_to.tuple()
+        self.heading = _heading(self.x, self.y, target[0], target[1], self.heading)
+        while self.t < end - 1e-9:
+            reach_s = min(step.reach_s, end - self.t)
+            self.reach(target, reach_s, step.arm)
+            self.stand(min(step.reach_every_s - step.reach_s, end - self.t))
+
+
+def _script(cfg: PersonConfig, robot_xy: tuple[float, float]) -> tuple[list[Segment], float]:
+    """The person's script as segments, and the time they leave the scene (inf = never)."""
+    if cfg.waypoints:
+        first = cfg.waypoints[0]
+        heading = _heading(first.x_m, first.y_m, *robot_xy, 0.0)
+        if len(cfg.waypoints) > 1:
+            heading = _heading(first.x_m, first.y_m, cfg.waypoints[1].x_m, cfg.waypoints[1].y_m, heading)
+        b = _Builder(cfg.appear_s, first.x_m, first.y_m, heading)
+        b.stand(first.dwell_s)
+        for wp in cfg.waypoints[1:]:
+            b.walk(wp.x_m, wp.y_m, wp.speed_mps)
+            b.stand(wp.dwell_s)
+        return b.segments, (b.t if cfg.leave_after_last else math.inf)
+    assert cfg.start is not None
+    start = cfg.start
+    heading = start.heading_rad if start.heading_rad is not None else _heading(start.x_m, start.y_m, *robot_xy, 0.0)
+    b = _Builder(cfg.appear_s, start.x_m, start.y_m, heading)
+    gone = math.inf
+    for step in cfg.timeline:
+        if step.walk is not None:
+            b.walk(step.walk.x_m, step.walk.y_m, step.walk.speed_mps)
+        elif step.stand is not None:
+            b.stand(step.stand.duration_s, step.stand.heading_rad)
+        elif step.work is not None:
+            b.work(step.work)
+        elif step.reach is not None:
+            b.reach(step.reach.to.tuple(), step.reach.duration_s, step.reach.arm)
+        elif step.leave is not None:
+            b.walk(step.leave.x_m, step.leave.y_m, step.leave.speed_mps, Posture.LEAVING)
+            gone = b.t
+    return b.segments, gone
+
+
+def _position(segment: Segment, t: float) -> tuple[float, float]:
+    span = segment.t1 - segment.t0
+    a = 0.0 if span <= 0 else min(1.0, max(0.0, (t - segment.t0) / span))
+    return segment.x0 + a * (segment.x1 - segment.x0), segment.y0 + a * (segment.y1 - segment.y0)
+
+
+def _split(segments: list[Segment], t: float) -> int:
+    """Split the walking or standing segment that contains ``t`` at ``t``; return the index of the
+    first segment starting at or after ``t`` (reaches are not split: the index after the reach)."""
+    for i, s in enumerate(segments):
+        if s.t1 <= t:
+            continue
+        if s.t0 >= t:
+            return i
+        if s.posture is Posture.REACHING:
+            return i + 1
+        x, y = _position(s, t)
+        walked = s.distance0_m + math.hypot(x - s.x0, y - s.y0)
+        first = replace(s, t1=t, x1=x, y1=y)
+        second = replace(s, t0=t, x0=x, y0=y, distance0_m=walked)
+        segments[i : i + 1] = [first, second]
+        return i + 1
+    return len(segments)
+
+
+def _insert(segments: list[Segment], index: int, extra: list[Segment]) -> None:
+    """Insert ``extra`` (which starts where segment ``index`` starts) and delay everything after it."""
+    if not extra:
+        return
+    delay = extra[-1].t1 - extra[0].t0
+    walked = sum(math.hypot(s.x1 - s.x0, s.y1 - s.y0) for s in extra)
+    tail = [replace(s.moved(s.t0 + delay), distance0_m=s.distance0_m + walked) for s in segments[index:]]
+    segments[index:] = [*extra, *tail]
+
+
+def _where(segments: list[Segment], index: int, t: float) -> tuple[float, float, float, float]:
+    """Position, heading and walked distance at the start of segment ``index`` (or the end of the script)."""
+    if index < len(segments):
+        s = segments[index]
+        return s.x0, s.y0, s.heading_rad, s.distance0_m
+    s = segments[-1]
+    return s.x1, s.y1, s.heading_rad, s.distance0_m + math.hypot(s.x1 - s.x0, s.y1 - s.y0)
+
+
+def _antagonistic(segments: list[Segment], end_s: float, cfg: BehaviourConfig, rng: np.random.Generator,
+                  robot_xy: tuple[float, float]) -> None:
+    t = segments[0].t0 if segments else 0.0
+    while True:
+        t += float(rng.exponential(cfg.mean_interval_s))
+        if t >= end_s or t >= (segments[-1].t1 if segments else t):
+            return
+        index = _split(segments, t)
+        if index >= len(segments):
+            return
+        x, y, heading, walked = _where(segments, index, t)
+        start = segments[index].t0
+        distance = math.hypot(x - robot_xy[0], y - robot_xy[1])
+        if distance <= cfg.approach_distance_m:
+            continue
+        u = cfg.approach_distance_m / distance
+        near = (robot_xy[0] + (x - robot_xy[0]) * u, robot_xy[1] + (y - robot_xy[1]) * u)
+        b = _Builder(start, x, y, heading)
+        b.distance = walked
+        b.walk(*near, cfg.speed_mps)
+        b.stand(float(rng.uniform(*cfg.linger_s)))
+        b.walk(x, y, cfg.speed_mps)
+        _insert(segments, index, b.segments)
+        t = b.t
+
+
+def _keep_away(x: float, y: float, robot_xy: tuple[float, float], keep_m: float) -> tuple[float, float]:
+    dx, dy = x - robot_xy[0], y - robot_xy[1]
+    distance = math.hypot(dx, dy)
+    if distance >= keep_m:
+        return x, y
+    if distance < 1e-9:
+        return robot_xy[0] + keep_m, robot_xy[1]
+    return robot_xy[0] + dx * keep_m / distance, robot_xy[1] + dy * keep_m / distance
+
+
+def _helpful(segments: list[Segment], end_s: float, cfg: BehaviourConfig, rng: np.random.Generator,
+             robot_xy: tuple[float, float]) -> list[Segment]:
+    kept: list[Segment] = []
+    for s in segments:
+        x0, y0 = _keep_away(s.x0, s.y0, robot_xy, cfg.keep_distance_m)
+        x1, y1 = _keep_away(s.x1, s.y1, robot_xy, cfg.keep_distance_m)
+        target = s.reach_to_m
+        if target is not None:
+            tx, ty = _keep_away(target[0], target[1], robot_xy, cfg.keep_distance_m)
+            target = (tx, ty, target[2])
+        kept.append(replace(s, x0=x0, y0=y0, x1=x1, y1=y1, reach_to_m=target))
+    t = kept[0].t0 if kept else 0.0
+    while kept:
+        t += float(rng.exponential(cfg.mean_interval_s))
+        if t >= end_s or t >= kept[-1].t1:
+            break
+        index = _split(kept, t)
+        if index >= len(kept):
+            break
+        x, y, heading, walked = _where(kept, index, t)
+        b = _Builder(kept[index].t0, x, y, heading)
+        b.distance = walked
+        b.stand(float(rng.uniform(*cfg.pause_s)))
+        _insert(kept, index, b.segments)
+        t = b.t
+    return kept
+
+
+def _step_length_m(height_m: float, speed_mps: float) -> float:
+    """Step length grows with speed; about 0.4 H at a brisk 1.4 m/s."""
+    return 0.4 * height_m * math.sqrt(min(speed_mps, 2.0) / 1.4)
+
+
+def _reach_extension(progress: float) -> float:
+    """Arm out over the first 30 % of a reach, hold, back over the last 30 % (smooth ramps)."""
+    if progress < 0.3:
+        return 0.5 - 0.5 * math.cos(math.pi * progress / 0.3)
+    if progress > 0.7:
+        return 0.5 - 0.5 * math.cos(math.pi * (1.0 - progress) / 0.3)
+    return 1.0
+
+
+class Person:
+    """The pose of one person at time t, or None while they are not in the scene."""
+
+    def __init__(self, cfg: PersonConfig, robot_xy: tuple[float, float] = (0.0, 0.0), seed: int = 0, index: int = 0,
+                 horizon_s: float = math.inf):
         self.name = cfg.name
-        self._appear_s = cfg.appear_s
-        # Piecewise-linear path: at time knots[i] the person is at points[i].
-        knots: list[float] = []
-        points: list[tuple[float, float]] = []
-        t = cfg.appear_s
-        previous: tuple[float, float] | None = None
-        for wp in cfg.waypoints:
-            here = (wp.x_m, wp.y_m)
-            if previous is not None:
-                t += math.dist(previous, here) / wp.speed_mps
-            knots.append(t)
-            points.append(here)
-            t += wp.dwell_s
-            knots.append(t)
-            points.append(here)
-            previous = here
-        self._knots = knots
-        self._points = points
-        self._end_s = t if cfg.leave_after_last else math.inf
+        self.height_m = cfg.height_m
+        self.appear_s = cfg.appear_s
+        segments, self.gone_s = _script(cfg, robot_xy)
+        rng = np.random.default_rng([seed, 200 + index])
+        end_s = min(horizon_s, self.gone_s)
+        if cfg.behaviour.kind == "antagonistic":
+            delay_before = segments[-1].t1 if segments else 0.0
+            _antagonistic(segments, end_s, cfg.behaviour, rng, robot_xy)
+            if segments and self.gone_s != math.inf:
+                self.gone_s += segments[-1].t1 - delay_before
+        elif cfg.behaviour.kind == "helpful":
+            delay_before = segments[-1].t1 if segments else 0.0
+            segments = _helpful(segments, end_s, cfg.behaviour, rng, robot_xy)
+            if segments and self.gone_s != math.inf:
+                self.gone_s += segments[-1].t1 - delay_before
+        if not segments:  # a single waypoint without dwell: they stand there
+            first = cfg.waypoints[0] if cfg.waypoints else None
+            x, y = (first.x_m, first.y_m) if first else (cfg.start.x_m, cfg.start.y_m) if cfg.start else (0.0, 0.0)
+            segments = [Segment(cfg.appear_s, cfg.appear_s, x, y, x, y, 0.0, Posture.STANDING)]
+        self.segments = segments
+        self._starts = [s.t0 for s in segments]
 
     @property
     def end_s(self) -> float:
-        """Time of the last waypoint's departure (the end of the script)."""
-        return self._knots[-1] if self._knots else self._appear_s
+        """The end of the script (the person then stands where they are, or has left)."""
+        return self.segments[-1].t1
+
+    def segment(self, t_s: float) -> Segment | None:
+        if t_s < self.appear_s or t_s >= self.gone_s:
+            return None
+        i = max(0, bisect.bisect_right(self._starts, t_s) - 1)
+        return self.segments[i]
 
     def position(self, t_s: float) -> tuple[float, float] | None:
-        if not self._points or t_s < self._appear_s or t_s >= self._end_s:
+        s = self.segment(t_s)
+        return None if s is None else _position(s, t_s)
+
+    def pose(self, t_s: float) -> BodyPose | None:
+        s = self.segment(t_s)
+        if s is None:
             return None
-        i = bisect.bisect_right(self._knots, t_s)
-        if i >= len(self._knots):
-            return self._points[-1]
-        t0, t1 = self._knots[i - 1], self._knots[i]
-        (x0, y0), (x1, y1) = self._points[i - 1], self._points[i]
-        a = 0.0 if t1 <= t0 else (t_s - t0) / (t1 - t0)
-        return (x0 + a * (x1 - x0), y0 + a * (y1 - y0))
+        x, y = _position(s, t_s)
+        if s.posture in (Posture.WALKING, Posture.LEAVING) and t_s < s.t1:
+            step = _step_length_m(self.height_m, s.speed_mps)
+            walked = s.distance0_m + math.hypot(x - s.x0, y - s.y0)
+            # one gait cycle (two steps) per 2 step lengths walked
+            return BodyPose(x, y, s.heading_rad, self.height_m, s.posture, math.pi * walked / step, step)
+        if s.posture is Posture.REACHING and s.reach_to_m is not None and t_s < s.t1:
+            progress = (t_s - s.t0) / (s.t1 - s.t0)
+            return BodyPose(x, y, s.heading_rad, self.height_m, Posture.REACHING, reach_to_m=s.reach_to_m,
+                            extension=_reach_extension(progress), arm=s.arm)
+        return BodyPose(x, y, s.heading_rad, self.height_m, Posture.STANDING)

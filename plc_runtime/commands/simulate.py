@@ -1,0 +1,52 @@
+"""``plc-runtime simulate SCENARIO [--out DIR]``: run a scenario under the virtual clock, faster than real time."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from plc_runtime.commands.common import EXIT_OK, add_set_argument
+
+
+def register(commands: Any) -> None:
+    parser: argparse.ArgumentParser = commands.add_parser(
+        "simulate", help="run a scenario under the virtual clock; write journal.jsonl and trace.csv"
+    )
+    parser.add_argument("scenario", help="scenario file (YAML), e.g. configs/scenarios/assembly_shift.yaml")
+    parser.add_argument("--out", help="output folder (default: out/NAME/ of the scenario)")
+    parser.add_argument("--cell", help="cell config to use instead of the scenario's own")
+    add_set_argument(parser)  # scenario keys, e.g. --set shift.units=5 --set seed=3
+    parser.add_argument(
+        "--set-cell", dest="cell_overrides", action="append", default=[], metavar="KEY=VALUE",
+        help="override a key of the cell config; repeatable",
+    )
+    parser.add_argument("--no-trace", action="store_true", help="write the journal only")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from plc_runtime.io.scenario import load_with_cell
+    from plc_runtime.sim.progress import Progress
+    from plc_runtime.sim.runner import simulate
+
+    scenario, cfg = load_with_cell(args.scenario, args.overrides, args.cell, args.cell_overrides)
+    out = Path(args.out) if args.out else Path("out") / scenario.name
+    progress = Progress(scenario.length_s, sys.stderr, enabled=not args.no_progress)
+    result = simulate(scenario, cfg, out, progress=progress, write_trace=not args.no_trace)
+    final = result.final
+    print(
+        f"scenario {scenario.name!r}: {result.scans} scans, {result.simulated_s:g} s simulated in "
+        f"{result.wall_s:.1f} s ({result.speed_x:.1f}x real time), watchdog trips {result.stats.watchdog_trips}"
+    )
+    if result.injected:
+        print("injected faults: " + ", ".join(f"{kind} {n}" for kind, n in sorted(result.injected.items())))
+    detail = ", ".join(f"{what} {n}" for what, n in sorted(result.transitions.items()))
+    print(f"transitions {sum(result.transitions.values())}" + (f": {detail}" if detail else ""))
+    if final is not None:
+        print(f"final: {final.safety_mode.name}, fraction {final.safe_fraction:g}"
+              + (f", faults {','.join(final.active_faults)}" if final.active_faults else ""))
+    print(f"wrote {result.journal_path}" + (f" and {result.trace_path}" if result.trace_path else ""))
+    return EXIT_OK

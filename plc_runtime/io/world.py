@@ -1,0 +1,50 @@
+"""The world the devices look at: the people in the cell and their bodies at any time.
+
+A pure function of time (the persons are); it caches the last few skeletons because the two
+scanners and the camera often ask about the same instant, and a skeleton costs tens of
+microseconds.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Sequence
+
+from plc_runtime.image import FloatArray
+from plc_runtime.io.body import BodyPose, plane_cuts, skeleton
+from plc_runtime.io.person import Person, PersonConfig
+
+Circle = tuple[float, float, float]  # x, y, radius (m)
+
+
+class World:
+    """The persons of a scenario; ``bodies(t)`` gives (person index, pose, joints) of those present."""
+
+    def __init__(self, persons: Sequence[PersonConfig] = (), robot_xy: tuple[float, float] = (0.0, 0.0),
+                 seed: int = 0, horizon_s: float = float("inf")):
+        self.persons = [Person(p, robot_xy, seed, i, horizon_s) for i, p in enumerate(persons)]
+        self._cache: OrderedDict[float, list[tuple[int, BodyPose, FloatArray]]] = OrderedDict()
+
+    def bodies(self, t_s: float) -> list[tuple[int, BodyPose, FloatArray]]:
+        cached = self._cache.get(t_s)
+        if cached is not None:
+            return cached
+        result = []
+        for i, person in enumerate(self.persons):
+            pose = person.pose(t_s)
+            if pose is not None:
+                result.append((i, pose, skeleton(pose)))
+        self._cache[t_s] = result
+        if len(self._cache) > 16:
+            self._cache.popitem(last=False)
+        return result
+
+    def cuts(self, t_s: float, plane_z_m: float) -> list[Circle]:
+        """Every limb cross-section in the horizontal plane at ``plane_z_m``, over all persons."""
+        circles: list[Circle] = []
+        for _, pose, joints in self.bodies(t_s):
+            circles.extend(plane_cuts(joints, pose.height_m, plane_z_m))
+        return circles
+
+    def empty_at(self, t_s: float) -> bool:
+        return all(person.segment(t_s) is None for person in self.persons)

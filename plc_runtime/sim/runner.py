@@ -1,0 +1,192 @@
+"""``plc-runtime simulate``: a scenario under the virtual clock, scans back to back, files out.
+
+The runner owns the composition of a simulated run: the devices of the scenario, the program,
+the journal, the fault injector, the trace and the progress bar, all driven by the real
+``ScanExecutor`` on a ``VirtualClock`` (every scan runs; none is skipped or merged). The scan
+cycle itself comes from a factory (``CycleFactory``): ``kinematic_cycle`` wraps ``CellCycle`` with
+the kinematic robot stand-in; the robot issue's ``LockstepCycle`` plugs in the same way.
+
+Outputs in the folder: ``journal.jsonl`` and ``trace.csv``; neither holds a path or a wall-clock
+value, so the same scenario and seed give the same bytes wherever they are written.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from plc_runtime.clock import VirtualClock
+from plc_runtime.config import CellConfig
+from plc_runtime.cycle import CellCycle
+from plc_runtime.image import InputImage, OutputImage
+from plc_runtime.io.devices import DeviceSet
+from plc_runtime.io.scenario import ScenarioConfig
+from plc_runtime.journal import JournalWriter
+from plc_runtime.logic.program import CellProgram
+from plc_runtime.rtde.controller import ControllerState
+from plc_runtime.scan import ScanExecutor, ScanStats
+from plc_runtime.sim.injection import FaultInjector, SimCycle
+from plc_runtime.sim.progress import Progress
+from plc_runtime.sim.standin import KinematicRobot
+from plc_runtime.sim.trace import TraceWriter, true_distance_m
+
+
+@dataclass
+class SimulationParts:
+    """What a cycle factory builds its cycle from. ``injector.link_lost(t)`` says when the robot
+    side must stop its heartbeat (``robot_link_loss``)."""
+
+    cfg: CellConfig
+    scenario: ScenarioConfig
+    clock: VirtualClock
+    devices: DeviceSet
+    controller: ControllerState
+    program: CellProgram
+    journal: JournalWriter
+    injector: FaultInjector
+
+
+CycleFactory = Callable[[SimulationParts], SimCycle]
+
+
+class StandInCycle:
+    """CellCycle with the kinematic robot stand-in stepped at the start of each scan."""
+
+    def __init__(self, cell: CellCycle, robot: KinematicRobot):
+        self.cell = cell
+        self.robot = robot
+
+    @property
+    def latest(self) -> OutputImage | None:
+        return self.cell.latest
+
+    @property
+    def latest_input(self) -> InputImage | None:
+        return self.cell.latest_input
+
+    def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
+        self.robot.step(t_ns / 1e9, self.cell.latest)
+        self.cell.run_scan(scan, t_ns, dt_ns, watchdog_tripped)
+
+    def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
+        self.cell.force_safe(scan, t_ns, cause)
+
+
+def kinematic_cycle(parts: SimulationParts) -> StandInCycle:
+    """The default factory: the cell's scan with the robot following the task's waypoints."""
+    robot = KinematicRobot(parts.cfg, parts.scenario.task, parts.controller, parts.injector.link_lost)
+    cell = CellCycle(parts.program, parts.devices, parts.controller, parts.journal, geometry=robot.geometry)
+    return StandInCycle(cell, robot)
+
+
+class SimulationCycle:
+    """The top of a simulated scan: inject, scan, trace."""
+
+    def __init__(self, inner: SimCycle, injector: FaultInjector, devices: DeviceSet, trace: TraceWriter | None):
+        self.inner = inner
+        self.injector = injector
+        self.devices = devices
+        self.trace = trace
+
+    @property
+    def latest(self) -> OutputImage | None:
+        return self.inner.latest
+
+    @property
+    def latest_input(self) -> InputImage | None:
+        return self.inner.latest_input
+
+    def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
+        t_s = t_ns / 1e9
+        self.injector.before_scan(scan, t_s)
+        self.inner.run_scan(scan, t_ns, dt_ns, watchdog_tripped)
+        inputs, outputs = self.inner.latest_input, self.inner.latest
+        if self.trace is not None and inputs is not None and outputs is not None:
+            world = self.devices.world
+            geometry = inputs.robot.geometry
+            self.trace.row(
+                inputs,
+                outputs,
+                true_distance_m(world, t_s, geometry.points_m if geometry is not None else None),
+                len(world.bodies(t_s)),
+                self.injector.active(t_s),
+            )
+        self.injector.after_scan()
+
+    def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
+        self.inner.force_safe(scan, t_ns, cause)
+
+
+@dataclass
+class SimulationResult:
+    scans: int
+    simulated_s: float
+    wall_s: float
+    journal_path: Path
+    trace_path: Path | None
+    stats: ScanStats
+    transitions: Counter[str] = field(default_factory=Counter)
+    injected: Counter[str] = field(default_factory=Counter)
+    final: OutputImage | None = None
+
+    @property
+    def speed_x(self) -> float:
+        return self.simulated_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+def simulate(
+    scenario: ScenarioConfig,
+    cfg: CellConfig,
+    out_dir: str | Path,
+    factory: CycleFactory = kinematic_cycle,
+    progress: Progress | None = None,
+    write_trace: bool = True,
+) -> SimulationResult:
+    """Run ``scenario`` on ``cfg`` for its duration; write journal.jsonl (and trace.csv) to ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    clock = VirtualClock()
+    journal = JournalWriter(out / "journal.jsonl", threaded=False, fsync=False)
+    devices = DeviceSet(cfg, scenario.persons, scenario.faults, scenario.seed, horizon_s=scenario.length_s)
+    injector = FaultInjector(devices.plan, journal, clock.advance)
+    parts = SimulationParts(cfg, scenario, clock, devices, ControllerState(), CellProgram(cfg), journal, injector)
+    trace = TraceWriter(out / "trace.csv") if write_trace else None
+    cycle = SimulationCycle(factory(parts), injector, devices, trace)
+    executor = ScanExecutor(clock, cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity)
+    period_s = cfg.scan.period_s
+
+    def report() -> bool:
+        if progress is not None:
+            progress.update(executor.tick * period_s)
+        return False
+
+    started = time.perf_counter()
+    try:
+        stats = executor.run(until_t_s=scenario.length_s, should_stop=report)
+    finally:
+        journal.close()
+        if trace is not None:
+            trace.close()
+    wall_s = time.perf_counter() - started
+    if progress is not None:
+        progress.close(scenario.length_s)
+    result = SimulationResult(
+        scans=stats.scans,
+        simulated_s=scenario.length_s,
+        wall_s=wall_s,
+        journal_path=journal.path,
+        trace_path=trace.path if trace is not None else None,
+        stats=stats,
+        final=cycle.latest,
+    )
+    for line in journal.path.read_text(encoding="utf-8").splitlines():
+        event = json.loads(line)
+        if event["event"] == "transition":
+            result.transitions[event["what"]] += 1
+        elif event["event"] == "fault" and event["phase"] == "start":
+            result.injected[event["kind"]] += 1
+    return result

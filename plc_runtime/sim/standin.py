@@ -1,0 +1,133 @@
+"""The robot until the robot client joins the simulation: a TCP that follows waypoints kinematically.
+
+Per quadrant a path of cell-frame waypoints, cycled (the scenario's ``task``, or a sorting path
+near the base); the task's schedule says which quadrant the robot works in from when. Each scan
+the TCP moves ``safe_fraction x nominal speed x dt`` along its path (the last published fraction:
+a robot reacts one cycle late) and does not move while a stop is commanded. It provides
+``RobotGeometry`` (TCP, wrist, elbow) to the cycle and writes what the robot client would write:
+a heartbeat (``input_int_register_24``), the target quadrant (``_25``) and the standstill bit of
+the status (``_26``), unless the fault plan has cut the link. It is deliberately small: no joint
+model, no accelerations; the lockstep robot client replaces it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from plc_runtime.config import QUADRANTS, CellConfig
+from plc_runtime.image import FloatArray, OutputImage, RobotGeometry
+from plc_runtime.io.scenario import TaskConfig
+from plc_runtime.rtde import registers
+from plc_runtime.rtde.controller import ControllerState, RtdeInputs
+
+SHOULDER_HEIGHT_M = 0.089  # UR5 d1
+UPPER_ARM_M, FOREARM_M = 0.425, 0.392  # UR5 a2, a3
+WRIST_ABOVE_FLANGE_M = 0.095  # UR5 d5: wrist 2 above the flange of a tool pointing down
+
+
+def default_path(cfg: CellConfig, quadrant: str) -> list[FloatArray]:
+    """A sorting path in a quadrant: pick, lift, place, lift, near the base and above the table."""
+    base = cfg.robot.base
+    side = 1.0 if quadrant == "left" else -1.0
+    points = [(0.45, 0.30, 0.10), (0.38, 0.42, 0.30), (0.22, 0.55, 0.10), (0.38, 0.42, 0.30)]
+    # measured from the split line, so that each path keeps to its own side of it
+    return [np.array([base.x_m + px, cfg.area.centre_y_m + side * py, base.z_m + pz]) for px, py, pz in points]
+
+
+class KinematicRobot:
+    """TCP position, speed and the robot client's registers, stepped once per scan."""
+
+    def __init__(self, cfg: CellConfig, task: TaskConfig | None, controller: ControllerState,
+                 link_lost: Callable[[float], bool] = lambda t: False):
+        self.cfg = cfg
+        self.controller = controller
+        self.link_lost = link_lost
+        task = task or TaskConfig()
+        self.nominal_mps = task.speed_mps if task.speed_mps is not None else cfg.speeds.full_tcp_mps
+        self.paths: dict[int, list[FloatArray]] = {}
+        for q, name in enumerate(QUADRANTS):
+            given = task.left if name == "left" else task.right
+            self.paths[q] = [np.array(p.tuple()) for p in given] if given else default_path(cfg, name)
+        schedule = [(phase.start_s, QUADRANTS.index(phase.quadrant)) for phase in task.schedule]
+        if not schedule or schedule[0][0] > 0.0:
+            schedule.insert(0, (0.0, QUADRANTS.index(cfg.robot.working_quadrant)))
+        self.schedule = schedule
+        self.quadrant = schedule[0][1]
+        self.tcp: FloatArray = self.paths[self.quadrant][0].copy()
+        self._next = 1 % len(self.paths[self.quadrant])
+        self.speed_mps = 0.0
+        self.heartbeat = 0
+        self._last_t_s: float | None = None
+        self._schedule_index = 0
+
+    def _target_quadrant(self, t_s: float) -> int:
+        while self._schedule_index + 1 < len(self.schedule) and self.schedule[self._schedule_index + 1][0] <= t_s:
+            self._schedule_index += 1
+        return self.schedule[self._schedule_index][1]
+
+    def _move(self, distance_m: float) -> None:
+        path = self.paths[self.quadrant]
+        for _ in range(4 * len(path) + 4):
+            if distance_m <= 0.0:
+                return
+            goal = path[self._next]
+            offset = goal - self.tcp
+            gap = float(np.linalg.norm(offset))
+            if gap <= distance_m:
+                self.tcp = goal.copy()
+                distance_m -= gap
+                self._next = (self._next + 1) % len(path)
+            else:
+                self.tcp = self.tcp + offset * (distance_m / gap)
+                return
+
+    def step(self, t_s: float, outputs: OutputImage | None) -> None:
+        """Advance to scan time ``t_s`` under the last published outputs, then write the registers."""
+        dt = 0.0 if self._last_t_s is None else t_s - self._last_t_s
+        self._last_t_s = t_s
+        target = self._target_quadrant(t_s)
+        if target != self.quadrant:
+            self.quadrant = target
+            self._next = 0  # straight to the first waypoint of the new quadrant's path
+        fraction = 0.0 if outputs is None or outputs.stop else max(0.0, outputs.safe_fraction)
+        self.speed_mps = fraction * self.nominal_mps
+        before = self.tcp
+        self._move(self.speed_mps * dt)
+        if dt > 0.0:
+            self.speed_mps = float(np.linalg.norm(self.tcp - before)) / dt
+        if self.link_lost(t_s):
+            return
+        self.heartbeat = (self.heartbeat + 1) % (1 << 31)
+        status = registers.ROBOT_STATUS_STANDSTILL if self.speed_mps == 0.0 else 0
+        self.controller.apply(
+            [registers.IN_HEARTBEAT, registers.IN_TARGET_QUADRANT, registers.IN_ROBOT_STATUS],
+            [self.heartbeat, self.quadrant, status],
+        )
+
+    def geometry(self, rtde: RtdeInputs | None = None, t_s: float = 0.0) -> RobotGeometry:
+        """TCP, wrist and elbow (the points the camera distance is taken from); the cycle's hook."""
+        base = self.cfg.robot.base
+        shoulder = np.array([base.x_m, base.y_m, base.z_m + SHOULDER_HEIGHT_M])
+        wrist = self.tcp + np.array([0.0, 0.0, self.cfg.robot.tool_length_m + WRIST_ABOVE_FLANGE_M])
+        elbow = _elbow(shoulder, wrist)
+        return RobotGeometry(points_m=np.stack([self.tcp, wrist, elbow]), tcp_speed_mps=self.speed_mps)
+
+
+def _elbow(shoulder: FloatArray, wrist: FloatArray) -> FloatArray:
+    """Elbow-up solution of the planar two-link arm from shoulder to wrist."""
+    offset = wrist - shoulder
+    distance = float(np.linalg.norm(offset))
+    if distance < 1e-9:
+        return shoulder + np.array([0.0, 0.0, UPPER_ARM_M])
+    reach = min(distance, UPPER_ARM_M + FOREARM_M - 1e-9)
+    along = (UPPER_ARM_M**2 - FOREARM_M**2 + reach**2) / (2.0 * reach)
+    across = math.sqrt(max(0.0, UPPER_ARM_M**2 - along**2))
+    axis = offset / distance
+    up = np.array([0.0, 0.0, 1.0]) - axis * axis[2]
+    norm = float(np.linalg.norm(up))
+    up = up / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
+    elbow: FloatArray = shoulder + axis * along + up * across
+    return elbow
