@@ -132,13 +132,13 @@ class PolygonConfig:
         metadata=rule(doc="Corners [x, y] in order (3 or more, not self-intersecting)")
     )
     frame: Literal["cell", "scanner"] = field(
-        default="cell", metadata=rule(doc="cell: corners in the cell frame; scanner: relative to the scanner's mount")
+        default="cell", metadata=rule(doc="cell: corners in the cell frame; scanner: relative to the mount")
     )
 
 
 @dataclass(frozen=True, slots=True)
 class FieldSetConfig:
-    """One switchable field set: up to three protective fields (one OSSD pair each), up to two warning fields."""
+    """One switchable field set: 1-3 protective fields (one OSSD pair each), 0-2 warning fields."""
 
     protective_fields: tuple[PolygonConfig, ...] = field(
         metadata=rule(doc="1 to 3 protective fields; field i drives OSSD pair i")
@@ -146,7 +146,7 @@ class FieldSetConfig:
     warning_fields: tuple[PolygonConfig, ...] = field(
         default=(), metadata=rule(doc="0 to 2 warning fields; field j drives warning output j")
     )
-    name: str = field(default="", metadata=rule(doc="A name for reports; switch input value = the set's index"))
+    name: str = field(default="", metadata=rule(doc="A name for reports; its switch input is its index"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -157,7 +157,7 @@ class ScannerConfig:
     name: str = field(metadata=rule(doc="Unique name; journal causes and traces use it"))
     quadrant: Quadrant = field(metadata=rule(doc="The quadrant whose zone this scanner's fields decide"))
     protective_field: FieldConfig | None = field(
-        default=None, metadata=rule(doc="Shorthand: a rectangle over the quadrant's half of the area (field set 0)")
+        default=None, metadata=rule(doc="Shorthand: a rectangle over the quadrant's half of the area (set 0)")
     )
     warning_field: FieldConfig | None = field(
         default=None, metadata=rule(doc="Shorthand: the warning rectangle of field set 0")
@@ -174,18 +174,18 @@ class ScannerConfig:
     )
     range_m: float = field(default=5.5, metadata=rule(gt=0, doc="Protective (safety) field range"))
     warning_range_m: float = field(default=40.0, metadata=rule(gt=0, doc="Warning field range"))
-    frame_period_s: float = field(default=0.030, metadata=rule(gt=0, le=1.0, doc="One revolution (one frame)"))
+    frame_period_s: float = field(default=0.030, metadata=rule(gt=0, le=1.0, doc="One revolution, one frame"))
     multiple_evaluation: int = field(
-        default=2, metadata=rule(ge=1, doc="Consecutive frames an object must be seen in before an output goes OFF")
+        default=2, metadata=rule(ge=1, doc="Frames in a row an object must be seen before an output goes OFF")
     )
     switch_over_delay_s: float = field(
-        default=0.120, metadata=rule(ge=0, doc="A new field set is evaluated this long after its switch input")
+        default=0.120, metadata=rule(ge=0, doc="A new field set is watched this long after its switch input")
     )
     test_pulse_period_s: float = field(
-        default=0.040, metadata=rule(gt=0, doc="Self-test pulse interval of each OSSD channel while it is high")
+        default=0.040, metadata=rule(gt=0, doc="Self-test pulse interval of an OSSD channel while it is high")
     )
     test_pulse_width_s: float = field(
-        default=0.0003, metadata=rule(gt=0, doc="Length of one self-test pulse (hidden by the safe input card)")
+        default=0.0003, metadata=rule(gt=0, doc="Length of a self-test pulse (the safe input card hides it)")
     )
 
 
@@ -204,7 +204,9 @@ class CameraConfig:
 
     enabled: bool = field(default=True, metadata=rule(doc="False: no camera in the cell, no camera bound"))
     # -- the device --
-    mount: Pose3D = field(default_factory=lambda: Pose3D(x_m=-0.5, y_m=0.0, z_m=2.1, yaw_rad=0.0, pitch_rad=0.6))
+    mount: Pose3D = field(
+        default_factory=lambda: Pose3D(x_m=-0.5, y_m=0.0, z_m=2.1, yaw_rad=0.0, pitch_rad=0.6)
+    )
     rate_hz: float = field(default=30.0, metadata=rule(gt=0, doc="Skeleton frame rate"))
     latency_s: float = field(default=0.05, metadata=rule(ge=0, doc="Capture to frame delivery"))
     # -- the secondary loop (DESIGN 5) --
@@ -224,12 +226,12 @@ class CameraConfig:
         default="cap", metadata=rule(doc="A stale or invalid frame caps at V_c (cap) or stops (stop)")
     )
     # -- the device (continued) --
-    horizontal_fov_deg: float = field(default=87.0, metadata=rule(gt=0, lt=180, doc="Depth field of view across"))
-    vertical_fov_deg: float = field(default=58.0, metadata=rule(gt=0, lt=180, doc="Depth field of view up-down"))
-    min_range_m: float = field(default=0.3, metadata=rule(ge=0, doc="Joints nearer than this are not tracked"))
-    max_range_m: float = field(default=6.0, metadata=rule(gt=0, doc="Joints farther than this are not tracked"))
+    horizontal_fov_deg: float = field(default=87.0, metadata=rule(gt=0, lt=180, doc="Field of view, across"))
+    vertical_fov_deg: float = field(default=58.0, metadata=rule(gt=0, lt=180, doc="Field of view, up-down"))
+    min_range_m: float = field(default=0.3, metadata=rule(ge=0, doc="Nearer joints are not tracked"))
+    max_range_m: float = field(default=6.0, metadata=rule(gt=0, doc="Farther joints are not tracked"))
     noise_m: float = field(
-        default=0.02, metadata=rule(ge=0, doc="Joint noise (std per axis) at 2 m; grows with distance squared")
+        default=0.02, metadata=rule(ge=0, doc="Joint noise (std per axis) at 2 m; grows with distance^2")
     )
     dropout_probability: float = field(
         default=0.0, metadata=rule(ge=0, lt=1, doc="Chance that a frame is lost (seeded per frame)")
@@ -267,8 +269,8 @@ class CellConfig:
         return [s.name for s in self.scanners].index(name)
 
 
-def shorthand_rectangle(area: AreaConfig, quadrant: Quadrant, depth_m: float) -> tuple[tuple[float, float], ...]:
-    """The rectangle shorthand: the quadrant's half of the area, from ``near_x_m`` to ``near_x_m + depth_m``."""
+def shorthand_rectangle(area: AreaConfig, quadrant: Quadrant, depth_m: float) -> tuple[geometry.Point, ...]:
+    """The rectangle shorthand: the quadrant's half of the area, ``near_x_m`` to ``near_x_m + depth_m``."""
     half = area.width_m / 2.0
     y_min, y_max = (area.centre_y_m, area.centre_y_m + half) if quadrant == "left" else (
         area.centre_y_m - half, area.centre_y_m)
@@ -303,7 +305,7 @@ def scanner_field_sets(scanner: ScannerConfig, area: AreaConfig) -> tuple[FieldS
     )
 
 
-def _outside_view(scanner: ScannerConfig, polygon: PolygonConfig, range_m: float) -> tuple[float, float] | None:
+def _outside_view(scanner: ScannerConfig, polygon: PolygonConfig, range_m: float) -> geometry.Point | None:
     """The first boundary point of a (cell-frame) polygon the scanner cannot see, or None."""
     mount = scanner.mount
     half_angle = math.radians(scanner.opening_angle_deg) / 2.0
@@ -311,7 +313,8 @@ def _outside_view(scanner: ScannerConfig, polygon: PolygonConfig, range_m: float
         distance = math.hypot(x - mount.x_m, y - mount.y_m)
         if distance < 1e-9:
             continue
-        if distance > range_m + 1e-9 or abs(geometry.bearing(mount.x_m, mount.y_m, mount.yaw_rad, x, y)) > half_angle + 1e-9:
+        bearing = geometry.bearing(mount.x_m, mount.y_m, mount.yaw_rad, x, y)
+        if distance > range_m + 1e-9 or abs(bearing) > half_angle + 1e-9:
             return (x, y)
     return None
 
@@ -357,7 +360,9 @@ def _scanner_problems(scanner: ScannerConfig, area: AreaConfig, where: str) -> l
                 f"got {len(field_set.protective_fields)}"
             )
         if len(field_set.warning_fields) > 2:
-            problems.append(f"{set_where}.warning_fields: must list at most 2 fields, got {len(field_set.warning_fields)}")
+            problems.append(
+                f"{set_where}.warning_fields: must list at most 2 fields, got {len(field_set.warning_fields)}"
+            )
         for key in ("protective_fields", "warning_fields"):
             for f, polygon in enumerate(getattr(field_set, key)):
                 problems += _polygon_problems(f"{set_where}.{key}[{f}]", polygon)
@@ -389,8 +394,8 @@ def _scanner_problems(scanner: ScannerConfig, area: AreaConfig, where: str) -> l
         )
     if scanner.test_pulse_width_s >= scanner.test_pulse_period_s / 2.0:
         problems.append(
-            f"{where}.test_pulse_width_s: must be < test_pulse_period_s / 2 ({scanner.test_pulse_period_s / 2.0:g}), "
-            f"got {scanner.test_pulse_width_s:g}"
+            f"{where}.test_pulse_width_s: must be < test_pulse_period_s / 2 "
+            f"({scanner.test_pulse_period_s / 2.0:g}), got {scanner.test_pulse_width_s:g}"
         )
     return problems
 
@@ -401,7 +406,9 @@ def _cross_checks(cfg: CellConfig, source: str) -> list[str]:
     for i, scanner in enumerate(cfg.scanners):
         where = f"{source}: scanners[{i}]"
         if names.count(scanner.name) > 1:
-            problems.append(f"{where}.name: must be unique, {scanner.name!r} is used {names.count(scanner.name)} times")
+            problems.append(
+                f"{where}.name: must be unique, {scanner.name!r} is used {names.count(scanner.name)} times"
+            )
         problems += _scanner_problems(scanner, cfg.area, where)
     camera = cfg.camera
     if camera.max_range_m <= camera.min_range_m:
@@ -475,7 +482,10 @@ def summary_lines(cfg: CellConfig) -> list[str]:
         lines.append(f"  {quadrant}: " + ", ".join(s.name for s in guards))
     lines.append("fields:")
     for s in cfg.scanners:
-        lines.append(f"  {s.name}: {_fields_summary(s, area)}, plane {s.height_m:g} m, response {s.response_time_s * 1e3:g} ms")
+        lines.append(
+            f"  {s.name}: {_fields_summary(s, area)}, plane {s.height_m:g} m, "
+            f"response {s.response_time_s * 1e3:g} ms"
+        )
     return lines
 
 
@@ -486,6 +496,6 @@ def _fields_summary(scanner: ScannerConfig, area: AreaConfig) -> str:
             f"warning ..{area.near_x_m + scanner.warning_field.depth_m:g} m"
         )
     sets = scanner_field_sets(scanner, area)
-    return f"{len(sets)} field sets (" + "; ".join(
-        f"{i}: {len(fs.protective_fields)} protective, {len(fs.warning_fields)} warning" for i, fs in enumerate(sets)
-    ) + ")"
+    described = (f"{i}: {len(fs.protective_fields)} protective, {len(fs.warning_fields)} warning"
+                 for i, fs in enumerate(sets))
+    return f"{len(sets)} field sets (" + "; ".join(described) + ")"

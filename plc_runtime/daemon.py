@@ -68,7 +68,9 @@ class Daemon:
         # with a scenario, robot_link_loss freezes the heartbeat the scan reads (sim/injection.py)
         self.controller: ControllerState = LinkLossController() if scenario else ControllerState()
         if scenario is not None:
-            self.devices = DeviceSet(cfg, scenario.persons, scenario.faults, scenario.seed, horizon_s=scenario.length_s)
+            self.devices = DeviceSet(
+                cfg, scenario.persons, scenario.faults, scenario.seed, horizon_s=scenario.length_s
+            )
         else:
             self.devices = DeviceSet(cfg)
         self.program = CellProgram(cfg)
@@ -121,12 +123,14 @@ class Daemon:
         clock = MonotonicClock(spin_ns=round(cfg.scan.spin_s * 1e9))
         scan_cycle: ScanCycle = self.cycle
         if self.scenario is not None:
-            # the scenario's faults are journalled, scan_overrun really takes long, robot_link_loss cuts the link
+            # its faults are journalled, scan_overrun really takes long, robot_link_loss cuts the link
             controller = self.controller
             on_link = controller.set_link_lost if isinstance(controller, LinkLossController) else None
             injector = FaultInjector(self.devices.plan, self.journal, time.sleep, on_link)
             scan_cycle = InjectingCycle(self.cycle, injector)
-        self.executor = self.executor_class(clock, scan_cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity)
+        self.executor = self.executor_class(
+            clock, scan_cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity
+        )
         self.executor.run(max_scans=1)  # the first image exists before anyone can connect
 
         loop_thread = LoopThread("rtde")

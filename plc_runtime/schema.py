@@ -81,7 +81,7 @@ def _convert(tp: Any, value: Any, path: str, out: _Collector) -> Any:
         if value is None and type(None) in options:
             return None
         others = [option for option in options if option is not type(None)]
-        if len(others) == 1:  # ``X | None`` with a value: it must be an X, and X's own errors are the clear ones
+        if len(others) == 1:  # ``X | None`` with a value must be an X; X's own errors are the clear ones
             return _convert(others[0], value, path, out)
         for option in options:
             if option is type(None):
@@ -277,7 +277,11 @@ def describe(cls: type[Any], prefix: str = "", instance: Any = None) -> list[tup
         tp = hints[f.name]
         path = join_path(prefix, f.name)
         optional = _optional_of(tp)
-        nested = tp if dataclasses.is_dataclass(tp) else optional if dataclasses.is_dataclass(optional) else None
+        nested: Any = None
+        if dataclasses.is_dataclass(tp):
+            nested = tp
+        elif dataclasses.is_dataclass(optional):
+            nested = optional
         if get_origin(tp) is tuple and get_args(tp) and dataclasses.is_dataclass(get_args(tp)[0]):
             rows.append((path, "list", "", f.metadata.get("doc", "")))
             rows.extend(describe(get_args(tp)[0], path + "[i]"))
@@ -290,7 +294,7 @@ def describe(cls: type[Any], prefix: str = "", instance: Any = None) -> list[tup
                 child = getattr(instance, f.name)
             else:
                 child = f.default_factory() if f.default_factory is not dataclasses.MISSING else None
-            rows.extend(describe(nested, path, child))  # type: ignore[arg-type]
+            rows.extend(describe(nested, path, child))
             continue
         if instance is not None:
             default = repr(getattr(instance, f.name))

@@ -1,4 +1,7 @@
-"""``plc-runtime simulate SCENARIO [--out DIR]``: run a scenario under the virtual clock, faster than real time."""
+"""``plc-runtime simulate SCENARIO [--out DIR]``: run a scenario under the virtual clock.
+
+Scans run back to back, faster than real time; journal.jsonl and trace.csv go to DIR.
+"""
 
 from __future__ import annotations
 
@@ -19,7 +22,11 @@ def register(commands: Any) -> None:
     parser.add_argument("--cell", help="cell config to use instead of the scenario's own")
     add_set_argument(parser)  # scenario keys, e.g. --set shift.units=5 --set seed=3
     parser.add_argument(
-        "--set-cell", dest="cell_overrides", action="append", default=[], metavar="KEY=VALUE",
+        "--set-cell",
+        dest="cell_overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
         help="override a key of the cell config; repeatable",
     )
     parser.add_argument("--no-trace", action="store_true", help="write the journal only")
@@ -39,14 +46,17 @@ def run(args: argparse.Namespace) -> int:
     final = result.final
     print(
         f"scenario {scenario.name!r}: {result.scans} scans, {result.simulated_s:g} s simulated in "
-        f"{result.wall_s:.1f} s ({result.speed_x:.1f}x real time), watchdog trips {result.stats.watchdog_trips}"
+        f"{result.wall_s:.1f} s ({result.speed_x:.1f}x real time), "
+        f"watchdog trips {result.stats.watchdog_trips}"
     )
     if result.injected:
         print("injected faults: " + ", ".join(f"{kind} {n}" for kind, n in sorted(result.injected.items())))
     detail = ", ".join(f"{what} {n}" for what, n in sorted(result.transitions.items()))
     print(f"transitions {sum(result.transitions.values())}" + (f": {detail}" if detail else ""))
     if final is not None:
-        print(f"final: {final.safety_mode.name}, fraction {final.safe_fraction:g}"
-              + (f", faults {','.join(final.active_faults)}" if final.active_faults else ""))
+        print(
+            f"final: {final.safety_mode.name}, fraction {final.safe_fraction:g}"
+            + (f", faults {','.join(final.active_faults)}" if final.active_faults else "")
+        )
     print(f"wrote {result.journal_path}" + (f" and {result.trace_path}" if result.trace_path else ""))
     return EXIT_OK

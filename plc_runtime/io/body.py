@@ -24,9 +24,12 @@ from plc_runtime.image import FloatArray
 
 JOINTS: tuple[str, ...] = (
     "PELVIS", "SPINE_NAVEL", "SPINE_CHEST", "NECK",
-    "CLAVICLE_LEFT", "SHOULDER_LEFT", "ELBOW_LEFT", "WRIST_LEFT", "HAND_LEFT", "HANDTIP_LEFT", "THUMB_LEFT",
-    "CLAVICLE_RIGHT", "SHOULDER_RIGHT", "ELBOW_RIGHT", "WRIST_RIGHT", "HAND_RIGHT", "HANDTIP_RIGHT", "THUMB_RIGHT",
-    "HIP_LEFT", "KNEE_LEFT", "ANKLE_LEFT", "FOOT_LEFT", "HIP_RIGHT", "KNEE_RIGHT", "ANKLE_RIGHT", "FOOT_RIGHT",
+    "CLAVICLE_LEFT", "SHOULDER_LEFT", "ELBOW_LEFT", "WRIST_LEFT",
+    "HAND_LEFT", "HANDTIP_LEFT", "THUMB_LEFT",
+    "CLAVICLE_RIGHT", "SHOULDER_RIGHT", "ELBOW_RIGHT", "WRIST_RIGHT",
+    "HAND_RIGHT", "HANDTIP_RIGHT", "THUMB_RIGHT",
+    "HIP_LEFT", "KNEE_LEFT", "ANKLE_LEFT", "FOOT_LEFT",
+    "HIP_RIGHT", "KNEE_RIGHT", "ANKLE_RIGHT", "FOOT_RIGHT",
     "HEAD", "NOSE", "EYE_LEFT", "EAR_LEFT", "EYE_RIGHT", "EAR_RIGHT",
 )  # fmt: skip
 J = {name: i for i, name in enumerate(JOINTS)}
@@ -138,10 +141,14 @@ def _two_link(root: FloatArray, goal: FloatArray, upper: float, lower: float, be
         sx, sy, sz = sx / norm, sy / norm, sz / norm
     else:
         sx, sy, sz = 0.0, 0.0, -1.0
-    return np.array([rx + ax * along + sx * across, ry + ay * along + sy * across, rz + az * along + sz * across])
+    return np.array(
+        [rx + ax * along + sx * across, ry + ay * along + sy * across, rz + az * along + sz * across]
+    )
 
 
-def _knee(hip_x: float, hip_z: float, ankle_x: float, ankle_z: float, thigh: float, shank: float) -> tuple[float, float]:
+def _knee(
+    hip_x: float, hip_z: float, ankle_x: float, ankle_z: float, thigh: float, shank: float
+) -> tuple[float, float]:
     """Knee in the sagittal plane (x, z) between hip and ankle, bent forward (+x)."""
     ox, oz = ankle_x - hip_x, ankle_z - hip_z
     distance = math.hypot(ox, oz)
@@ -155,10 +162,13 @@ def _knee(hip_x: float, hip_z: float, ankle_x: float, ankle_z: float, thigh: flo
 
 
 LEGS = tuple(
-    (J[f"KNEE_{side}"], J[f"ANKLE_{side}"], J[f"FOOT_{side}"], sign) for side, sign in (("LEFT", 1.0), ("RIGHT", -1.0))
+    (J[f"KNEE_{side}"], J[f"ANKLE_{side}"], J[f"FOOT_{side}"], sign)
+    for side, sign in (("LEFT", 1.0), ("RIGHT", -1.0))
 )
-ARM_CHAIN = {side: np.array([J[f"{name}_{side}"] for name in ("ELBOW", "WRIST", "HAND", "HANDTIP", "THUMB")])
-             for side in ("LEFT", "RIGHT")}
+ARM_CHAIN = {
+    side: np.array([J[f"{name}_{side}"] for name in ("ELBOW", "WRIST", "HAND", "HANDTIP", "THUMB")])
+    for side in ("LEFT", "RIGHT")
+}
 # the hanging arm's joints relative to its shoulder (x, z), as fractions of H
 _HANGING_ARM = TEMPLATE[ARM_CHAIN["LEFT"]] - TEMPLATE[J["SHOULDER_LEFT"]]
 ARM_OFFSETS_X, ARM_OFFSETS_Z = _HANGING_ARM[:, 0].copy(), _HANGING_ARM[:, 2].copy()
@@ -244,7 +254,13 @@ def _reach(joints: FloatArray, h: float, target_body: FloatArray, extension: flo
     wrist = elbow + unit * (FOREARM * h)
     chain = ARM_CHAIN[side]  # elbow, wrist, hand, handtip, thumb
     joints[chain] = np.stack(
-        [elbow, wrist, hand, hand + unit * (HAND / 2 * h), wrist + unit * (0.03 * h) + np.array([0.0, 0.0, 0.02 * h])]
+        [
+            elbow,
+            wrist,
+            hand,
+            hand + unit * (HAND / 2 * h),
+            wrist + unit * (0.03 * h) + np.array([0.0, 0.0, 0.02 * h]),
+        ]
     )
 
 

@@ -21,8 +21,11 @@ class Buttons:
     def __init__(self, estop: Sequence[FaultWindow] = (), reset: Sequence[FaultWindow] = ()):
         self.estop = list(estop)
         self.reset = list(reset)
-        edges = [b for w in self.estop for b in (w.start_s, w.end_s, w.start_s + w.config.skew_s,
-                                                  w.end_s + w.config.skew_s)]
+        edges = [
+            b
+            for w in self.estop
+            for b in (w.start_s, w.end_s, w.start_s + w.config.skew_s, w.end_s + w.config.skew_s)
+        ]
         edges += [b for w in self.reset for b in (w.start_s, w.end_s)]
         self._edges = sorted(e for e in edges if e != math.inf)
         self._cached = EStopFrame()
@@ -31,7 +34,9 @@ class Buttons:
 
     def _compute(self, t_s: float) -> EStopFrame:
         channel_a = not any(w.start_s <= t_s < w.end_s for w in self.estop)
-        channel_b = not any(w.start_s + w.config.skew_s <= t_s < w.end_s + w.config.skew_s for w in self.estop)
+        channel_b = not any(
+            w.start_s + w.config.skew_s <= t_s < w.end_s + w.config.skew_s for w in self.estop
+        )
         pressed = any(w.active(t_s) for w in self.reset)
         return EStopFrame(channel_a=channel_a, channel_b=channel_b, reset_button=pressed)
 

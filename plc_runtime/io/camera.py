@@ -46,8 +46,14 @@ def _camera_rotation(yaw_rad: float, pitch_rad: float) -> FloatArray:
 class DepthCamera:
     """Skeleton frames as a function of time: ``frame(t)`` (None before the first delivery)."""
 
-    def __init__(self, cfg: CameraConfig, world: World, robot_xy: tuple[float, float],
-                 faults: Sequence[FaultWindow] = (), seed: int = 0):
+    def __init__(
+        self,
+        cfg: CameraConfig,
+        world: World,
+        robot_xy: tuple[float, float],
+        faults: Sequence[FaultWindow] = (),
+        seed: int = 0,
+    ):
         self.cfg = cfg
         self.world = world
         self.robot_xy = robot_xy
@@ -101,7 +107,9 @@ class DepthCamera:
                 break
             n -= 1
         for w in latency:  # frames captured in a latency window arrive late
-            n = min(self._latest_captured_by(t_s - w.config.latency_s), self._latest_captured_by(w.end_s - 1e-9))
+            n = min(
+                self._latest_captured_by(t_s - w.config.latency_s), self._latest_captured_by(w.end_s - 1e-9)
+            )
             while n >= 0 and self.capture_s(n) >= w.start_s:
                 if not self.dropped(n):
                     best = n if best is None else max(best, n)
@@ -148,8 +156,9 @@ class DepthCamera:
             joints, valid = np.full((32, 3), np.nan), np.zeros(32, dtype=bool)
         if self._in_window("camera_nan", capture) is not None:
             joints, valid = np.full((32, 3), np.nan), np.ones(32, dtype=bool)
-        frame = SkeletonFrame(frame=n, capture_t_s=capture, joints_m=joints, valid=valid,
-                              other_bodies=tuple(seen[1:]))
+        frame = SkeletonFrame(
+            frame=n, capture_t_s=capture, joints_m=joints, valid=valid, other_bodies=tuple(seen[1:])
+        )
         self._frames[n] = frame
         if len(self._frames) > 8:
             self._frames.popitem(last=False)
@@ -169,7 +178,10 @@ class DepthCamera:
         """No newer frame can arrive before this time: the next instant on any delivery grid (normal
         latency, or a latency fault's), or a fault boundary. Lost frames only make changes rarer."""
         candidates = [b for w in self.faults for b in (w.start_s, w.end_s) if b > t_s]
-        latencies = (self.cfg.latency_s, *(w.config.latency_s for w in self._by_kind.get("camera_latency", ())))
+        latencies = (
+            self.cfg.latency_s,
+            *(w.config.latency_s for w in self._by_kind.get("camera_latency", ())),
+        )
         for latency in latencies:
             candidates.append(self.capture_s(self._latest_captured_by(t_s - latency) + 1) + latency)
         return min(candidates)

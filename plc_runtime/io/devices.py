@@ -53,7 +53,9 @@ class DeviceSet:
             LaserScanner(s, cfg.area, i, self.world, self.plan.for_target(s.name), seed)
             for i, s in enumerate(cfg.scanners)
         ]
-        self.camera = DepthCamera(cfg.camera, self.world, robot_xy, self.plan.for_target("camera", CAMERA_KINDS), seed)
+        self.camera = DepthCamera(
+            cfg.camera, self.world, robot_xy, self.plan.for_target("camera", CAMERA_KINDS), seed
+        )
         self.buttons = Buttons(self.plan.for_target("estop"), self.plan.for_target("reset_button"))
         self._last: DeviceFrames | None = None
 
@@ -70,7 +72,8 @@ class DeviceSet:
         PLC's outputs the devices are wired to: ``field_sets`` per scanner, default set 0)."""
         commanded = outputs.field_sets if outputs is not None else ()
         scanners = tuple(
-            scanner.frame(t_s, commanded[i] if i < len(commanded) else 0) for i, scanner in enumerate(self.scanners)
+            scanner.frame(t_s, commanded[i] if i < len(commanded) else 0)
+            for i, scanner in enumerate(self.scanners)
         )
         skeleton = self.camera.frame(t_s)
         estop = self.buttons.frame(t_s)
@@ -79,7 +82,7 @@ class DeviceSet:
             last is not None
             and last.skeleton is skeleton
             and last.estop is estop
-            and all(a is b for a, b in zip(last.scanners, scanners))
+            and all(a is b for a, b in zip(last.scanners, scanners, strict=True))
         ):
             return last
         self._last = DeviceFrames(scanners, skeleton, estop)

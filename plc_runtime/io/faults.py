@@ -37,8 +37,15 @@ FaultKind = Literal[
 ]
 FAULT_KINDS: tuple[str, ...] = get_args(FaultKind)
 SCANNER_KINDS = frozenset(
-    {"ossd_stuck_low", "ossd_stuck_high", "discrepancy", "test_pulse_missing", "scanner_frozen",
-     "scanner_dropout", "field_set_wrong"}
+    {
+        "ossd_stuck_low",
+        "ossd_stuck_high",
+        "discrepancy",
+        "test_pulse_missing",
+        "scanner_frozen",
+        "scanner_dropout",
+        "field_set_wrong",
+    }
 )
 CAMERA_KINDS = frozenset({"camera_dropout", "camera_frozen", "camera_nan", "camera_latency"})
 CHANNEL_KINDS = frozenset({"ossd_stuck_low", "ossd_stuck_high", "discrepancy", "test_pulse_missing"})
@@ -62,20 +69,30 @@ class FaultConfig:
     duration_s: float | None = field(
         default=None, metadata=rule(gt=0, doc="How long it lasts (reset_edge: the press; default 0.3)")
     )
-    until_reset: bool = field(default=False, metadata=rule(doc="Lasts until the plan's next reset_edge instead"))
+    until_reset: bool = field(
+        default=False, metadata=rule(doc="Lasts until the plan's next reset_edge instead")
+    )
     device: str = field(default="", metadata=rule(doc="Scanner faults: the scanner's name"))
     channel: Literal["", "a", "b", "both"] = field(
-        default="", metadata=rule(doc="OSSD faults: the channel (default a; discrepancy b; test_pulse_missing both)")
+        default="",
+        metadata=rule(doc="OSSD faults: the channel (default a; discrepancy b; test_pulse_missing both)"),
     )
-    pair: int = field(default=0, metadata=rule(ge=0, doc="OSSD faults: the OSSD pair (= protective field index)"))
+    pair: int = field(
+        default=0, metadata=rule(ge=0, doc="OSSD faults: the OSSD pair (= protective field index)")
+    )
     lag_s: float = field(
-        default=0.0, metadata=rule(ge=0, doc="discrepancy: 0 = the channel is inverted, > 0 = it lags by this")
+        default=0.0,
+        metadata=rule(ge=0, doc="discrepancy: 0 = the channel is inverted, > 0 = it lags by this"),
     )
     field_set: int = field(
         default=-1, metadata=rule(ge=-1, doc="field_set_wrong: the set reported (-1 = the commanded one + 1)")
     )
-    latency_s: float = field(default=0.5, metadata=rule(gt=0, doc="camera_latency: capture to delivery meanwhile"))
-    overrun_s: float = field(default=0.1, metadata=rule(gt=0, doc="scan_overrun: how long the one scan executes"))
+    latency_s: float = field(
+        default=0.5, metadata=rule(gt=0, doc="camera_latency: capture to delivery meanwhile")
+    )
+    overrun_s: float = field(
+        default=0.1, metadata=rule(gt=0, doc="scan_overrun: how long the one scan executes")
+    )
     skew_s: float = field(
         default=0.004, metadata=rule(ge=0, doc="estop: channel b opens and closes this much after channel a")
     )
@@ -127,15 +144,20 @@ class FaultWindow:
         return out
 
 
-def plan_problems(faults: Sequence[FaultConfig], where: str, scanners: dict[str, int] | None = None) -> list[str]:
+def plan_problems(
+    faults: Sequence[FaultConfig], source: str, scanners: dict[str, int] | None = None
+) -> list[str]:
     """Checks across entries; ``scanners`` maps each scanner of the cell to its number of OSSD pairs."""
+    where = f"{source}: faults"
     problems: list[str] = []
     resets = sorted(f.start_s for f in faults if f.kind == "reset_edge")
     for i, f in enumerate(faults):
         at = f"{where}[{i}]"
         if f.kind == "scan_overrun":
             if f.duration_s is not None or f.until_reset:
-                problems.append(f"{at}: scan_overrun lasts one scan; give overrun_s, not duration_s or until_reset")
+                problems.append(
+                    f"{at}: scan_overrun lasts one scan; give overrun_s, not duration_s or until_reset"
+                )
         elif f.kind in ("reset_edge", "reset_static"):
             if f.until_reset:
                 problems.append(f"{at}.until_reset: {f.kind} is the Reset button itself; give duration_s")
@@ -143,16 +165,18 @@ def plan_problems(faults: Sequence[FaultConfig], where: str, scanners: dict[str,
                 problems.append(f"{at}.duration_s: missing key (how long Reset is held TRUE)")
         elif (f.duration_s is None) == (not f.until_reset):
             problems.append(f"{at}: give exactly one of duration_s and until_reset: true")
-        if f.until_reset and f.kind not in ("reset_edge", "reset_static") and not any(r > f.start_s for r in resets):
+        if (
+            f.until_reset
+            and f.kind not in ("reset_edge", "reset_static")
+            and not any(r > f.start_s for r in resets)
+        ):
             problems.append(f"{at}.until_reset: needs a reset_edge entry after start_s ({f.start_s:g})")
         if f.kind in SCANNER_KINDS:
             if scanners is not None and f.device not in scanners:
                 known = ", ".join(scanners)
                 problems.append(f"{at}.device: must name a scanner of the cell ({known}), got {f.device!r}")
             elif scanners is not None and f.kind in CHANNEL_KINDS and f.pair >= scanners[f.device]:
-                problems.append(
-                    f"{at}.pair: {f.device} has {scanners[f.device]} OSSD pair(s), got {f.pair}"
-                )
+                problems.append(f"{at}.pair: {f.device} has {scanners[f.device]} OSSD pair(s), got {f.pair}")
         elif f.device:
             problems.append(f"{at}.device: only scanner faults name a device, got {f.device!r}")
         if f.channel and f.kind not in CHANNEL_KINDS:
@@ -162,8 +186,13 @@ def plan_problems(faults: Sequence[FaultConfig], where: str, scanners: dict[str,
     windows = resolve(faults)
     for i, a in enumerate(windows):
         for b in windows[i + 1 :]:
-            if a.kind == b.kind and a.config.target == b.config.target and a.start_s < b.end_s and b.start_s < a.end_s:
-                problems.append(f"{where}[{b.index}]: overlaps {where}[{a.index}] (same kind and target)")
+            if (
+                a.kind == b.kind
+                and a.config.target == b.config.target
+                and a.start_s < b.end_s
+                and b.start_s < a.end_s
+            ):
+                problems.append(f"{where}[{b.index}]: overlaps faults[{a.index}] (same kind and target)")
     return problems
 
 

@@ -57,7 +57,9 @@ class Point3:
 class StartConfig:
     x_m: float = field(metadata=rule(doc="Where the person appears, cell frame"))
     y_m: float = field(metadata=rule(doc="Where the person appears, cell frame"))
-    heading_rad: float | None = field(default=None, metadata=rule(doc="Facing (0 = +x); null = towards the robot"))
+    heading_rad: float | None = field(
+        default=None, metadata=rule(doc="Facing (0 = +x); null = towards the robot")
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,16 +79,22 @@ class StandStep:
 class WorkStep:
     duration_s: float = field(metadata=rule(gt=0, doc="How long the person works at this station"))
     reach_to: Point3 = field(metadata=rule(doc="The point over the table the hand goes to"))
-    reach_every_s: float = field(default=10.0, metadata=rule(gt=0, doc="One reach starts every this many seconds"))
+    reach_every_s: float = field(
+        default=10.0, metadata=rule(gt=0, doc="One reach starts every this many seconds")
+    )
     reach_s: float = field(default=2.0, metadata=rule(gt=0, doc="How long one reach lasts (out, hold, back)"))
-    arm: Literal["left", "right", "nearest"] = field(default="nearest", metadata=rule(doc="The arm that reaches"))
+    arm: Literal["left", "right", "nearest"] = field(
+        default="nearest", metadata=rule(doc="The arm that reaches")
+    )
 
 
 @dataclass(frozen=True, slots=True)
 class ReachStep:
     to: Point3 = field(metadata=rule(doc="The point the hand goes to"))
     duration_s: float = field(default=2.0, metadata=rule(gt=0, doc="Out, hold, back"))
-    arm: Literal["left", "right", "nearest"] = field(default="nearest", metadata=rule(doc="The arm that reaches"))
+    arm: Literal["left", "right", "nearest"] = field(
+        default="nearest", metadata=rule(doc="The arm that reaches")
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,7 +103,9 @@ class StepConfig:
 
     walk: WalkStep | None = field(default=None, metadata=rule(doc="Walk to a point"))
     stand: StandStep | None = field(default=None, metadata=rule(doc="Stand still"))
-    work: WorkStep | None = field(default=None, metadata=rule(doc="Work here, reaching over the table every n s"))
+    work: WorkStep | None = field(
+        default=None, metadata=rule(doc="Work here, reaching over the table every n s")
+    )
     reach: ReachStep | None = field(default=None, metadata=rule(doc="Reach towards a point once"))
     leave: WalkStep | None = field(default=None, metadata=rule(doc="Walk to a point and leave the scene"))
 
@@ -108,34 +118,49 @@ Behaviour = Literal["indifferent", "antagonistic", "helpful"]
 
 @dataclass(frozen=True, slots=True)
 class BehaviourConfig:
-    kind: Behaviour = field(default="indifferent", metadata=rule(doc="indifferent | antagonistic | helpful (ARIAC)"))
+    kind: Behaviour = field(
+        default="indifferent", metadata=rule(doc="indifferent | antagonistic | helpful (ARIAC)")
+    )
     mean_interval_s: float = field(
-        default=20.0, metadata=rule(gt=0, doc="Mean time between approaches (antagonistic) or pauses (helpful)")
+        default=20.0,
+        metadata=rule(gt=0, doc="Mean time between approaches (antagonistic) or pauses (helpful)"),
     )
     approach_distance_m: float = field(
-        default=0.6, metadata=rule(ge=0, doc="antagonistic: how close (floor distance) it comes to the robot base")
+        default=0.6,
+        metadata=rule(ge=0, doc="antagonistic: how close (floor distance) it comes to the robot base"),
     )
     linger_s: tuple[float, float] = field(
-        default=(1.0, 3.0), metadata=rule(doc="antagonistic: it stays near the robot this long (uniform min, max)")
+        default=(1.0, 3.0),
+        metadata=rule(doc="antagonistic: it stays near the robot this long (uniform min, max)"),
     )
     keep_distance_m: float = field(
-        default=1.5, metadata=rule(ge=0, doc="helpful: never nearer the robot base than this (floor distance)")
+        default=1.5,
+        metadata=rule(ge=0, doc="helpful: never nearer the robot base than this (floor distance)"),
     )
     pause_s: tuple[float, float] = field(
-        default=(1.0, 3.0), metadata=rule(doc="helpful: a pause to give way lasts this long (uniform min, max)")
+        default=(1.0, 3.0),
+        metadata=rule(doc="helpful: a pause to give way lasts this long (uniform min, max)"),
     )
-    speed_mps: float = field(default=1.2, metadata=rule(gt=0, doc="Walking speed of the behaviour's own moves"))
+    speed_mps: float = field(
+        default=1.2, metadata=rule(gt=0, doc="Walking speed of the behaviour's own moves")
+    )
 
 
 @dataclass(frozen=True, slots=True)
 class PersonConfig:
     name: str = field(metadata=rule(doc="Name in traces"))
-    waypoints: tuple[Waypoint, ...] = field(default=(), metadata=rule(doc="The path, in order (or give a timeline)"))
+    waypoints: tuple[Waypoint, ...] = field(
+        default=(), metadata=rule(doc="The path, in order (or give a timeline)")
+    )
     appear_s: float = field(default=0.0, metadata=rule(ge=0, doc="When the person enters the scene"))
     leave_after_last: bool = field(default=False, metadata=rule(doc="Vanish after the last waypoint's dwell"))
     height_m: float = field(default=1.75, metadata=rule(ge=1.0, le=2.2, doc="Body height H"))
-    start: StartConfig | None = field(default=None, metadata=rule(doc="Timeline scripts: where the person appears"))
-    timeline: tuple[StepConfig, ...] = field(default=(), metadata=rule(doc="Steps in order (or give waypoints)"))
+    start: StartConfig | None = field(
+        default=None, metadata=rule(doc="Timeline scripts: where the person appears")
+    )
+    timeline: tuple[StepConfig, ...] = field(
+        default=(), metadata=rule(doc="Steps in order (or give waypoints)")
+    )
     behaviour: BehaviourConfig = field(default_factory=BehaviourConfig)
     max_speed_mps: float = field(
         default=WALKING_SPEED_LIMIT_MPS, metadata=rule(gt=0, doc="No speed of this person may exceed this")
@@ -146,7 +171,10 @@ def person_problems(person: PersonConfig, where: str) -> list[str]:
     """Checks that need more than one key of a person (the schema checked types and bounds)."""
     problems: list[str] = []
     if bool(person.waypoints) == bool(person.timeline):
-        problems.append(f"{where}: give either waypoints or a timeline (with start), got {'both' if person.waypoints else 'neither'}")
+        problems.append(
+            f"{where}: give either waypoints or a timeline (with start), "
+            f"got {'both' if person.waypoints else 'neither'}"
+        )
     if person.timeline and person.start is None:
         problems.append(f"{where}.start: missing key (a timeline starts at start)")
     if person.waypoints and person.start is not None:
@@ -163,7 +191,8 @@ def person_problems(person: PersonConfig, where: str) -> list[str]:
         keys = step.keys()
         if len(keys) != 1:
             problems.append(
-                f"{where}.timeline[{i}]: must have exactly one of walk, stand, work, reach, leave, got {len(keys)}"
+                f"{where}.timeline[{i}]: must have exactly one of walk, stand, work, reach, leave, "
+                f"got {len(keys)}"
             )
             continue
         walk = step.walk or step.leave
@@ -173,8 +202,8 @@ def person_problems(person: PersonConfig, where: str) -> list[str]:
             problems.append(f"{where}.timeline[{i}].leave: must be the last step")
         if step.work is not None and step.work.reach_s > step.work.reach_every_s:
             problems.append(
-                f"{where}.timeline[{i}].work.reach_s: must be <= reach_every_s ({step.work.reach_every_s:g}), "
-                f"got {step.work.reach_s:g}"
+                f"{where}.timeline[{i}].work.reach_s: must be <= reach_every_s "
+                f"({step.work.reach_every_s:g}), got {step.work.reach_s:g}"
             )
     behaviour = person.behaviour
     check_speed(f"{where}.behaviour.speed_mps", behaviour.speed_mps)
@@ -186,6 +215,7 @@ def person_problems(person: PersonConfig, where: str) -> list[str]:
 
 
 # -- compiled motion -------------------------------------------------------------------------
+
 
 @dataclass(frozen=True, slots=True)
 class Segment:
@@ -240,8 +270,20 @@ class _Builder:
             return
         self.heading = _heading(self.x, self.y, x, y, self.heading)
         duration = length / speed
-        self.segments.append(Segment(self.t, self.t + duration, self.x, self.y, x, y, self.heading, posture,
-                                     self.distance, speed_mps=speed))
+        self.segments.append(
+            Segment(
+                self.t,
+                self.t + duration,
+                self.x,
+                self.y,
+                x,
+                y,
+                self.heading,
+                posture,
+                self.distance,
+                speed_mps=speed,
+            )
+        )
         self.t += duration
         self.distance += length
         self.x, self.y = x, y
@@ -251,8 +293,19 @@ class _Builder:
             self.heading = heading
         if duration <= 0:
             return
-        self.segments.append(Segment(self.t, self.t + duration, self.x, self.y, self.x, self.y, self.heading,
-                                     Posture.STANDING, self.distance))
+        self.segments.append(
+            Segment(
+                self.t,
+                self.t + duration,
+                self.x,
+                self.y,
+                self.x,
+                self.y,
+                self.heading,
+                Posture.STANDING,
+                self.distance,
+            )
+        )
         self.t += duration
 
     def reach(self, target: tuple[float, float, float], duration: float, arm: str) -> None:
@@ -261,8 +314,21 @@ class _Builder:
         if abs(bearing) > math.pi / 2:  # a point behind: turn to it; one in front: reach without turning
             self.heading = towards
         side = _arm_for(arm, self.x, self.y, self.heading, target)
-        self.segments.append(Segment(self.t, self.t + duration, self.x, self.y, self.x, self.y, self.heading,
-                                     Posture.REACHING, self.distance, target, side))
+        self.segments.append(
+            Segment(
+                self.t,
+                self.t + duration,
+                self.x,
+                self.y,
+                self.x,
+                self.y,
+                self.heading,
+                Posture.REACHING,
+                self.distance,
+                target,
+                side,
+            )
+        )
         self.t += duration
 
     def work(self, step: WorkStep) -> None:
@@ -290,7 +356,9 @@ def _script(cfg: PersonConfig, robot_xy: tuple[float, float]) -> tuple[list[Segm
         return b.segments, (b.t if cfg.leave_after_last else math.inf)
     assert cfg.start is not None
     start = cfg.start
-    heading = start.heading_rad if start.heading_rad is not None else _heading(start.x_m, start.y_m, *robot_xy, 0.0)
+    heading = (
+        start.heading_rad if start.heading_rad is not None else _heading(start.x_m, start.y_m, *robot_xy, 0.0)
+    )
     b = _Builder(cfg.appear_s, start.x_m, start.y_m, heading)
     gone = math.inf
     for step in cfg.timeline:
@@ -352,8 +420,13 @@ def _where(segments: list[Segment], index: int, t: float) -> tuple[float, float,
     return s.x1, s.y1, s.heading_rad, s.distance0_m + math.hypot(s.x1 - s.x0, s.y1 - s.y0)
 
 
-def _antagonistic(segments: list[Segment], end_s: float, cfg: BehaviourConfig, rng: np.random.Generator,
-                  robot_xy: tuple[float, float]) -> None:
+def _antagonistic(
+    segments: list[Segment],
+    end_s: float,
+    cfg: BehaviourConfig,
+    rng: np.random.Generator,
+    robot_xy: tuple[float, float],
+) -> None:
     t = segments[0].t0 if segments else 0.0
     while True:
         t += float(rng.exponential(cfg.mean_interval_s))
@@ -388,8 +461,13 @@ def _keep_away(x: float, y: float, robot_xy: tuple[float, float], keep_m: float)
     return robot_xy[0] + dx * keep_m / distance, robot_xy[1] + dy * keep_m / distance
 
 
-def _helpful(segments: list[Segment], end_s: float, cfg: BehaviourConfig, rng: np.random.Generator,
-             robot_xy: tuple[float, float]) -> list[Segment]:
+def _helpful(
+    segments: list[Segment],
+    end_s: float,
+    cfg: BehaviourConfig,
+    rng: np.random.Generator,
+    robot_xy: tuple[float, float],
+) -> list[Segment]:
     kept: list[Segment] = []
     for s in segments:
         x0, y0 = _keep_away(s.x0, s.y0, robot_xy, cfg.keep_distance_m)
@@ -433,8 +511,14 @@ def _reach_extension(progress: float) -> float:
 class Person:
     """The pose of one person at time t, or None while they are not in the scene."""
 
-    def __init__(self, cfg: PersonConfig, robot_xy: tuple[float, float] = (0.0, 0.0), seed: int = 0, index: int = 0,
-                 horizon_s: float = math.inf):
+    def __init__(
+        self,
+        cfg: PersonConfig,
+        robot_xy: tuple[float, float] = (0.0, 0.0),
+        seed: int = 0,
+        index: int = 0,
+        horizon_s: float = math.inf,
+    ):
         self.name = cfg.name
         self.height_m = cfg.height_m
         self.appear_s = cfg.appear_s
@@ -453,7 +537,13 @@ class Person:
                 self.gone_s += segments[-1].t1 - delay_before
         if not segments:  # a single waypoint without dwell: they stand there
             first = cfg.waypoints[0] if cfg.waypoints else None
-            x, y = (first.x_m, first.y_m) if first else (cfg.start.x_m, cfg.start.y_m) if cfg.start else (0.0, 0.0)
+            x, y = (
+                (first.x_m, first.y_m)
+                if first
+                else (cfg.start.x_m, cfg.start.y_m)
+                if cfg.start
+                else (0.0, 0.0)
+            )
             segments = [Segment(cfg.appear_s, cfg.appear_s, x, y, x, y, 0.0, Posture.STANDING)]
         self.segments = segments
         self._starts = [s.t0 for s in segments]
@@ -485,6 +575,14 @@ class Person:
             return BodyPose(x, y, s.heading_rad, self.height_m, s.posture, math.pi * walked / step, step)
         if s.posture is Posture.REACHING and s.reach_to_m is not None and t_s < s.t1:
             progress = (t_s - s.t0) / (s.t1 - s.t0)
-            return BodyPose(x, y, s.heading_rad, self.height_m, Posture.REACHING, reach_to_m=s.reach_to_m,
-                            extension=_reach_extension(progress), arm=s.arm)
+            return BodyPose(
+                x,
+                y,
+                s.heading_rad,
+                self.height_m,
+                Posture.REACHING,
+                reach_to_m=s.reach_to_m,
+                extension=_reach_extension(progress),
+                arm=s.arm,
+            )
         return BodyPose(x, y, s.heading_rad, self.height_m, Posture.STANDING)

@@ -50,7 +50,7 @@ class FrameEvaluation:
 
 
 def circle_in_field(polygon: Polygon, circle: Circle, resolution_m: float) -> bool:
-    """The part of the circle inside the polygon is at least the resolution deep (and the circle that thick)."""
+    """The circle's part inside the polygon is at least the resolution deep (and the circle that thick)."""
     x, y, radius = circle
     depth = min(2.0 * radius, radius + geometry.signed_distance(polygon, x, y))
     return depth >= resolution_m
@@ -59,15 +59,23 @@ def circle_in_field(polygon: Polygon, circle: Circle, resolution_m: float) -> bo
 class LaserScanner:
     """Frames of one scanner as a function of time; ``frame(t, commanded_set)``."""
 
-    def __init__(self, cfg: ScannerConfig, area: AreaConfig, index: int, world: World,
-                 faults: Sequence[FaultWindow] = (), seed: int = 0):
+    def __init__(
+        self,
+        cfg: ScannerConfig,
+        area: AreaConfig,
+        index: int,
+        world: World,
+        faults: Sequence[FaultWindow] = (),
+        seed: int = 0,
+    ):
         self.cfg = cfg
         self.name = cfg.name
         self.index = index
         self.world = world
         sets = scanner_field_sets(cfg, area)
         self.sets: list[tuple[list[Polygon], list[Polygon]]] = [
-            ([p.points_m for p in fs.protective_fields], [p.points_m for p in fs.warning_fields]) for fs in sets
+            ([p.points_m for p in fs.protective_fields], [p.points_m for p in fs.warning_fields])
+            for fs in sets
         ]
         self.period_s = cfg.frame_period_s
         self.n = cfg.multiple_evaluation
@@ -107,8 +115,8 @@ class LaserScanner:
             return
         if t_s <= self._switch_times[-1]:  # sampled back in time: forget the future it no longer has
             i = bisect.bisect_left(self._switch_times, t_s)
-            del self._switch_times[max(1, i):]
-            del self._switch_values[max(1, i):]
+            del self._switch_times[max(1, i) :]
+            del self._switch_values[max(1, i) :]
             self._evaluations.clear()
             self._pulse_counts.clear()
             if field_set == self._switch_values[-1]:
@@ -129,7 +137,10 @@ class LaserScanner:
         distance = math.hypot(x - mount.x_m, y - mount.y_m)
         if distance - radius > range_m:
             return False
-        return distance < 1e-9 or abs(geometry.bearing(mount.x_m, mount.y_m, mount.yaw_rad, x, y)) <= self._half_angle
+        return (
+            distance < 1e-9
+            or abs(geometry.bearing(mount.x_m, mount.y_m, mount.yaw_rad, x, y)) <= self._half_angle
+        )
 
     def _occupied(self, polygons: list[Polygon], circles: list[Circle], range_m: float) -> tuple[bool, ...]:
         seen = [c for c in circles if self.sees(c, range_m)]
@@ -155,8 +166,12 @@ class LaserScanner:
             circles = self.world.cuts(capture, self.cfg.height_m) if self.world.persons else []
             result = FrameEvaluation(
                 evaluated,
-                self._occupied(protective, circles, self.cfg.range_m) if circles else (False,) * len(protective),
-                self._occupied(warning, circles, self.cfg.warning_range_m) if circles else (False,) * len(warning),
+                self._occupied(protective, circles, self.cfg.range_m)
+                if circles
+                else (False,) * len(protective),
+                self._occupied(warning, circles, self.cfg.warning_range_m)
+                if circles
+                else (False,) * len(warning),
             )
         if len(self._evaluations) > 512:
             for old in [key for key in self._evaluations if key < k - 64]:
@@ -194,7 +209,8 @@ class LaserScanner:
 
     def _hits(self, kind: str, t_s: float, pair: int, channel: str) -> bool:
         return any(
-            w.config.pair == pair and w.config.resolved_channel in (channel, "both") for w in self._active(kind, t_s)
+            w.config.pair == pair and w.config.resolved_channel in (channel, "both")
+            for w in self._active(kind, t_s)
         )
 
     def levels(self, t_s: float) -> tuple[tuple[bool, bool], ...]:
@@ -222,7 +238,9 @@ class LaserScanner:
         return tuple(result)
 
     def _pulse_seen(self, pair: int, channel: str, t_s: float) -> bool:
-        if self._hits("ossd_stuck_high", t_s, pair, channel) or self._hits("test_pulse_missing", t_s, pair, channel):
+        if self._hits("ossd_stuck_high", t_s, pair, channel) or self._hits(
+            "test_pulse_missing", t_s, pair, channel
+        ):
             return False
         if self._active("scanner_frozen", t_s) or self._active("scanner_dropout", t_s):
             return False
@@ -248,7 +266,9 @@ class LaserScanner:
         )
 
     def _freeze_start(self, t_s: float) -> float | None:
-        starts = [w.start_s for kind in ("scanner_frozen", "scanner_dropout") for w in self._active(kind, t_s)]
+        starts = [
+            w.start_s for kind in ("scanner_frozen", "scanner_dropout") for w in self._active(kind, t_s)
+        ]
         return min(starts) if starts else None
 
     def frame(self, t_s: float, commanded_set: int = 0) -> ScannerFrame:

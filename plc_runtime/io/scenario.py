@@ -33,11 +33,13 @@ class TaskConfig:
         default=None, metadata=rule(gt=0, doc="TCP speed at fraction 1 (default speeds.full_tcp_mps)")
     )
     left: tuple[Point3, ...] = field(
-        default=(), metadata=rule(doc="TCP path in the left quadrant, cycled (default: a sorting path near the base)")
+        default=(),
+        metadata=rule(doc="TCP path in the left quadrant, cycled (default: a sorting path near the base)"),
     )
     right: tuple[Point3, ...] = field(default=(), metadata=rule(doc="TCP path in the right quadrant, cycled"))
     schedule: tuple[TaskPhase, ...] = field(
-        default=(), metadata=rule(doc="Where the robot works from when (default: robot.working_quadrant throughout)")
+        default=(),
+        metadata=rule(doc="Where the robot works from when (default: robot.working_quadrant throughout)"),
     )
 
 
@@ -49,38 +51,49 @@ class ShiftConfig:
     units: int = field(default=2, metadata=rule(ge=1, doc="Units assembled in the shift"))
     first_quadrant: Quadrant = field(default="right", metadata=rule(doc="The operator's quadrant for unit 1"))
     assembly_s: float = field(default=40.0, metadata=rule(gt=0, doc="Assembly time per unit"))
-    reach_every_s: float = field(default=8.0, metadata=rule(gt=0, doc="A reach over the table every this many s"))
+    reach_every_s: float = field(
+        default=8.0, metadata=rule(gt=0, doc="A reach over the table every this many s")
+    )
     reach_s: float = field(default=2.5, metadata=rule(gt=0, doc="One reach (out, hold, back)"))
     operator: str = field(default="operator", metadata=rule(doc="The operator's name"))
     height_m: float = field(default=1.75, metadata=rule(ge=1.0, le=2.2, doc="The operator's height"))
-    walk_speed_mps: float = field(default=1.0, metadata=rule(gt=0, le=1.6, doc="The operator's walking speed"))
+    walk_speed_mps: float = field(
+        default=1.0, metadata=rule(gt=0, le=1.6, doc="The operator's walking speed")
+    )
     entry_x_m: float = field(default=5.5, metadata=rule(doc="The operator comes from and leaves to this x"))
     station_x_m: float = field(default=1.25, metadata=rule(doc="Where the operator stands to assemble (x)"))
     station_offset_m: float = field(
         default=0.22, metadata=rule(gt=0, doc="Station distance from the quadrant split line (y)")
     )
     reach_x_m: float = field(default=0.7, metadata=rule(doc="The point over the table the hand goes to (x)"))
-    reach_offset_m: float = field(default=0.15, metadata=rule(ge=0, doc="Its distance from the split line (y)"))
+    reach_offset_m: float = field(
+        default=0.15, metadata=rule(ge=0, doc="Its distance from the split line (y)")
+    )
     reach_z_m: float = field(default=0.95, metadata=rule(ge=0, doc="Its height"))
     wait_x_m: float = field(
         default=3.4, metadata=rule(doc="At a swap the operator waits here, outside the protective fields")
     )
     swap_wait_s: float = field(default=3.0, metadata=rule(ge=0, doc="How long the operator waits at a swap"))
     behaviour: BehaviourConfig = field(default_factory=BehaviourConfig)
-    split_y_m: float = field(default=0.0, metadata=rule(doc="The cell's quadrant split line (its area.centre_y_m)"))
+    split_y_m: float = field(
+        default=0.0, metadata=rule(doc="The cell's quadrant split line (its area.centre_y_m)")
+    )
 
 
 @dataclass(frozen=True, slots=True)
 class ScenarioConfig:
     name: str = field(metadata=rule(doc="Name of the scenario (output folder out/NAME/)"))
     duration_s: float | None = field(
-        default=None, metadata=rule(gt=0, doc="How long the scenario runs (default with a shift: the shift's length)")
+        default=None,
+        metadata=rule(gt=0, doc="How long the scenario runs (default with a shift: the shift's length)"),
     )
     cell: str = field(default="../cell.yaml", metadata=rule(doc="Cell config, relative to this file"))
     seed: int = field(default=0, metadata=rule(ge=0, doc="Seed of every random choice of the run"))
     persons: tuple[PersonConfig, ...] = field(default=(), metadata=rule(doc="The people in the cell"))
     source: str = ""
-    faults: tuple[FaultConfig, ...] = field(default=(), metadata=rule(doc="The fault plan (docs/scenarios.md)"))
+    faults: tuple[FaultConfig, ...] = field(
+        default=(), metadata=rule(doc="The fault plan (docs/scenarios.md)")
+    )
     task: TaskConfig | None = field(default=None, metadata=rule(doc="The robot's task in simulate"))
     shift: ShiftConfig | None = field(default=None, metadata=rule(doc="An assembly shift, expanded on load"))
     cell_overrides: tuple[str, ...] = field(
@@ -117,7 +130,7 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> ScenarioCo
         problems.append(f"{source}: duration_s: missing key (or give a shift)")
     for i, person in enumerate(scenario.persons):
         problems += person_problems(person, f"{source}: persons[{i}]")
-    problems += plan_problems(scenario.faults, f"{source}: faults")
+    problems += plan_problems(scenario.faults, source)
     task = scenario.task
     if task is not None:
         starts = [phase.start_s for phase in task.schedule]
@@ -130,7 +143,9 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> ScenarioCo
     names = [p.name for p in scenario.persons]
     for i, name in enumerate(names):
         if names.count(name) > 1:
-            raise ConfigError([f"{source}: persons[{i}].name: must be unique, {name!r} is used {names.count(name)} times"])
+            raise ConfigError(
+                [f"{source}: persons[{i}].name: must be unique, {name!r} is used {names.count(name)} times"]
+            )
     return scenario
 
 
@@ -139,7 +154,7 @@ def check_against_cell(scenario: ScenarioConfig, cfg: CellConfig) -> None:
     pairs = {
         s.name: max(len(fs.protective_fields) for fs in scanner_field_sets(s, cfg.area)) for s in cfg.scanners
     }
-    problems = plan_problems(scenario.faults, f"{scenario.source}: faults", pairs)
+    problems = plan_problems(scenario.faults, scenario.source, pairs)
     if scenario.shift is not None and scenario.shift.split_y_m != cfg.area.centre_y_m:
         problems.append(
             f"{scenario.source}: shift.split_y_m: must equal the cell's area.centre_y_m "

@@ -13,17 +13,20 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from plc_runtime.config import Quadrant
 from plc_runtime.io.person import PersonConfig, Point3, StandStep, StartConfig, StepConfig, WalkStep, WorkStep
 from plc_runtime.io.scenario import ScenarioConfig, ShiftConfig, TaskConfig, TaskPhase
 
-OTHER = {"left": "right", "right": "left"}
+OTHER: dict[str, Quadrant] = {"left": "right", "right": "left"}
 SIDE = {"left": 1.0, "right": -1.0}
 
 
 def expand_shift(scenario: ScenarioConfig, shift: ShiftConfig) -> ScenarioConfig:
     """The scenario with the shift's operator added to its persons and the shift's robot task."""
     centre_y_m = shift.split_y_m
-    quadrants = [shift.first_quadrant if u % 2 == 0 else OTHER[shift.first_quadrant] for u in range(shift.units)]
+    quadrants: list[Quadrant] = [
+        shift.first_quadrant if u % 2 == 0 else OTHER[shift.first_quadrant] for u in range(shift.units)
+    ]
 
     def station(q: str) -> tuple[float, float]:
         return shift.station_x_m, centre_y_m + SIDE[q] * shift.station_offset_m

@@ -20,8 +20,13 @@ Circle = tuple[float, float, float]  # x, y, radius (m)
 class World:
     """The persons of a scenario; ``bodies(t)`` gives (person index, pose, joints) of those present."""
 
-    def __init__(self, persons: Sequence[PersonConfig] = (), robot_xy: tuple[float, float] = (0.0, 0.0),
-                 seed: int = 0, horizon_s: float = float("inf")):
+    def __init__(
+        self,
+        persons: Sequence[PersonConfig] = (),
+        robot_xy: tuple[float, float] = (0.0, 0.0),
+        seed: int = 0,
+        horizon_s: float = float("inf"),
+    ):
         self.persons = [Person(p, robot_xy, seed, i, horizon_s) for i, p in enumerate(persons)]
         self._cache: OrderedDict[float, list[tuple[int, BodyPose, FloatArray]]] = OrderedDict()
 

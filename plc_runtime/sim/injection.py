@@ -30,8 +30,11 @@ from plc_runtime.rtde.controller import ControllerState, RtdeInputs
 class SimCycle(Protocol):
     """A ScanCycle whose last images can be read (CellCycle, and whatever wraps it)."""
 
-    latest: OutputImage | None
-    latest_input: InputImage | None
+    @property
+    def latest(self) -> OutputImage | None: ...
+
+    @property
+    def latest_input(self) -> InputImage | None: ...
 
     def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None: ...
 
@@ -50,14 +53,16 @@ class LinkLossController(ControllerState):
         self.link_lost = False
         super().__init__()
 
-    @property  # type: ignore[override]
+    @property
     def scan_inputs(self) -> RtdeInputs:
         if not self.link_lost:
             self._frozen = None
             return self._inputs
         if self._frozen is None:
             self._frozen = self._inputs
-        return replace(self._inputs, heartbeat=self._frozen.heartbeat, heartbeat_changes=self._frozen.heartbeat_changes)
+        return replace(
+            self._inputs, heartbeat=self._frozen.heartbeat, heartbeat_changes=self._frozen.heartbeat_changes
+        )
 
     @scan_inputs.setter
     def scan_inputs(self, value: RtdeInputs) -> None:

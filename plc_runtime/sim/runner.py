@@ -86,7 +86,9 @@ def kinematic_cycle(parts: SimulationParts) -> StandInCycle:
 class SimulationCycle:
     """The top of a simulated scan: inject, scan, trace."""
 
-    def __init__(self, inner: SimCycle, injector: FaultInjector, devices: DeviceSet, trace: TraceWriter | None):
+    def __init__(
+        self, inner: SimCycle, injector: FaultInjector, devices: DeviceSet, trace: TraceWriter | None
+    ):
         self.inner = inner
         self.injector = injector
         self.devices = devices
@@ -153,10 +155,14 @@ def simulate(
     journal = JournalWriter(out / "journal.jsonl", threaded=False, fsync=False)
     devices = DeviceSet(cfg, scenario.persons, scenario.faults, scenario.seed, horizon_s=scenario.length_s)
     injector = FaultInjector(devices.plan, journal, clock.advance)
-    parts = SimulationParts(cfg, scenario, clock, devices, ControllerState(), CellProgram(cfg), journal, injector)
+    parts = SimulationParts(
+        cfg, scenario, clock, devices, ControllerState(), CellProgram(cfg), journal, injector
+    )
     trace = TraceWriter(out / "trace.csv") if write_trace else None
     cycle = SimulationCycle(factory(parts), injector, devices, trace)
-    executor = ScanExecutor(clock, cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity)
+    executor = ScanExecutor(
+        clock, cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity
+    )
     period_s = cfg.scan.period_s
 
     def report() -> bool:

@@ -34,14 +34,21 @@ def default_path(cfg: CellConfig, quadrant: str) -> list[FloatArray]:
     side = 1.0 if quadrant == "left" else -1.0
     points = [(0.45, 0.30, 0.10), (0.38, 0.42, 0.30), (0.22, 0.55, 0.10), (0.38, 0.42, 0.30)]
     # measured from the split line, so that each path keeps to its own side of it
-    return [np.array([base.x_m + px, cfg.area.centre_y_m + side * py, base.z_m + pz]) for px, py, pz in points]
+    return [
+        np.array([base.x_m + px, cfg.area.centre_y_m + side * py, base.z_m + pz]) for px, py, pz in points
+    ]
 
 
 class KinematicRobot:
     """TCP position, speed and the robot client's registers, stepped once per scan."""
 
-    def __init__(self, cfg: CellConfig, task: TaskConfig | None, controller: ControllerState,
-                 link_lost: Callable[[float], bool] = lambda t: False):
+    def __init__(
+        self,
+        cfg: CellConfig,
+        task: TaskConfig | None,
+        controller: ControllerState,
+        link_lost: Callable[[float], bool] = lambda t: False,
+    ):
         self.cfg = cfg
         self.controller = controller
         self.link_lost = link_lost
@@ -64,7 +71,10 @@ class KinematicRobot:
         self._schedule_index = 0
 
     def _target_quadrant(self, t_s: float) -> int:
-        while self._schedule_index + 1 < len(self.schedule) and self.schedule[self._schedule_index + 1][0] <= t_s:
+        while (
+            self._schedule_index + 1 < len(self.schedule)
+            and self.schedule[self._schedule_index + 1][0] <= t_s
+        ):
             self._schedule_index += 1
         return self.schedule[self._schedule_index][1]
 
@@ -121,7 +131,8 @@ def _elbow(shoulder: FloatArray, wrist: FloatArray) -> FloatArray:
     offset = wrist - shoulder
     distance = float(np.linalg.norm(offset))
     if distance < 1e-9:
-        return shoulder + np.array([0.0, 0.0, UPPER_ARM_M])
+        straight_up: FloatArray = shoulder + np.array([0.0, 0.0, UPPER_ARM_M])
+        return straight_up
     reach = min(distance, UPPER_ARM_M + FOREARM_M - 1e-9)
     along = (UPPER_ARM_M**2 - FOREARM_M**2 + reach**2) / (2.0 * reach)
     across = math.sqrt(max(0.0, UPPER_ARM_M**2 - along**2))

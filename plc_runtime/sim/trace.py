@@ -57,35 +57,47 @@ class TraceWriter:
         self._writer.writerow(COLUMNS)
         self.rows = 0
 
-    def row(self, inputs: InputImage, outputs: OutputImage, true_distance: float, persons: int,
-            injected: list[str]) -> None:
+    def row(
+        self,
+        inputs: InputImage,
+        outputs: OutputImage,
+        true_distance: float,
+        persons: int,
+        injected: list[str],
+    ) -> None:
         geometry = inputs.robot.geometry
         if geometry is not None:
             tcp = geometry.points_m[0]
-            tcp_cells = [_number(float(tcp[0])), _number(float(tcp[1])), _number(float(tcp[2])),
-                         _number(geometry.tcp_speed_mps)]
+            tcp_cells = [
+                _number(float(tcp[0])),
+                _number(float(tcp[1])),
+                _number(float(tcp[2])),
+                _number(geometry.tcp_speed_mps),
+            ]
         else:
             tcp_cells = ["", "", "", ""]
-        self._writer.writerow((
-            outputs.scan,
-            _number(outputs.t_s, 6),
-            outputs.zones[0].name.lower(),
-            outputs.zones[1].name.lower(),
-            outputs.safety_mode.name,
-            _number(outputs.safe_fraction),
-            int(outputs.stop),
-            outputs.stop_category,
-            _number(outputs.k_s),
-            _number(outputs.closest_distance_m),
-            _number(outputs.required_sp_m),
-            _number(true_distance),
-            *tcp_cells,
-            outputs.robot_quadrant,
-            inputs.robot.target_quadrant,
-            persons,
-            "+".join(injected),
-            "+".join(outputs.active_faults),
-        ))
+        self._writer.writerow(
+            (
+                outputs.scan,
+                _number(outputs.t_s, 6),
+                outputs.zones[0].name.lower(),
+                outputs.zones[1].name.lower(),
+                outputs.safety_mode.name,
+                _number(outputs.safe_fraction),
+                int(outputs.stop),
+                outputs.stop_category,
+                _number(outputs.k_s),
+                _number(outputs.closest_distance_m),
+                _number(outputs.required_sp_m),
+                _number(true_distance),
+                *tcp_cells,
+                outputs.robot_quadrant,
+                inputs.robot.target_quadrant,
+                persons,
+                "+".join(injected),
+                "+".join(outputs.active_faults),
+            )
+        )
         self.rows += 1
 
     def close(self) -> None:

@@ -22,12 +22,15 @@ from plc_runtime.io.body import (
     skeleton,
 )
 
-KINECT_ORDER = (
-    "PELVIS SPINE_NAVEL SPINE_CHEST NECK CLAVICLE_LEFT SHOULDER_LEFT ELBOW_LEFT WRIST_LEFT HAND_LEFT "
-    "HANDTIP_LEFT THUMB_LEFT CLAVICLE_RIGHT SHOULDER_RIGHT ELBOW_RIGHT WRIST_RIGHT HAND_RIGHT HANDTIP_RIGHT "
-    "THUMB_RIGHT HIP_LEFT KNEE_LEFT ANKLE_LEFT FOOT_LEFT HIP_RIGHT KNEE_RIGHT ANKLE_RIGHT FOOT_RIGHT HEAD NOSE "
-    "EYE_LEFT EAR_LEFT EYE_RIGHT EAR_RIGHT"
-).split()
+KINECT_ORDER = [
+    "PELVIS", "SPINE_NAVEL", "SPINE_CHEST", "NECK",
+    "CLAVICLE_LEFT", "SHOULDER_LEFT", "ELBOW_LEFT", "WRIST_LEFT", "HAND_LEFT", "HANDTIP_LEFT",
+    "THUMB_LEFT", "CLAVICLE_RIGHT", "SHOULDER_RIGHT", "ELBOW_RIGHT", "WRIST_RIGHT", "HAND_RIGHT",
+    "HANDTIP_RIGHT", "THUMB_RIGHT",
+    "HIP_LEFT", "KNEE_LEFT", "ANKLE_LEFT", "FOOT_LEFT",
+    "HIP_RIGHT", "KNEE_RIGHT", "ANKLE_RIGHT", "FOOT_RIGHT",
+    "HEAD", "NOSE", "EYE_LEFT", "EAR_LEFT", "EYE_RIGHT", "EAR_RIGHT",
+]  # fmt: skip
 
 
 def length(joints: np.ndarray, a: str, b: str) -> float:
@@ -57,15 +60,30 @@ def test_standing_person_has_drillis_contini_heights_scaled_by_height() -> None:
     height=st.floats(1.4, 2.1),
     speed_step=st.floats(0.1, 0.8),
 )
-def test_limb_lengths_are_the_same_in_every_posture(heading: float, phase: float, height: float, speed_step: float) -> None:
+def test_limb_lengths_are_the_same_in_every_posture(
+    heading: float, phase: float, height: float, speed_step: float
+) -> None:
     walking = skeleton(BodyPose(1.0, -0.5, heading, height, Posture.WALKING, phase, speed_step))
     reaching = skeleton(
-        BodyPose(1.0, -0.5, heading, height, Posture.REACHING, reach_to_m=(0.4, 0.1, 0.9), extension=1.0, arm="left")
+        BodyPose(
+            1.0,
+            -0.5,
+            heading,
+            height,
+            Posture.REACHING,
+            reach_to_m=(0.4, 0.1, 0.9),
+            extension=1.0,
+            arm="left",
+        )
     )
     for joints in (walking, reaching):
         for side in ("LEFT", "RIGHT"):
-            assert length(joints, f"SHOULDER_{side}", f"ELBOW_{side}") == pytest.approx(UPPER_ARM * height, rel=1e-6)
-            assert length(joints, f"ELBOW_{side}", f"WRIST_{side}") == pytest.approx(FOREARM * height, rel=1e-6)
+            assert length(joints, f"SHOULDER_{side}", f"ELBOW_{side}") == pytest.approx(
+                UPPER_ARM * height, rel=1e-6
+            )
+            assert length(joints, f"ELBOW_{side}", f"WRIST_{side}") == pytest.approx(
+                FOREARM * height, rel=1e-6
+            )
             assert length(joints, f"HIP_{side}", f"KNEE_{side}") == pytest.approx(THIGH * height, rel=1e-6)
             assert length(joints, f"KNEE_{side}", f"ANKLE_{side}") == pytest.approx(SHANK * height, rel=1e-6)
 
@@ -80,7 +98,9 @@ def test_heading_turns_the_body_about_its_floor_position() -> None:
 def test_a_reachable_point_gets_the_hand_and_a_far_one_makes_the_trunk_lean() -> None:
     near = (0.9, -0.3, 1.0)
     joints = skeleton(BodyPose(1.25, -0.22, math.pi, 1.75, Posture.REACHING, reach_to_m=near, extension=1.0))
-    assert joints[J["HAND_RIGHT"]] == pytest.approx(near, abs=1e-9)  # "nearest" arm: right, the point is on its side
+    assert joints[J["HAND_RIGHT"]] == pytest.approx(
+        near, abs=1e-9
+    )  # "nearest" arm: right, the point is on its side
     far = (0.6, -0.15, 0.95)
     leaning = skeleton(BodyPose(1.25, -0.22, math.pi, 1.75, Posture.REACHING, reach_to_m=far, extension=1.0))
     upright = skeleton(BodyPose(1.25, -0.22, math.pi, 1.75, Posture.STANDING))

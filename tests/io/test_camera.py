@@ -49,7 +49,11 @@ def test_frames_arrive_latency_after_capture_and_none_before_the_first() -> None
             assert t < first
             continue
         seen.add(frame.frame)
-        assert frame.capture_t_s + EXACT.camera.latency_s <= t + 1e-9 < frame.capture_t_s + EXACT.camera.latency_s + 1 / 30
+        assert (
+            frame.capture_t_s + EXACT.camera.latency_s
+            <= t + 1e-9
+            < frame.capture_t_s + EXACT.camera.latency_s + 1 / 30
+        )
     assert len(seen) == pytest.approx((1.0 - first) * 30, abs=1.5)
 
 
@@ -62,7 +66,11 @@ def test_joints_out_of_view_are_invalid_and_nan() -> None:
     assert below is not None
     assert not below.valid[J["FOOT_LEFT"]] and np.isnan(below.joints_m[J["FOOT_LEFT"]]).all()
     assert below.valid[J["HEAD"]]
-    aside = devices(cell("camera.horizontal_fov_deg=40", "camera.noise_m=0"), [standing(1.5, 1.5)]).sample(1.0).skeleton
+    aside = (
+        devices(cell("camera.horizontal_fov_deg=40", "camera.noise_m=0"), [standing(1.5, 1.5)])
+        .sample(1.0)
+        .skeleton
+    )
     assert aside is not None and not aside.valid.any()
 
 
@@ -85,14 +93,16 @@ def test_joint_noise_is_seeded_and_grows_with_distance_squared() -> None:
 
 def test_lost_frames_are_seeded_and_about_the_configured_share() -> None:
     cfg = cell("camera.dropout_probability=0.25")
-    device_set = devices(cfg, [standing(2.0, 0.2)], seed=2)
-    numbers = {f.frame for k in range(12_000) if (f := device_set.camera.frame(k * 0.005)) is not None}
+
+    def delivered(seed: int) -> set[int]:
+        camera = devices(cfg, [standing(2.0, 0.2)], seed=seed).camera
+        return {f.frame for k in range(12_000) if (f := camera.frame(k * 0.005)) is not None}
+
+    numbers = delivered(2)
     share = 1 - len(numbers) / (max(numbers) + 1)
     assert share == pytest.approx(0.25, abs=0.04)
-    again = devices(cfg, [standing(2.0, 0.2)], seed=2)
-    assert numbers == {f.frame for k in range(12_000) if (f := again.camera.frame(k * 0.005)) is not None}
-    other = devices(cfg, [standing(2.0, 0.2)], seed=3)
-    assert numbers != {f.frame for k in range(12_000) if (f := other.camera.frame(k * 0.005)) is not None}
+    assert delivered(2) == numbers
+    assert delivered(3) != numbers
 
 
 def test_the_body_nearest_the_robot_is_the_primary_one() -> None:
@@ -135,8 +145,13 @@ def test_camera_latency_makes_frames_arrive_late() -> None:
     assert max(ages) == pytest.approx(0.4 + 1 / 30, abs=0.003)
     settled = [k * 0.002 - device_set.sample(k * 0.002).skeleton.capture_t_s for k in range(700, 1000)]  # type: ignore[union-attr]
     assert min(settled) >= 0.4 - 1e-9
-    assert max(k * 0.002 - device_set.sample(k * 0.002).skeleton.capture_t_s  # type: ignore[union-attr]
-               for k in range(1300, 1400)) <= 0.05 + 1 / 30 + 1e-9
+    assert (
+        max(
+            k * 0.002 - device_set.sample(k * 0.002).skeleton.capture_t_s  # type: ignore[union-attr]
+            for k in range(1300, 1400)
+        )
+        <= 0.05 + 1 / 30 + 1e-9
+    )
 
 
 def test_estop_opens_both_channels_the_second_a_little_later_and_reset_presses() -> None:

@@ -27,9 +27,15 @@ from plc_runtime.schema import ConfigError
 ROBOT = (0.0, 0.0)
 
 
-def timeline_person(*steps: StepConfig, behaviour: BehaviourConfig | None = None, **extra: object) -> PersonConfig:
+def timeline_person(
+    *steps: StepConfig, behaviour: BehaviourConfig | None = None, **extra: object
+) -> PersonConfig:
     return PersonConfig(
-        name="p", start=StartConfig(4.0, 0.2), timeline=steps, behaviour=behaviour or BehaviourConfig(), **extra  # type: ignore[arg-type]
+        name="p",
+        start=StartConfig(4.0, 0.2),
+        timeline=steps,
+        behaviour=behaviour or BehaviourConfig(),
+        **extra,  # type: ignore[arg-type]
     )
 
 
@@ -104,7 +110,7 @@ def test_helpful_person_keeps_its_distance_and_pauses_now_and_then() -> None:
     indifferent = Person(timeline_person(*cfg.timeline), ROBOT)
     floor = [math.dist(p, ROBOT) for t in range(400) if (p := person.position(t / 10)) is not None]
     assert min(floor) >= 1.5 - 1e-9
-    target = [s.reach_to_m for s in person.segments if s.reach_to_m is not None][0]
+    target = next(s.reach_to_m for s in person.segments if s.reach_to_m is not None)
     assert math.dist(target[:2], ROBOT) == pytest.approx(1.5)
     assert person.end_s > indifferent.end_s + 0.99  # at least one pause was inserted
 
@@ -123,7 +129,9 @@ def test_speed_above_the_walking_speed_limit_is_a_config_error(tmp_path: Path) -
     )
     with pytest.raises(ConfigError) as error:
         load_scenario(path)
-    assert f"{path}: persons[0].timeline[0].walk.speed_mps: must be <= max_speed_mps (1.6), got 2" in str(error.value)
+    assert f"{path}: persons[0].timeline[0].walk.speed_mps: must be <= max_speed_mps (1.6), got 2" in str(
+        error.value
+    )
     path.write_text(path.read_text().replace("name: runner", "name: runner\n    max_speed_mps: 2.5"))
     assert load_scenario(path).persons[0].max_speed_mps == 2.5  # a user may study faster people, explicitly
 
@@ -133,13 +141,24 @@ def test_speed_above_the_walking_speed_limit_is_a_config_error(tmp_path: Path) -
     [
         ("{name: a, start: {x_m: 1, y_m: 0}}", "persons[0]: give either waypoints or a timeline"),
         ("{name: a, timeline: [{stand: {duration_s: 1}}]}", "persons[0].start: missing key"),
-        ("{name: a, start: {x_m: 1, y_m: 0}, timeline: [{stand: {duration_s: 1}, walk: {x_m: 0, y_m: 0}}]}",
-         "persons[0].timeline[0]: must have exactly one of walk, stand, work, reach, leave, got 2"),
-        ("{name: a, start: {x_m: 1, y_m: 0}, timeline: [{leave: {x_m: 5, y_m: 0}}, {stand: {duration_s: 1}}]}",
-         "persons[0].timeline[0].leave: must be the last step"),
-        ("{name: a, start: {x_m: 1, y_m: 0}, timeline: [{stand: {duration_s: -1}}]}",
-         "persons[0].timeline[0].stand.duration_s: must be > 0, got -1"),
-        ("{name: a, height_m: 3.0, waypoints: [{x_m: 1, y_m: 0}]}", "persons[0].height_m: must be <= 2.2, got 3"),
+        (
+            "{name: a, start: {x_m: 1, y_m: 0},"
+            " timeline: [{stand: {duration_s: 1}, walk: {x_m: 0, y_m: 0}}]}",
+            "persons[0].timeline[0]: must have exactly one of walk, stand, work, reach, leave, got 2",
+        ),
+        (
+            "{name: a, start: {x_m: 1, y_m: 0},"
+            " timeline: [{leave: {x_m: 5, y_m: 0}}, {stand: {duration_s: 1}}]}",
+            "persons[0].timeline[0].leave: must be the last step",
+        ),
+        (
+            "{name: a, start: {x_m: 1, y_m: 0}, timeline: [{stand: {duration_s: -1}}]}",
+            "persons[0].timeline[0].stand.duration_s: must be > 0, got -1",
+        ),
+        (
+            "{name: a, height_m: 3.0, waypoints: [{x_m: 1, y_m: 0}]}",
+            "persons[0].height_m: must be <= 2.2, got 3",
+        ),
     ],
 )
 def test_bad_person_gets_a_message_naming_the_key(tmp_path: Path, person: str, message: str) -> None:

@@ -3,6 +3,7 @@ evaluation, test pulses, field-set switching, every scanner fault, and purity in
 
 from __future__ import annotations
 
+import itertools
 import random
 
 import pytest
@@ -59,7 +60,9 @@ def test_a_leg_must_reach_the_resolution_deep_into_a_field() -> None:
 
 
 @pytest.mark.parametrize(("depth_m", "detected"), [(0.05, False), (0.09, True)])
-def test_legs_at_the_protective_field_edge_are_detected_only_beyond_the_resolution(depth_m: float, detected: bool) -> None:
+def test_legs_at_the_protective_field_edge_are_detected_only_beyond_the_resolution(
+    depth_m: float, detected: bool
+) -> None:
     x = 3.0 + CALF_RADIUS_M - depth_m  # the protective field ends at x = 3.0 m
     frame = devices(CELL, [standing(x, 0.22)]).sample(0.5).scanners[0]
     assert outputs(frame) == (not detected, False)
@@ -80,7 +83,10 @@ def test_a_field_outside_the_scanners_view_is_a_config_error() -> None:
     assert "scanners[0].protective_field.depth_m: must lie within the scanner's view" in str(error.value)
     with pytest.raises(ConfigError) as error:
         cell("scanners[1].mount.yaw_rad=1.5708", "scanners[1].opening_angle_deg=90")
-    assert "scanners[1].protective_field.depth_m: must lie within the scanner's view (opening_angle_deg 90" in str(error.value)
+    assert (
+        "scanners[1].protective_field.depth_m: must lie within the scanner's view (opening_angle_deg 90"
+        in str(error.value)
+    )
 
 
 POLYGONS = (
@@ -123,7 +129,7 @@ def test_a_new_field_set_is_watched_after_its_switch_over_delay() -> None:
     device_set.sample(switch_s, Outputs((1, 0)))  # type: ignore[arg-type]
     times = [switch_s + k * 0.002 for k in range(200)]
     frames = [device_set.sample(t, Outputs((1, 0))).scanners[0] for t in times]  # type: ignore[arg-type]
-    first = next(t for t, f in zip(times, frames) if f.field_set == 1)
+    first = next(t for t, f in zip(times, frames, strict=True) if f.field_set == 1)
     delay = cfg.scanners[0].switch_over_delay_s
     assert delay <= first - switch_s <= delay + scanner.period_s + scanner.output_delay_s + 0.002
     assert len(frames[-1].ossd) == 1 and frames[-1].ossd[0].level_a  # set 1's only field ends at 0.8 m: free
@@ -149,17 +155,22 @@ def off_time(cfg_overrides: tuple[str, ...], appear_s: float) -> tuple[float, fl
 
 @pytest.mark.parametrize("evaluations", [2, 3])
 @pytest.mark.parametrize("appear_s", [1.0, 1.011, 1.029])
-def test_outputs_go_off_within_the_response_time_after_multiple_evaluation(evaluations: int, appear_s: float) -> None:
+def test_outputs_go_off_within_the_response_time_after_multiple_evaluation(
+    evaluations: int, appear_s: float
+) -> None:
     response = 0.062 if evaluations == 2 else 0.095
     t, period = off_time(
-        (f"scanners[0].multiple_evaluation={evaluations}", f"scanners[0].response_time_s={response}"), appear_s
+        (f"scanners[0].multiple_evaluation={evaluations}", f"scanners[0].response_time_s={response}"),
+        appear_s,
     )
     delay = response - evaluations * period
     assert (evaluations - 1) * period + delay - 0.001 <= t - appear_s <= response + 0.0005
 
 
 @pytest.mark.parametrize(("present_s", "switches_off"), [(0.045, False), (0.12, True)])
-def test_only_an_object_seen_in_multiple_evaluation_frames_switches_off(present_s: float, switches_off: bool) -> None:
+def test_only_an_object_seen_in_multiple_evaluation_frames_switches_off(
+    present_s: float, switches_off: bool
+) -> None:
     cfg = cell("scanners[0].multiple_evaluation=3", "scanners[0].response_time_s=0.095")
     device_set = devices(cfg, [standing(2.0, 0.22, appear_s=1.0, for_s=present_s)])  # 30 ms frames
     levels = [device_set.sample(1.0 + k * 0.001).scanners[0].ossd[0].level_a for k in range(300)]
@@ -181,8 +192,8 @@ def increments(device_set, channel: str, start_s: float, end_s: float) -> list[f
 def test_test_pulses_come_every_period_half_a_period_apart_and_only_while_high() -> None:
     device_set = devices(CELL, [standing(2.0, 0.22, appear_s=2.0, for_s=2.0)])
     a, b = increments(device_set, "a", 1.0, 1.3), increments(device_set, "b", 1.0, 1.3)
-    assert [round(y - x, 4) for x, y in zip(a, a[1:])] == [0.04] * (len(a) - 1)
-    assert all(abs((tb - ta) % 0.04 - 0.02) < 2e-4 for ta, tb in zip(a, b))
+    assert [round(y - x, 4) for x, y in itertools.pairwise(a)] == [0.04] * (len(a) - 1)
+    assert all(abs((tb - ta) % 0.04 - 0.02) < 2e-4 for ta, tb in zip(a, b, strict=False))
     occupied = [device_set.sample(t).scanners[0].ossd[0] for t in (2.5, 3.5)]
     assert not occupied[0].level_a and occupied[0].pulses_a == occupied[1].pulses_a  # no pulses while low
     free_again = device_set.sample(5.0).scanners[0].ossd[0]
@@ -223,7 +234,10 @@ def test_discrepancy_inverts_or_delays_one_channel(lag_s: float) -> None:
 
 def test_test_pulse_missing_keeps_the_levels_and_stops_the_counters() -> None:
     device_set = devices(CELL, faults=[scanner_fault("test_pulse_missing")])
-    before, during = device_set.sample(1.0 - 1e-6).scanners[0].ossd[0], device_set.sample(1.99).scanners[0].ossd[0]
+    before, during = (
+        device_set.sample(1.0 - 1e-6).scanners[0].ossd[0],
+        device_set.sample(1.99).scanners[0].ossd[0],
+    )
     assert during.level_a and during.level_b
     assert (during.pulses_a, during.pulses_b) == (before.pulses_a, before.pulses_b)
     assert device_set.sample(2.5).scanners[0].ossd[0].pulses_a > during.pulses_a
@@ -249,7 +263,11 @@ def test_field_set_wrong_reports_another_set_than_commanded_from_its_start() -> 
 
 WALKER = PersonConfig(
     name="walker",
-    waypoints=(Waypoint(4.6, 0.2), Waypoint(1.5, -0.1, speed_mps=1.5, dwell_s=0.3), Waypoint(4.6, 0.3, speed_mps=1.2)),
+    waypoints=(
+        Waypoint(4.6, 0.2),
+        Waypoint(1.5, -0.1, speed_mps=1.5, dwell_s=0.3),
+        Waypoint(4.6, 0.3, speed_mps=1.2),
+    ),
 )
 FAULTS = [
     scanner_fault("discrepancy", lag_s=0.1),
@@ -279,4 +297,4 @@ def test_frame_counter_and_capture_time_advance_once_per_revolution() -> None:
     assert numbers == list(range(numbers[0], numbers[0] + len(numbers)))
     assert len(numbers) == pytest.approx(1.0 / 0.030, abs=1.5)
     ages = [k * 0.002 - f.capture_t_s for k, f in enumerate(frames)]
-    assert 0.0 <= min(ages) and max(ages) <= 0.030 + device_set.scanners[1].output_delay_s + 1e-9
+    assert min(ages) >= 0.0 and max(ages) <= 0.030 + device_set.scanners[1].output_delay_s + 1e-9
