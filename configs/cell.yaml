@@ -53,6 +53,12 @@ scanners:
     height_m: 0.4
     response_time_s: 0.062
     resolution_m: 0.07
+    opening_angle_deg: 275      # PSEN sc M 5.5
+    range_m: 5.5                # protective field range; warning fields up to 40 m
+    frame_period_s: 0.030       # one revolution
+    multiple_evaluation: 2      # 2 x 30 ms + 2 ms output = the 62 ms response time
+    test_pulse_period_s: 0.040  # OSSD self-test pulses while high, channel b 20 ms after a
+    switch_over_delay_s: 0.120  # field-set switch-over ("input delay"), 30 ms steps, > 90 ms
     protective_field: {depth_m: 3.0}
     warning_field: {depth_m: 4.0}
   - name: scanner_right
@@ -61,12 +67,30 @@ scanners:
     height_m: 0.4
     response_time_s: 0.062
     resolution_m: 0.07
+    opening_angle_deg: 275      # PSEN sc M 5.5
+    range_m: 5.5                # protective field range; warning fields up to 40 m
+    frame_period_s: 0.030       # one revolution
+    multiple_evaluation: 2      # 2 x 30 ms + 2 ms output = the 62 ms response time
+    test_pulse_period_s: 0.040  # OSSD self-test pulses while high, channel b 20 ms after a
+    switch_over_delay_s: 0.120  # field-set switch-over ("input delay"), 30 ms steps, > 90 ms
     protective_field: {depth_m: 3.0}
     warning_field: {depth_m: 4.0}
 
 safety:
   restart: automatic
   start_reset: true
+
+camera:
+  # D435i-class depth camera with skeleton tracking, behind and above the robot looking along +x
+  mount: {x_m: -0.5, y_m: 0.0, z_m: 2.1, yaw_rad: 0.0, pitch_rad: 0.6}
+  rate_hz: 30
+  latency_s: 0.05
+  horizontal_fov_deg: 87
+  vertical_fov_deg: 58
+  min_range_m: 0.3
+  max_range_m: 6.0
+  noise_m: 0.02               # per axis at 2 m, grows with distance squared
+  dropout_probability: 0.0
 
 journal:
   path: out/journal.jsonl

@@ -52,6 +52,12 @@ class FrameEvaluation:
 def circle_in_field(polygon: Polygon, circle: Circle, resolution_m: float) -> bool:
     """The circle's part inside the polygon is at least the resolution deep (and the circle that thick)."""
     x, y, radius = circle
+    if 2.0 * radius < resolution_m:
+        return False
+    # a circle whose centre is farther out than its radius cannot reach in: skip the exact distance
+    xs, ys = [p[0] for p in polygon], [p[1] for p in polygon]
+    if x < min(xs) - radius or x > max(xs) + radius or y < min(ys) - radius or y > max(ys) + radius:
+        return False
     depth = min(2.0 * radius, radius + geometry.signed_distance(polygon, x, y))
     return depth >= resolution_m
 
@@ -95,6 +101,7 @@ class LaserScanner:
         self._switch_times: list[float] = [-math.inf]
         self._switch_values: list[int] = [0]
         self._evaluations: dict[int, FrameEvaluation] = {}
+        self._decisions: dict[int, tuple[FrameEvaluation, tuple[bool, ...], tuple[bool, ...]]] = {}
         self._pulse_counts: dict[tuple[int, str], list[int]] = {}
         self._cached: ScannerFrame | None = None
         self._cached_from = math.inf
@@ -118,6 +125,7 @@ class LaserScanner:
             del self._switch_times[max(1, i) :]
             del self._switch_values[max(1, i) :]
             self._evaluations.clear()
+            self._decisions.clear()
             self._pulse_counts.clear()
             if field_set == self._switch_values[-1]:
                 return
@@ -181,17 +189,25 @@ class LaserScanner:
 
     def decision(self, k: int) -> tuple[FrameEvaluation, tuple[bool, ...], tuple[bool, ...]]:
         """Frame k and its outputs after multiple evaluation: True = OFF (seen in the last n frames)."""
+        cached = self._decisions.get(k)
+        if cached is not None:
+            return cached
         window = [self.evaluate(j) for j in range(k - self.n + 1, k + 1)]
         current = window[-1]
 
         def off(attribute: str, i: int) -> bool:
             return all(i < len(getattr(e, attribute)) and getattr(e, attribute)[i] for e in window)
 
-        return (
+        result = (
             current,
             tuple(off("protective", i) for i in range(len(current.protective))),
             tuple(off("warning", i) for i in range(len(current.warning))),
         )
+        if len(self._decisions) > 512:
+            for old in [key for key in self._decisions if key < k - 64]:
+                del self._decisions[old]
+        self._decisions[k] = result
+        return result
 
     def _wrong_set(self, t_s: float) -> int | None:
         """The set a field_set_wrong fault makes the scanner report at ``t_s`` (None: no such fault)."""
@@ -216,6 +232,8 @@ class LaserScanner:
     def levels(self, t_s: float) -> tuple[tuple[bool, bool], ...]:
         """(a, b) per OSSD pair at ``t_s`` as the input card filters them, faults applied."""
         _, protective_off, _ = self.decision(self.frame_index(t_s))
+        if not self.faults:  # the common case, and the one every test pulse asks about
+            return tuple((not off, not off) for off in protective_off)
         result = []
         for pair, off in enumerate(protective_off):
             free = not off
@@ -238,6 +256,9 @@ class LaserScanner:
         return tuple(result)
 
     def _pulse_seen(self, pair: int, channel: str, t_s: float) -> bool:
+        if not self.faults:
+            _, protective_off, _ = self.decision(self.frame_index(t_s))
+            return pair < len(protective_off) and not protective_off[pair]
         if self._hits("ossd_stuck_high", t_s, pair, channel) or self._hits(
             "test_pulse_missing", t_s, pair, channel
         ):

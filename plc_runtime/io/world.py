@@ -1,8 +1,7 @@
 """The world the devices look at: the people in the cell and their bodies at any time.
 
-A pure function of time (the persons are); it caches the last few skeletons because the two
-scanners and the camera often ask about the same instant, and a skeleton costs tens of
-microseconds.
+A pure function of time (the persons are). It caches skeletons by pose: a person standing or
+holding a reach has the same pose scan after scan, and a skeleton costs tens of microseconds.
 """
 
 from __future__ import annotations
@@ -28,20 +27,25 @@ class World:
         horizon_s: float = float("inf"),
     ):
         self.persons = [Person(p, robot_xy, seed, i, horizon_s) for i, p in enumerate(persons)]
-        self._cache: OrderedDict[float, list[tuple[int, BodyPose, FloatArray]]] = OrderedDict()
+        self._skeletons: OrderedDict[BodyPose, FloatArray] = OrderedDict()
+
+    def _skeleton(self, pose: BodyPose) -> FloatArray:
+        joints = self._skeletons.get(pose)
+        if joints is None:
+            joints = skeleton(pose)
+            joints.setflags(write=False)  # shared by every caller that asks for this pose
+            self._skeletons[pose] = joints
+            if len(self._skeletons) > 64:
+                self._skeletons.popitem(last=False)
+        return joints
 
     def bodies(self, t_s: float) -> list[tuple[int, BodyPose, FloatArray]]:
-        cached = self._cache.get(t_s)
-        if cached is not None:
-            return cached
+        """(person index, pose, joints) of everyone in the scene at ``t_s``."""
         result = []
         for i, person in enumerate(self.persons):
             pose = person.pose(t_s)
             if pose is not None:
-                result.append((i, pose, skeleton(pose)))
-        self._cache[t_s] = result
-        if len(self._cache) > 16:
-            self._cache.popitem(last=False)
+                result.append((i, pose, self._skeleton(pose)))
         return result
 
     def cuts(self, t_s: float, plane_z_m: float) -> list[Circle]:

@@ -108,15 +108,10 @@ class SimulationCycle:
         self.inner.run_scan(scan, t_ns, dt_ns, watchdog_tripped)
         inputs, outputs = self.inner.latest_input, self.inner.latest
         if self.trace is not None and inputs is not None and outputs is not None:
-            world = self.devices.world
+            bodies = [joints for _, _, joints in self.devices.world.bodies(t_s)]
             geometry = inputs.robot.geometry
-            self.trace.row(
-                inputs,
-                outputs,
-                true_distance_m(world, t_s, geometry.points_m if geometry is not None else None),
-                len(world.bodies(t_s)),
-                self.injector.active(t_s),
-            )
+            distance = true_distance_m(bodies, geometry.points_m if geometry is not None else None)
+            self.trace.row(inputs, outputs, distance, len(bodies), self.injector.active(t_s))
         self.injector.after_scan()
 
     def force_safe(self, scan: int, t_ns: int, cause: str) -> None:

@@ -28,19 +28,24 @@ UPPER_ARM_M, FOREARM_M = 0.425, 0.392  # UR5 a2, a3
 WRIST_ABOVE_FLANGE_M = 0.095  # UR5 d5: wrist 2 above the flange of a tool pointing down
 
 
-def default_path(cfg: CellConfig, quadrant: str) -> list[FloatArray]:
+Point = tuple[float, float, float]
+
+
+def default_path(cfg: CellConfig, quadrant: str) -> list[Point]:
     """A sorting path in a quadrant: pick, lift, place, lift, near the base and above the table."""
     base = cfg.robot.base
     side = 1.0 if quadrant == "left" else -1.0
     points = [(0.45, 0.30, 0.10), (0.38, 0.42, 0.30), (0.22, 0.55, 0.10), (0.38, 0.42, 0.30)]
     # measured from the split line, so that each path keeps to its own side of it
-    return [
-        np.array([base.x_m + px, cfg.area.centre_y_m + side * py, base.z_m + pz]) for px, py, pz in points
-    ]
+    return [(base.x_m + px, cfg.area.centre_y_m + side * py, base.z_m + pz) for px, py, pz in points]
 
 
 class KinematicRobot:
-    """TCP position, speed and the robot client's registers, stepped once per scan."""
+    """TCP position, speed and the robot client's registers, stepped once per scan.
+
+    The registers are written once per RTDE cycle (``rtde.base_rate_hz``), as the robot client
+    does; the TCP moves every scan. Plain float arithmetic: this runs every scan.
+    """
 
     def __init__(
         self,
@@ -54,21 +59,27 @@ class KinematicRobot:
         self.link_lost = link_lost
         task = task or TaskConfig()
         self.nominal_mps = task.speed_mps if task.speed_mps is not None else cfg.speeds.full_tcp_mps
-        self.paths: dict[int, list[FloatArray]] = {}
+        self.paths: dict[int, list[Point]] = {}
         for q, name in enumerate(QUADRANTS):
             given = task.left if name == "left" else task.right
-            self.paths[q] = [np.array(p.tuple()) for p in given] if given else default_path(cfg, name)
+            self.paths[q] = [p.tuple() for p in given] if given else default_path(cfg, name)
         schedule = [(phase.start_s, QUADRANTS.index(phase.quadrant)) for phase in task.schedule]
         if not schedule or schedule[0][0] > 0.0:
             schedule.insert(0, (0.0, QUADRANTS.index(cfg.robot.working_quadrant)))
         self.schedule = schedule
         self.quadrant = schedule[0][1]
-        self.tcp: FloatArray = self.paths[self.quadrant][0].copy()
+        self.tcp: Point = self.paths[self.quadrant][0]
         self._next = 1 % len(self.paths[self.quadrant])
         self.speed_mps = 0.0
         self.heartbeat = 0
         self._last_t_s: float | None = None
         self._schedule_index = 0
+        self._write_period_s = 1.0 / cfg.rtde.base_rate_hz
+        self._next_write_s = 0.0
+        self._geometry: RobotGeometry | None = None
+        base = cfg.robot.base
+        self._shoulder = (base.x_m, base.y_m, base.z_m + SHOULDER_HEIGHT_M)
+        self._wrist_above_m = cfg.robot.tool_length_m + WRIST_ABOVE_FLANGE_M
 
     def _target_quadrant(self, t_s: float) -> int:
         while (
@@ -80,19 +91,21 @@ class KinematicRobot:
 
     def _move(self, distance_m: float) -> None:
         path = self.paths[self.quadrant]
+        x, y, z = self.tcp
         for _ in range(4 * len(path) + 4):
             if distance_m <= 0.0:
-                return
-            goal = path[self._next]
-            offset = goal - self.tcp
-            gap = float(np.linalg.norm(offset))
+                break
+            gx, gy, gz = path[self._next]
+            gap = math.sqrt((gx - x) ** 2 + (gy - y) ** 2 + (gz - z) ** 2)
             if gap <= distance_m:
-                self.tcp = goal.copy()
+                x, y, z = gx, gy, gz
                 distance_m -= gap
                 self._next = (self._next + 1) % len(path)
             else:
-                self.tcp = self.tcp + offset * (distance_m / gap)
-                return
+                u = distance_m / gap
+                x, y, z = x + (gx - x) * u, y + (gy - y) * u, z + (gz - z) * u
+                break
+        self.tcp = (x, y, z)
 
     def step(self, t_s: float, outputs: OutputImage | None) -> None:
         """Advance to scan time ``t_s`` under the last published outputs, then write the registers."""
@@ -103,11 +116,15 @@ class KinematicRobot:
             self.quadrant = target
             self._next = 0  # straight to the first waypoint of the new quadrant's path
         fraction = 0.0 if outputs is None or outputs.stop else max(0.0, outputs.safe_fraction)
-        self.speed_mps = fraction * self.nominal_mps
         before = self.tcp
-        self._move(self.speed_mps * dt)
-        if dt > 0.0:
-            self.speed_mps = float(np.linalg.norm(self.tcp - before)) / dt
+        self._move(fraction * self.nominal_mps * dt)
+        moved = math.dist(before, self.tcp)
+        self.speed_mps = moved / dt if dt > 0.0 else 0.0
+        if moved > 0.0 or self._geometry is None or self._geometry.tcp_speed_mps != self.speed_mps:
+            self._geometry = None
+        if t_s < self._next_write_s - 1e-12:
+            return
+        self._next_write_s = (math.floor(t_s / self._write_period_s + 1e-9) + 1) * self._write_period_s
         if self.link_lost(t_s):
             return
         self.heartbeat = (self.heartbeat + 1) % (1 << 31)
@@ -119,26 +136,30 @@ class KinematicRobot:
 
     def geometry(self, rtde: RtdeInputs | None = None, t_s: float = 0.0) -> RobotGeometry:
         """TCP, wrist and elbow (the points the camera distance is taken from); the cycle's hook."""
-        base = self.cfg.robot.base
-        shoulder = np.array([base.x_m, base.y_m, base.z_m + SHOULDER_HEIGHT_M])
-        wrist = self.tcp + np.array([0.0, 0.0, self.cfg.robot.tool_length_m + WRIST_ABOVE_FLANGE_M])
-        elbow = _elbow(shoulder, wrist)
-        return RobotGeometry(points_m=np.stack([self.tcp, wrist, elbow]), tcp_speed_mps=self.speed_mps)
+        if self._geometry is None:
+            x, y, z = self.tcp
+            wrist = (x, y, z + self._wrist_above_m)
+            elbow = _elbow(self._shoulder, wrist)
+            points: FloatArray = np.array([self.tcp, wrist, elbow])
+            self._geometry = RobotGeometry(points_m=points, tcp_speed_mps=self.speed_mps)
+        return self._geometry
 
 
-def _elbow(shoulder: FloatArray, wrist: FloatArray) -> FloatArray:
+def _elbow(shoulder: Point, wrist: Point) -> Point:
     """Elbow-up solution of the planar two-link arm from shoulder to wrist."""
-    offset = wrist - shoulder
-    distance = float(np.linalg.norm(offset))
+    ox, oy, oz = wrist[0] - shoulder[0], wrist[1] - shoulder[1], wrist[2] - shoulder[2]
+    distance = math.sqrt(ox * ox + oy * oy + oz * oz)
     if distance < 1e-9:
-        straight_up: FloatArray = shoulder + np.array([0.0, 0.0, UPPER_ARM_M])
-        return straight_up
+        return (shoulder[0], shoulder[1], shoulder[2] + UPPER_ARM_M)
     reach = min(distance, UPPER_ARM_M + FOREARM_M - 1e-9)
     along = (UPPER_ARM_M**2 - FOREARM_M**2 + reach**2) / (2.0 * reach)
     across = math.sqrt(max(0.0, UPPER_ARM_M**2 - along**2))
-    axis = offset / distance
-    up = np.array([0.0, 0.0, 1.0]) - axis * axis[2]
-    norm = float(np.linalg.norm(up))
-    up = up / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
-    elbow: FloatArray = shoulder + axis * along + up * across
-    return elbow
+    ax, ay, az = ox / distance, oy / distance, oz / distance
+    ux, uy, uz = -ax * az, -ay * az, 1.0 - az * az  # vertical minus its part along the arm
+    norm = math.sqrt(ux * ux + uy * uy + uz * uz)
+    ux, uy, uz = (ux / norm, uy / norm, uz / norm) if norm > 1e-9 else (1.0, 0.0, 0.0)
+    return (
+        shoulder[0] + ax * along + ux * across,
+        shoulder[1] + ay * along + uy * across,
+        shoulder[2] + az * along + uz * across,
+    )

@@ -10,15 +10,14 @@ same bytes.
 
 from __future__ import annotations
 
-import csv
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TextIO
 
 import numpy as np
 
-from plc_runtime.image import FloatArray, InputImage, OutputImage
-from plc_runtime.io.world import World
+from plc_runtime.image import FloatArray, InputImage, OutputImage, Zone
 
 COLUMNS = (
     "scan", "t_s", "zone_left", "zone_right", "safety_mode", "safe_fraction", "stop", "stop_category",
@@ -27,23 +26,25 @@ COLUMNS = (
 )  # fmt: skip
 
 
-def _number(value: float, digits: int = 4) -> str:
-    if math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    if math.isnan(value):
-        return "nan"
-    return f"{value:.{digits}f}"
+ZONE_NAMES = {zone: zone.name.lower() for zone in Zone}
 
 
-def true_distance_m(world: World, t_s: float, robot_points_m: FloatArray | None) -> float:
-    """Distance from the robot's points to the nearest joint of anyone in the scene (inf if nobody)."""
-    if robot_points_m is None:
+def _text(value: str) -> str:
+    """A CSV field: quoted only if it needs to be (names come from configs)."""
+    if any(c in value for c in ',"\n'):
+        return '"' + value.replace('"', '""') + '"'
+    return value
+
+
+def true_distance_m(bodies: Sequence[FloatArray], robot_points_m: FloatArray | None) -> float:
+    """Distance from the robot's points to the nearest joint of any of ``bodies`` (inf if none)."""
+    if robot_points_m is None or not bodies:
         return math.inf
     best = math.inf
-    for _, _, joints in world.bodies(t_s):
+    for joints in bodies:
         differences = joints[:, None, :] - robot_points_m[None, :, :]
-        best = min(best, float(np.sqrt(np.min(np.einsum("ijk,ijk->ij", differences, differences)))))
-    return best
+        best = min(best, float(np.einsum("ijk,ijk->ij", differences, differences).min()))
+    return math.sqrt(best)
 
 
 class TraceWriter:
@@ -53,50 +54,25 @@ class TraceWriter:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file: TextIO = self.path.open("w", encoding="utf-8", newline="")
-        self._writer = csv.writer(self._file, lineterminator="\n")
-        self._writer.writerow(COLUMNS)
+        self._file.write(",".join(COLUMNS) + "\n")
         self.rows = 0
 
     def row(
-        self,
-        inputs: InputImage,
-        outputs: OutputImage,
-        true_distance: float,
-        persons: int,
-        injected: list[str],
+        self, inputs: InputImage, outputs: OutputImage, true_distance: float, persons: int, injected: list[str]
     ) -> None:
         geometry = inputs.robot.geometry
         if geometry is not None:
-            tcp = geometry.points_m[0]
-            tcp_cells = [
-                _number(float(tcp[0])),
-                _number(float(tcp[1])),
-                _number(float(tcp[2])),
-                _number(geometry.tcp_speed_mps),
-            ]
+            x, y, z = geometry.points_m[0]
+            tcp = f"{x:.4f},{y:.4f},{z:.4f},{geometry.tcp_speed_mps:.4f}"
         else:
-            tcp_cells = ["", "", "", ""]
-        self._writer.writerow(
-            (
-                outputs.scan,
-                _number(outputs.t_s, 6),
-                outputs.zones[0].name.lower(),
-                outputs.zones[1].name.lower(),
-                outputs.safety_mode.name,
-                _number(outputs.safe_fraction),
-                int(outputs.stop),
-                outputs.stop_category,
-                _number(outputs.k_s),
-                _number(outputs.closest_distance_m),
-                _number(outputs.required_sp_m),
-                _number(true_distance),
-                *tcp_cells,
-                outputs.robot_quadrant,
-                inputs.robot.target_quadrant,
-                persons,
-                "+".join(injected),
-                "+".join(outputs.active_faults),
-            )
+            tcp = ",,,"
+        # one format string per row: this runs every scan (Python prints inf and nan as "inf", "nan")
+        self._file.write(
+            f"{outputs.scan},{outputs.t_s:.6f},{ZONE_NAMES[outputs.zones[0]]},{ZONE_NAMES[outputs.zones[1]]},"
+            f"{outputs.safety_mode.name},{outputs.safe_fraction:.4f},{int(outputs.stop)},{outputs.stop_category},"
+            f"{outputs.k_s:.4f},{outputs.closest_distance_m:.4f},{outputs.required_sp_m:.4f},{true_distance:.4f},"
+            f"{tcp},{outputs.robot_quadrant},{inputs.robot.target_quadrant},{persons},"
+            f"{_text('+'.join(injected))},{_text('+'.join(outputs.active_faults))}\n"
         )
         self.rows += 1
 

@@ -15,7 +15,7 @@ REDUCED, SAFEGUARD_STOP, PROTECTIVE_STOP = 2, 5, 3
 
 SCENARIO = """
 name: live_faults
-duration_s: 8
+duration_s: 11
 seed: 2
 persons:
   - name: operator
