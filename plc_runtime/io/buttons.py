@@ -8,11 +8,13 @@ instant). ``reset_edge`` presses Reset for ``duration_s`` (a rising edge at its 
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Sequence
 
 from plc_runtime.image import EStopFrame
 from plc_runtime.io.faults import FaultWindow
+from plc_runtime.io.held import Held
 
 
 class Buttons:
@@ -28,9 +30,7 @@ class Buttons:
         ]
         edges += [b for w in self.reset for b in (w.start_s, w.end_s)]
         self._edges = sorted(e for e in edges if e != math.inf)
-        self._cached = EStopFrame()
-        self._cached_from = math.inf
-        self._cached_until = -math.inf
+        self._held = Held(EStopFrame())
 
     def _compute(self, t_s: float) -> EStopFrame:
         channel_a = not any(w.start_s <= t_s < w.end_s for w in self.estop)
@@ -41,11 +41,10 @@ class Buttons:
         return EStopFrame(channel_a=channel_a, channel_b=channel_b, reset_button=pressed)
 
     def frame(self, t_s: float) -> EStopFrame:
-        if self._cached_from <= t_s < self._cached_until:
-            return self._cached
+        if self._held.covers(t_s):
+            return self._held.value
         frame = self._compute(t_s)
-        if frame == self._cached:
-            frame = self._cached  # keep one object while nothing changes
-        after = [e for e in self._edges if e > t_s]
-        self._cached, self._cached_from, self._cached_until = frame, t_s, min(after, default=math.inf)
-        return frame
+        if frame == self._held.value:
+            frame = self._held.value  # keep one object while nothing changes
+        i = bisect.bisect_right(self._edges, t_s)
+        return self._held.hold(frame, t_s, self._edges[i] if i < len(self._edges) else math.inf)

@@ -26,7 +26,8 @@ import numpy as np
 
 from plc_runtime.config import CameraConfig
 from plc_runtime.image import BoolArray, FloatArray, SkeletonFrame
-from plc_runtime.io.faults import FaultWindow
+from plc_runtime.io.faults import FaultWindow, by_kind
+from plc_runtime.io.held import Held
 from plc_runtime.io.world import World
 
 CAMERA_DEVICE = 100  # the camera's number in the seed sequence (scanners are 0, 1, ...)
@@ -67,13 +68,9 @@ class DepthCamera:
         self._tan_h = math.tan(math.radians(cfg.horizontal_fov_deg) / 2.0)
         self._tan_v = math.tan(math.radians(cfg.vertical_fov_deg) / 2.0)
         self.faults = list(faults)
-        self._by_kind: dict[str, list[FaultWindow]] = {}
-        for w in self.faults:
-            self._by_kind.setdefault(w.kind, []).append(w)
+        self._by_kind = by_kind(self.faults)
         self._frames: OrderedDict[int, SkeletonFrame] = OrderedDict()
-        self._cached: SkeletonFrame | None = None
-        self._cached_from = math.inf
-        self._cached_until = -math.inf
+        self._held: Held[SkeletonFrame | None] = Held(None)
 
     def capture_s(self, n: int) -> float:
         return self.origin_s + n * self.period_s
@@ -167,12 +164,10 @@ class DepthCamera:
     def frame(self, t_s: float) -> SkeletonFrame | None:
         if not self.cfg.enabled:
             return None
-        if self._cached_from <= t_s < self._cached_until:
-            return self._cached
+        if self._held.covers(t_s):
+            return self._held.value
         n = self.delivered(t_s)
-        frame = None if n is None else self.build(n)
-        self._cached, self._cached_from, self._cached_until = frame, t_s, self._next_change(t_s)
-        return frame
+        return self._held.hold(None if n is None else self.build(n), t_s, self._next_change(t_s))
 
     def _next_change(self, t_s: float) -> float:
         """No newer frame can arrive before this time: the next instant on any delivery grid (normal

@@ -59,10 +59,6 @@ class DeviceSet:
         self.buttons = Buttons(self.plan.for_target("estop"), self.plan.for_target("reset_button"))
         self._last: DeviceFrames | None = None
 
-    @property
-    def persons(self) -> list[str]:
-        return [p.name for p in self.world.persons]
-
     def positions(self, t_s: float) -> list[tuple[float, float]]:
         """Floor positions of the persons in the scene at ``t_s``."""
         return [p for p in (person.position(t_s) for person in self.world.persons) if p is not None]

@@ -36,17 +36,10 @@ FaultKind = Literal[
     "scan_overrun",
 ]
 FAULT_KINDS: tuple[str, ...] = get_args(FaultKind)
-SCANNER_KINDS = frozenset(
-    {
-        "ossd_stuck_low",
-        "ossd_stuck_high",
-        "discrepancy",
-        "test_pulse_missing",
-        "scanner_frozen",
-        "scanner_dropout",
-        "field_set_wrong",
-    }
-)
+SCANNER_KINDS = frozenset({
+    "ossd_stuck_low", "ossd_stuck_high", "discrepancy", "test_pulse_missing",
+    "scanner_frozen", "scanner_dropout", "field_set_wrong",
+})  # fmt: skip
 CAMERA_KINDS = frozenset({"camera_dropout", "camera_frozen", "camera_nan", "camera_latency"})
 CHANNEL_KINDS = frozenset({"ossd_stuck_low", "ossd_stuck_high", "discrepancy", "test_pulse_missing"})
 DEFAULT_RESET_PRESS_S = 0.3  # a person's press of the Reset button
@@ -213,6 +206,13 @@ def resolve(faults: Sequence[FaultConfig]) -> list[FaultWindow]:
     return windows
 
 
+def by_kind(windows: Sequence[FaultWindow]) -> dict[str, list[FaultWindow]]:
+    grouped: dict[str, list[FaultWindow]] = {}
+    for w in windows:
+        grouped.setdefault(w.kind, []).append(w)
+    return grouped
+
+
 @dataclass(frozen=True, slots=True)
 class Boundary:
     """A fault starting or ending at ``t_s``."""
@@ -252,13 +252,3 @@ class FaultPlan:
         lo = bisect.bisect_right(self._times, after_s)
         hi = bisect.bisect_right(self._times, up_to_s)
         return self._boundaries[lo:hi]
-
-    def next_boundary_after(self, t_s: float) -> float:
-        i = bisect.bisect_right(self._times, t_s)
-        return self._times[i] if i < len(self._times) else math.inf
-
-
-def next_change(windows: Sequence[FaultWindow], t_s: float) -> float:
-    """The first window start or end after ``t_s`` (inf if none)."""
-    upcoming = [b for w in windows for b in (w.start_s, w.end_s) if b > t_s]
-    return min(upcoming, default=math.inf)

@@ -523,28 +523,29 @@ class Person:
         self.height_m = cfg.height_m
         self.appear_s = cfg.appear_s
         segments, self.gone_s = _script(cfg, robot_xy)
-        rng = np.random.default_rng([seed, 200 + index])
-        end_s = min(horizon_s, self.gone_s)
-        if cfg.behaviour.kind == "antagonistic":
-            delay_before = segments[-1].t1 if segments else 0.0
-            _antagonistic(segments, end_s, cfg.behaviour, rng, robot_xy)
-            if segments and self.gone_s != math.inf:
-                self.gone_s += segments[-1].t1 - delay_before
-        elif cfg.behaviour.kind == "helpful":
-            delay_before = segments[-1].t1 if segments else 0.0
-            segments = _helpful(segments, end_s, cfg.behaviour, rng, robot_xy)
-            if segments and self.gone_s != math.inf:
-                self.gone_s += segments[-1].t1 - delay_before
         if not segments:  # a single waypoint without dwell: they stand there
-            first = cfg.waypoints[0] if cfg.waypoints else None
-            x, y = (
-                (first.x_m, first.y_m)
-                if first
-                else (cfg.start.x_m, cfg.start.y_m)
-                if cfg.start
-                else (0.0, 0.0)
-            )
+            if cfg.waypoints:
+                x, y = cfg.waypoints[0].x_m, cfg.waypoints[0].y_m
+            else:
+                x, y = (cfg.start.x_m, cfg.start.y_m) if cfg.start is not None else (0.0, 0.0)
             segments = [Segment(cfg.appear_s, cfg.appear_s, x, y, x, y, 0.0, Posture.STANDING)]
+        behaviour = cfg.behaviour
+        if behaviour.kind != "indifferent":
+            rng = np.random.default_rng([seed, 200 + index])
+            script_end_s = segments[-1].t1
+            if self.gone_s == math.inf and script_end_s < horizon_s < math.inf:
+                # a person who stays after the script still behaves until the run ends
+                last = segments[-1]
+                walked = last.distance0_m + math.hypot(last.x1 - last.x0, last.y1 - last.y0)
+                segments.append(Segment(script_end_s, horizon_s, last.x1, last.y1, last.x1, last.y1,
+                                        last.heading_rad, Posture.STANDING, walked))
+            end_s = min(horizon_s, self.gone_s)
+            if behaviour.kind == "antagonistic":
+                _antagonistic(segments, end_s, behaviour, rng, robot_xy)
+            else:
+                segments = _helpful(segments, end_s, behaviour, rng, robot_xy)
+            if self.gone_s != math.inf:  # leaving happens as late as the behaviour delayed the script
+                self.gone_s += segments[-1].t1 - script_end_s
         self.segments = segments
         self._starts = [s.t0 for s in segments]
 

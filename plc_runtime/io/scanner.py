@@ -34,7 +34,8 @@ import numpy as np
 from plc_runtime import geometry
 from plc_runtime.config import AreaConfig, ScannerConfig, scanner_field_sets
 from plc_runtime.image import OssdPair, ScannerFrame
-from plc_runtime.io.faults import FaultWindow
+from plc_runtime.io.faults import FaultWindow, by_kind
+from plc_runtime.io.held import Held
 from plc_runtime.io.world import Circle, World
 
 Polygon = tuple[tuple[float, float], ...]
@@ -94,18 +95,14 @@ class LaserScanner:
         pulse_phase = float(rng.uniform(0.0, self.pulse_period_s))
         self._pulse_origin = {"a": pulse_phase, "b": pulse_phase + self.pulse_period_s / 2.0}
         self.faults = list(faults)
-        self._by_kind: dict[str, list[FaultWindow]] = {}
-        for w in self.faults:
-            self._by_kind.setdefault(w.kind, []).append(w)
+        self._by_kind = by_kind(self.faults)
         self._half_angle = math.radians(cfg.opening_angle_deg) / 2.0
         self._switch_times: list[float] = [-math.inf]
         self._switch_values: list[int] = [0]
         self._evaluations: dict[int, FrameEvaluation] = {}
         self._decisions: dict[int, tuple[FrameEvaluation, tuple[bool, ...], tuple[bool, ...]]] = {}
         self._pulse_counts: dict[tuple[int, str], list[int]] = {}
-        self._cached: ScannerFrame | None = None
-        self._cached_from = math.inf
-        self._cached_until = -math.inf
+        self._held: Held[ScannerFrame | None] = Held(None)
 
     # -- time bases -------------------------------------------------------------------------
     def capture_s(self, k: int) -> float:
@@ -131,7 +128,7 @@ class LaserScanner:
                 return
         self._switch_times.append(t_s)
         self._switch_values.append(field_set)
-        self._cached_until = -math.inf
+        self._held.forget()
 
     def _commanded_at(self, capture_s: float) -> int:
         i = bisect.bisect_right(self._switch_times, capture_s - self.cfg.switch_over_delay_s) - 1
@@ -295,10 +292,11 @@ class LaserScanner:
     def frame(self, t_s: float, commanded_set: int = 0) -> ScannerFrame:
         """What the scanner reports at ``t_s`` while its switch inputs read ``commanded_set``."""
         self.command(t_s, commanded_set)
-        if self._cached is not None and self._cached_from <= t_s < self._cached_until:
-            return self._cached
+        held = self._held.value
+        if held is not None and self._held.covers(t_s):
+            return held
         frame = self._compute(t_s)
-        self._cached, self._cached_from, self._cached_until = frame, t_s, self._next_change(t_s)
+        self._held.hold(frame, t_s, self._next_change(t_s))
         return frame
 
     def _compute(self, t_s: float) -> ScannerFrame:

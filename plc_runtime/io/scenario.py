@@ -10,7 +10,7 @@ docs/scenarios.md describes the format and every fault kind.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from plc_runtime.config import CellConfig, Quadrant, load_cell, scanner_field_sets
@@ -176,7 +176,3 @@ def load_with_cell(
     cfg = load_cell(cell_path or scenario.cell_path, [*scenario.cell_overrides, *cell_overrides])
     check_against_cell(scenario, cfg)
     return scenario, cfg
-
-
-def with_duration(scenario: ScenarioConfig, duration_s: float) -> ScenarioConfig:
-    return replace(scenario, duration_s=duration_s)

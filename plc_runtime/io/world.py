@@ -54,6 +54,3 @@ class World:
         for _, pose, joints in self.bodies(t_s):
             circles.extend(plane_cuts(joints, pose.height_m, plane_z_m))
         return circles
-
-    def empty_at(self, t_s: float) -> bool:
-        return all(person.segment(t_s) is None for person in self.persons)

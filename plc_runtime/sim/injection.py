@@ -128,12 +128,11 @@ class FaultInjector:
         return sorted(names)
 
 
-class InjectingCycle:
-    """Wraps a cycle with a FaultInjector; the daemon's and the simulator's scan with a fault plan."""
+class CycleWrapper:
+    """A cycle around another one: the images and ``force_safe`` are the inner cycle's."""
 
-    def __init__(self, inner: SimCycle, injector: FaultInjector):
+    def __init__(self, inner: SimCycle):
         self.inner = inner
-        self.injector = injector
 
     @property
     def latest(self) -> OutputImage | None:
@@ -144,9 +143,20 @@ class InjectingCycle:
         return self.inner.latest_input
 
     def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
-        self.injector.before_scan(scan, t_ns / 1e9)
         self.inner.run_scan(scan, t_ns, dt_ns, watchdog_tripped)
-        self.injector.after_scan()
 
     def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
         self.inner.force_safe(scan, t_ns, cause)
+
+
+class InjectingCycle(CycleWrapper):
+    """Wraps a cycle with a FaultInjector; the daemon's and the simulator's scan with a fault plan."""
+
+    def __init__(self, inner: SimCycle, injector: FaultInjector):
+        super().__init__(inner)
+        self.injector = injector
+
+    def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
+        self.injector.before_scan(scan, t_ns / 1e9)
+        self.inner.run_scan(scan, t_ns, dt_ns, watchdog_tripped)
+        self.injector.after_scan()

@@ -22,14 +22,14 @@ from pathlib import Path
 from plc_runtime.clock import VirtualClock
 from plc_runtime.config import CellConfig
 from plc_runtime.cycle import CellCycle
-from plc_runtime.image import InputImage, OutputImage
+from plc_runtime.image import OutputImage
 from plc_runtime.io.devices import DeviceSet
 from plc_runtime.io.scenario import ScenarioConfig
 from plc_runtime.journal import JournalWriter
 from plc_runtime.logic.program import CellProgram
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.scan import ScanExecutor, ScanStats
-from plc_runtime.sim.injection import FaultInjector, SimCycle
+from plc_runtime.sim.injection import CycleWrapper, FaultInjector, SimCycle
 from plc_runtime.sim.progress import Progress
 from plc_runtime.sim.standin import KinematicRobot
 from plc_runtime.sim.trace import TraceWriter, true_distance_m
@@ -53,27 +53,17 @@ class SimulationParts:
 CycleFactory = Callable[[SimulationParts], SimCycle]
 
 
-class StandInCycle:
+class StandInCycle(CycleWrapper):
     """CellCycle with the kinematic robot stand-in stepped at the start of each scan."""
 
     def __init__(self, cell: CellCycle, robot: KinematicRobot):
+        super().__init__(cell)
         self.cell = cell
         self.robot = robot
-
-    @property
-    def latest(self) -> OutputImage | None:
-        return self.cell.latest
-
-    @property
-    def latest_input(self) -> InputImage | None:
-        return self.cell.latest_input
 
     def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
         self.robot.step(t_ns / 1e9, self.cell.latest)
         self.cell.run_scan(scan, t_ns, dt_ns, watchdog_tripped)
-
-    def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
-        self.cell.force_safe(scan, t_ns, cause)
 
 
 def kinematic_cycle(parts: SimulationParts) -> StandInCycle:
@@ -83,24 +73,16 @@ def kinematic_cycle(parts: SimulationParts) -> StandInCycle:
     return StandInCycle(cell, robot)
 
 
-class SimulationCycle:
+class SimulationCycle(CycleWrapper):
     """The top of a simulated scan: inject, scan, trace."""
 
     def __init__(
         self, inner: SimCycle, injector: FaultInjector, devices: DeviceSet, trace: TraceWriter | None
     ):
-        self.inner = inner
+        super().__init__(inner)
         self.injector = injector
         self.devices = devices
         self.trace = trace
-
-    @property
-    def latest(self) -> OutputImage | None:
-        return self.inner.latest
-
-    @property
-    def latest_input(self) -> InputImage | None:
-        return self.inner.latest_input
 
     def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
         t_s = t_ns / 1e9
@@ -113,10 +95,6 @@ class SimulationCycle:
             distance = true_distance_m(bodies, geometry.points_m if geometry is not None else None)
             self.trace.row(inputs, outputs, distance, len(bodies), self.injector.active(t_s))
         self.injector.after_scan()
-
-    def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
-        self.inner.force_safe(scan, t_ns, cause)
-
 
 @dataclass
 class SimulationResult:

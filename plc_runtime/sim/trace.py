@@ -58,7 +58,12 @@ class TraceWriter:
         self.rows = 0
 
     def row(
-        self, inputs: InputImage, outputs: OutputImage, true_distance: float, persons: int, injected: list[str]
+        self,
+        inputs: InputImage,
+        outputs: OutputImage,
+        true_distance: float,
+        persons: int,
+        injected: list[str],
     ) -> None:
         geometry = inputs.robot.geometry
         if geometry is not None:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from plc_runtime.io.body import (
@@ -54,6 +54,7 @@ def test_standing_person_has_drillis_contini_heights_scaled_by_height() -> None:
     assert length(joints, "SHOULDER_LEFT", "SHOULDER_RIGHT") == pytest.approx(0.259 * h)
 
 
+@settings(deadline=None)  # a shared machine may stall one example; the property has no timing in it
 @given(
     heading=st.floats(-math.pi, math.pi),
     phase=st.floats(0, 20),

@@ -167,3 +167,11 @@ def test_bad_person_gets_a_message_naming_the_key(tmp_path: Path, person: str, m
     with pytest.raises(ConfigError) as error:
         load_scenario(path)
     assert message in str(error.value)
+
+
+def test_an_antagonistic_person_who_stays_after_the_script_keeps_approaching_until_the_run_ends() -> None:
+    behaviour = BehaviourConfig(kind="antagonistic", mean_interval_s=4.0, approach_distance_m=0.8)
+    cfg = PersonConfig(name="p", waypoints=(Waypoint(3.0, 0.2, dwell_s=1.0),), behaviour=behaviour)
+    person = Person(cfg, ROBOT, seed=2, horizon_s=40.0)
+    late = [math.dist(p, ROBOT) for t in range(100, 400) if (p := person.position(t / 10)) is not None]
+    assert min(late) == pytest.approx(0.8, abs=0.02)  # approaches after its one-second script
