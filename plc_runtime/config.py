@@ -323,10 +323,10 @@ def _polygon_problems(where: str, polygon: PolygonConfig) -> list[str]:
     points = polygon.points_m
     if len(points) < 3:
         return [f"{where}.points_m: must list at least 3 corners, got {len(points)}"]
-    if geometry.area(points) <= 1e-9:
-        return [f"{where}.points_m: must enclose an area, got corners on one line"]
     if not geometry.is_simple(points):
         return [f"{where}.points_m: must not cross itself"]
+    if geometry.area(points) <= 1e-9:
+        return [f"{where}.points_m: must enclose an area, got corners on one line"]
     return []
 
 

@@ -298,3 +298,47 @@ def test_frame_counter_and_capture_time_advance_once_per_revolution() -> None:
     assert len(numbers) == pytest.approx(1.0 / 0.030, abs=1.5)
     ages = [k * 0.002 - f.capture_t_s for k, f in enumerate(frames)]
     assert min(ages) >= 0.0 and max(ages) <= 0.030 + device_set.scanners[1].output_delay_s + 1e-9
+
+
+RECT = "{points_m: [[0, 0], [1, 0], [1, 0.4], [0, 0.4]]}"
+BOW_TIE = "{points_m: [[0, 0], [1, 0.4], [1, 0], [0, 0.4]]}"
+LINE = "{points_m: [[0, 0], [1, 0], [2, 0]]}"
+NO_SHORTHAND = ("scanners[0].protective_field=null", "scanners[0].warning_field=null")
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ((f"scanners[0].field_sets=[{{protective_fields: [{RECT}]}}]",),
+         "scanners[0].field_sets: give either field_sets or protective_field/warning_field, not both"),
+        (NO_SHORTHAND, "scanners[0].protective_field: missing key (or give field_sets)"),
+        ((*NO_SHORTHAND, "scanners[0].field_sets=[{protective_fields: [{points_m: [[0, 0], [1, 0]]}]}]"),
+         "scanners[0].field_sets[0].protective_fields[0].points_m: must list at least 3 corners, got 2"),
+        ((*NO_SHORTHAND, f"scanners[0].field_sets=[{{protective_fields: [{BOW_TIE}]}}]"),
+         "scanners[0].field_sets[0].protective_fields[0].points_m: must not cross itself"),
+        ((*NO_SHORTHAND, f"scanners[0].field_sets=[{{protective_fields: [{LINE}]}}]"),
+         "scanners[0].field_sets[0].protective_fields[0].points_m: must enclose an area"),
+        ((*NO_SHORTHAND, f"scanners[0].field_sets=[{{protective_fields: [{RECT}, {RECT}, {RECT}, {RECT}]}}]"),
+         "scanners[0].field_sets[0].protective_fields: must list 1 to 3 fields (one OSSD pair each), got 4"),
+        (("scanners[1].multiple_evaluation=3",),
+         "scanners[1].response_time_s: must be >= multiple_evaluation x frame_period_s (0.09), got 0.062"),
+        (("scanners[1].test_pulse_width_s=0.03",),
+         "scanners[1].test_pulse_width_s: must be < test_pulse_period_s / 2 (0.02), got 0.03"),
+        (("camera.max_range_m=0.2",),
+         "camera.max_range_m: must be larger than camera.min_range_m (0.3), got 0.2"),
+    ],
+)
+def test_a_bad_scanner_or_camera_config_names_the_key_and_the_rule(
+    overrides: tuple[str, ...], message: str
+) -> None:
+    with pytest.raises(ConfigError) as error:
+        cell(*overrides)
+    assert message in str(error.value)
+
+
+def test_check_summarises_polygon_field_sets() -> None:
+    from plc_runtime.config import summary_lines
+
+    lines = summary_lines(cell(*POLYGONS))
+    expected = "scanner_left: 2 field sets (0: 2 protective, 2 warning; 1: 1 protective, 0 warning)"
+    assert any(expected in line for line in lines)
