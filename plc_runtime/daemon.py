@@ -67,12 +67,7 @@ class Daemon:
         self.executor_class = executor_class
         # with a scenario, robot_link_loss freezes the heartbeat the scan reads (sim/injection.py)
         self.controller: ControllerState = LinkLossController() if scenario else ControllerState()
-        if scenario is not None:
-            self.devices = DeviceSet(
-                cfg, scenario.persons, scenario.faults, scenario.seed, horizon_s=scenario.length_s
-            )
-        else:
-            self.devices = DeviceSet(cfg)
+        self.devices = DeviceSet.for_scenario(cfg, scenario) if scenario is not None else DeviceSet(cfg)
         self.program = CellProgram(cfg)
         self.journal: JournalWriter | None = None
         self.cycle: CellCycle | None = None

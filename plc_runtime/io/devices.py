@@ -24,6 +24,7 @@ from plc_runtime.io.camera import DepthCamera
 from plc_runtime.io.faults import CAMERA_KINDS, FaultConfig, FaultPlan
 from plc_runtime.io.person import PersonConfig
 from plc_runtime.io.scanner import LaserScanner
+from plc_runtime.io.scenario import ScenarioConfig
 from plc_runtime.io.world import World
 
 
@@ -58,6 +59,11 @@ class DeviceSet:
         )
         self.buttons = Buttons(self.plan.for_target("estop"), self.plan.for_target("reset_button"))
         self._last: DeviceFrames | None = None
+
+    @classmethod
+    def for_scenario(cls, cfg: CellConfig, scenario: ScenarioConfig) -> DeviceSet:
+        """The devices of ``cfg`` looking at the scenario's persons, with its fault plan and seed."""
+        return cls(cfg, scenario.persons, scenario.faults, scenario.seed, horizon_s=scenario.length_s)
 
     def positions(self, t_s: float) -> list[tuple[float, float]]:
         """Floor positions of the persons in the scene at ``t_s``."""

@@ -126,7 +126,7 @@ def simulate(
     out.mkdir(parents=True, exist_ok=True)
     clock = VirtualClock()
     journal = JournalWriter(out / "journal.jsonl", threaded=False, fsync=False)
-    devices = DeviceSet(cfg, scenario.persons, scenario.faults, scenario.seed, horizon_s=scenario.length_s)
+    devices = DeviceSet.for_scenario(cfg, scenario)
     injector = FaultInjector(devices.plan, journal, clock.advance)
     parts = SimulationParts(
         cfg, scenario, clock, devices, ControllerState(), CellProgram(cfg), journal, injector
