@@ -32,7 +32,8 @@ from plc_runtime.logic.program import CellProgram
 from plc_runtime.robot.mirror import RobotMirror
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.rtde.server import LoopThread, RtdeServer
-from plc_runtime.scan import ScanExecutor, ScanStats
+from plc_runtime.scan import ScanCycle, ScanExecutor, ScanStats
+from plc_runtime.sim.injection import FaultInjector, InjectingCycle, LinkLossController
 from plc_runtime.status import status_line, summary_lines
 
 _log = log.get("daemon")
@@ -61,12 +62,13 @@ class Daemon:
         self.cfg = cfg
         self.scenario = scenario
         self.journal_path = Path(journal_path or cfg.journal.path)
-        self.duration_s = duration_s if duration_s is not None else (scenario.duration_s if scenario else None)
+        self.duration_s = duration_s if duration_s is not None else (scenario.length_s if scenario else None)
         self.out = out if out is not None else sys.stdout
         self.status_interval_s = status_interval_s
         self.executor_class = executor_class
-        self.controller = ControllerState()
-        self.devices = DeviceSet(cfg, scenario.persons if scenario else ())
+        # with a scenario, robot_link_loss freezes the heartbeat the scan reads (sim/injection.py)
+        self.controller: ControllerState = LinkLossController() if scenario else ControllerState()
+        self.devices = DeviceSet.for_scenario(cfg, scenario) if scenario is not None else DeviceSet(cfg)
         self.program = CellProgram(cfg)
         self.mirror = RobotMirror(cfg)  # forward kinematics of the robot client's joints
         self.journal: JournalWriter | None = None
@@ -116,7 +118,16 @@ class Daemon:
         self.journal = JournalWriter(self.journal_path, threaded=True)
         self.cycle = CellCycle(self.program, self.devices, self.controller, self.journal, geometry=self.mirror.geometry)
         clock = MonotonicClock(spin_ns=round(cfg.scan.spin_s * 1e9))
-        self.executor = self.executor_class(clock, self.cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity)
+        scan_cycle: ScanCycle = self.cycle
+        if self.scenario is not None:
+            # its faults are journalled, scan_overrun really takes long, robot_link_loss cuts the link
+            controller = self.controller
+            on_link = controller.set_link_lost if isinstance(controller, LinkLossController) else None
+            injector = FaultInjector(self.devices.plan, self.journal, time.sleep, on_link)
+            scan_cycle = InjectingCycle(self.cycle, injector)
+        self.executor = self.executor_class(
+            clock, scan_cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity
+        )
         self.executor.run(max_scans=1)  # the first image exists before anyone can connect
 
         loop_thread = LoopThread("rtde")

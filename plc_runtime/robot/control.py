@@ -351,7 +351,12 @@ class ArmController:
                 self.speed_limits,
                 dt_s,
             )
-        standstill = float(np.abs(self.qd).max()) <= gains.standstill_rad_s
+        error = self.q_ref - self.q
+        # At standstill = every joint slower than the threshold *and* settled on its reference:
+        # a joint that lags a reference that has just stopped is slow for a moment while it
+        # turns round, and would move again (1/2 e'K_p e below 1/2 threshold^2 bounds that).
+        slow = float(np.abs(self.qd).max()) <= gains.standstill_rad_s
+        standstill = slow and float(error @ (gains.kp_per_s2 * error)) <= gains.standstill_rad_s**2
         if stop_category == 1 and fraction == 0.0 and standstill and not self.braked:
             # Category 1: power is removed at standstill; the brakes hold the arm where it is.
             self.braked = True

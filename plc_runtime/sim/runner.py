@@ -1,0 +1,171 @@
+"""``plc-runtime simulate``: a scenario under the virtual clock, scans back to back, files out.
+
+The runner owns the composition of a simulated run: the devices of the scenario, the program,
+the journal, the fault injector, the trace and the progress bar, all driven by the real
+``ScanExecutor`` on a ``VirtualClock`` (every scan runs; none is skipped or merged). The scan
+cycle itself comes from a factory (``CycleFactory``): ``kinematic_cycle`` wraps ``CellCycle`` with
+the kinematic robot stand-in; the robot issue's ``LockstepCycle`` plugs in the same way.
+
+Outputs in the folder: ``journal.jsonl`` and ``trace.csv``; neither holds a path or a wall-clock
+value, so the same scenario and seed give the same bytes wherever they are written.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from plc_runtime.clock import VirtualClock
+from plc_runtime.config import CellConfig
+from plc_runtime.cycle import CellCycle
+from plc_runtime.image import OutputImage
+from plc_runtime.io.devices import DeviceSet
+from plc_runtime.io.scenario import ScenarioConfig
+from plc_runtime.journal import JournalWriter
+from plc_runtime.logic.program import CellProgram
+from plc_runtime.rtde.controller import ControllerState
+from plc_runtime.scan import ScanExecutor, ScanStats
+from plc_runtime.sim.injection import CycleWrapper, FaultInjector, SimCycle
+from plc_runtime.sim.progress import Progress
+from plc_runtime.sim.standin import KinematicRobot
+from plc_runtime.sim.trace import TraceWriter, true_distance_m
+
+
+@dataclass
+class SimulationParts:
+    """What a cycle factory builds its cycle from. ``injector.link_lost(t)`` says when the robot
+    side must stop its heartbeat (``robot_link_loss``)."""
+
+    cfg: CellConfig
+    scenario: ScenarioConfig
+    clock: VirtualClock
+    devices: DeviceSet
+    controller: ControllerState
+    program: CellProgram
+    journal: JournalWriter
+    injector: FaultInjector
+
+
+CycleFactory = Callable[[SimulationParts], SimCycle]
+
+
+class StandInCycle(CycleWrapper):
+    """CellCycle with the kinematic robot stand-in stepped at the start of each scan."""
+
+    def __init__(self, cell: CellCycle, robot: KinematicRobot):
+        super().__init__(cell)
+        self.cell = cell
+        self.robot = robot
+
+    def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
+        self.robot.step(t_ns / 1e9, self.cell.latest)
+        self.cell.run_scan(scan, t_ns, dt_ns, watchdog_tripped)
+
+
+def kinematic_cycle(parts: SimulationParts) -> StandInCycle:
+    """The default factory: the cell's scan with the robot following the task's waypoints."""
+    robot = KinematicRobot(parts.cfg, parts.scenario.task, parts.controller, parts.injector.link_lost)
+    cell = CellCycle(parts.program, parts.devices, parts.controller, parts.journal, geometry=robot.geometry)
+    return StandInCycle(cell, robot)
+
+
+class SimulationCycle(CycleWrapper):
+    """The top of a simulated scan: inject, scan, trace."""
+
+    def __init__(
+        self, inner: SimCycle, injector: FaultInjector, devices: DeviceSet, trace: TraceWriter | None
+    ):
+        super().__init__(inner)
+        self.injector = injector
+        self.devices = devices
+        self.trace = trace
+
+    def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
+        t_s = t_ns / 1e9
+        self.injector.before_scan(scan, t_s)
+        self.inner.run_scan(scan, t_ns, dt_ns, watchdog_tripped)
+        inputs, outputs = self.inner.latest_input, self.inner.latest
+        if self.trace is not None and inputs is not None and outputs is not None:
+            bodies = [joints for _, _, joints in self.devices.world.bodies(t_s)]
+            geometry = inputs.robot.geometry
+            distance = true_distance_m(bodies, geometry.points_m if geometry is not None else None)
+            self.trace.row(inputs, outputs, distance, len(bodies), self.injector.active(t_s))
+        self.injector.after_scan()
+
+@dataclass
+class SimulationResult:
+    scans: int
+    simulated_s: float
+    wall_s: float
+    journal_path: Path
+    trace_path: Path | None
+    stats: ScanStats
+    transitions: Counter[str] = field(default_factory=Counter)
+    injected: Counter[str] = field(default_factory=Counter)
+    final: OutputImage | None = None
+
+    @property
+    def speed_x(self) -> float:
+        return self.simulated_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+def simulate(
+    scenario: ScenarioConfig,
+    cfg: CellConfig,
+    out_dir: str | Path,
+    factory: CycleFactory = kinematic_cycle,
+    progress: Progress | None = None,
+    write_trace: bool = True,
+) -> SimulationResult:
+    """Run ``scenario`` on ``cfg`` for its duration; write journal.jsonl (and trace.csv) to ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    clock = VirtualClock()
+    journal = JournalWriter(out / "journal.jsonl", threaded=False, fsync=False)
+    devices = DeviceSet.for_scenario(cfg, scenario)
+    injector = FaultInjector(devices.plan, journal, clock.advance)
+    parts = SimulationParts(
+        cfg, scenario, clock, devices, ControllerState(), CellProgram(cfg), journal, injector
+    )
+    trace = TraceWriter(out / "trace.csv") if write_trace else None
+    cycle = SimulationCycle(factory(parts), injector, devices, trace)
+    executor = ScanExecutor(
+        clock, cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity
+    )
+    period_s = cfg.scan.period_s
+
+    def report() -> bool:
+        if progress is not None:
+            progress.update(executor.tick * period_s)
+        return False
+
+    started = time.perf_counter()
+    try:
+        stats = executor.run(until_t_s=scenario.length_s, should_stop=report)
+    finally:
+        journal.close()
+        if trace is not None:
+            trace.close()
+    wall_s = time.perf_counter() - started
+    if progress is not None:
+        progress.close(scenario.length_s)
+    result = SimulationResult(
+        scans=stats.scans,
+        simulated_s=scenario.length_s,
+        wall_s=wall_s,
+        journal_path=journal.path,
+        trace_path=trace.path if trace is not None else None,
+        stats=stats,
+        final=cycle.latest,
+    )
+    for line in journal.path.read_text(encoding="utf-8").splitlines():
+        event = json.loads(line)
+        if event["event"] == "transition":
+            result.transitions[event["what"]] += 1
+        elif event["event"] == "fault" and event["phase"] == "start":
+            result.injected[event["kind"]] += 1
+    return result

@@ -1,0 +1,85 @@
+"""trace.csv: one row per scan of a simulation, in fixed columns and fixed number formats.
+
+Columns (docs/scenarios.md explains each): scan time, zones, safety mode, fraction and stop,
+the camera figures (k_s, closest distance, required S_p), the true distance from the robot's
+points to the nearest joint of any person (ground truth from the world model, not what the
+camera saw), the TCP, the robot's quadrants, the persons in the cell, the injected faults active
+and the program's active faults. No paths and no wall-clock values, so the same run gives the
+same bytes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from plc_runtime.image import FloatArray, InputImage, OutputImage, Zone
+
+COLUMNS = (
+    "scan", "t_s", "zone_left", "zone_right", "safety_mode", "safe_fraction", "stop", "stop_category",
+    "k_s", "closest_distance_m", "required_sp_m", "true_distance_m", "tcp_x_m", "tcp_y_m", "tcp_z_m",
+    "tcp_speed_mps", "robot_quadrant", "target_quadrant", "persons", "injected", "faults",
+)  # fmt: skip
+
+
+ZONE_NAMES = {zone: zone.name.lower() for zone in Zone}
+
+
+def _text(value: str) -> str:
+    """A CSV field: quoted only if it needs to be (names come from configs)."""
+    if any(c in value for c in ',"\n'):
+        return '"' + value.replace('"', '""') + '"'
+    return value
+
+
+def true_distance_m(bodies: Sequence[FloatArray], robot_points_m: FloatArray | None) -> float:
+    """Distance from the robot's points to the nearest joint of any of ``bodies`` (inf if none)."""
+    if robot_points_m is None or not bodies:
+        return math.inf
+    best = math.inf
+    for joints in bodies:
+        differences = joints[:, None, :] - robot_points_m[None, :, :]
+        best = min(best, float(np.einsum("ijk,ijk->ij", differences, differences).min()))
+    return math.sqrt(best)
+
+
+class TraceWriter:
+    """Writes the rows; ``row`` takes the scan's frozen images."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file: TextIO = self.path.open("w", encoding="utf-8", newline="")
+        self._file.write(",".join(COLUMNS) + "\n")
+        self.rows = 0
+
+    def row(
+        self,
+        inputs: InputImage,
+        outputs: OutputImage,
+        true_distance: float,
+        persons: int,
+        injected: list[str],
+    ) -> None:
+        geometry = inputs.robot.geometry
+        if geometry is not None:
+            x, y, z = geometry.points_m[0]
+            tcp = f"{x:.4f},{y:.4f},{z:.4f},{geometry.tcp_speed_mps:.4f}"
+        else:
+            tcp = ",,,"
+        # one format string per row: this runs every scan (Python prints inf and nan as "inf", "nan")
+        self._file.write(
+            f"{outputs.scan},{outputs.t_s:.6f},{ZONE_NAMES[outputs.zones[0]]},{ZONE_NAMES[outputs.zones[1]]},"
+            f"{outputs.safety_mode.name},{outputs.safe_fraction:.4f},{int(outputs.stop)},{outputs.stop_category},"
+            f"{outputs.k_s:.4f},{outputs.closest_distance_m:.4f},{outputs.required_sp_m:.4f},{true_distance:.4f},"
+            f"{tcp},{outputs.robot_quadrant},{inputs.robot.target_quadrant},{persons},"
+            f"{_text('+'.join(injected))},{_text('+'.join(outputs.active_faults))}\n"
+        )
+        self.rows += 1
+
+    def close(self) -> None:
+        self._file.close()
