@@ -65,8 +65,38 @@ scanners:
     warning_field: {depth_m: 4.0}
 
 safety:
-  restart: automatic
-  start_reset: true
+  restart: automatic          # a zone stop restarts when the field clears (SF_ESPE S_AutoReset)
+  start_reset: true           # S_StartReset: the cell comes up running when clear
+  discrepancy_s: 0.1          # OSSD pair (SF_Equivalent DiscrepancyTime)
+  test_pulse_timeout_s: 0.1   # the OSSDs test themselves every 40 ms
+  max_frame_age_s: 0.1        # older scanner frames count as an occupied field
+  field_set_timeout_s: 0.12
+  estop_present: true
+  estop_discrepancy_s: 0.2
+  robot_link_timeout_s: 0.2
+  stop_monitoring_s: 1.0      # SF_SafetyRequest: commanded stop -> robot standstill
+  supplement_general_m: 0.1   # ISO 13855 Z: PSENscan tolerance Z_T
+  supplement_reflection_m: 0.0  # no reflective surfaces within 3 m of the fields
+  robot_position_uncertainty_m: 0.01
+
+camera:
+  # The depth-camera device comes with the devices issue (5). A cell whose camera is enabled
+  # but delivers no frames runs capped at V_c (a camera that never delivered is stale, DESIGN
+  # 4.1), so it stays disabled until the device set produces skeleton frames. The secondary
+  # loop's keys are the seed's (warning 1.2 m, stop 0.3 m, cap 0.3).
+  enabled: false
+  warning_distance_m: 1.2
+  stop_distance_m: 0.3
+  cap: 0.3
+  intrusion_m: 0.1
+  measured_human_speed: false
+  human_speed_floor_mps: 0.3
+  human_speed_mps: 1.6
+  stale_action: cap
+  max_frame_age_s: 0.15
+  min_valid_joints: 8
+  position_uncertainty_m: 0.05
+  stopping_model: braking
 
 journal:
   path: out/journal.jsonl

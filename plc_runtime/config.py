@@ -170,14 +170,64 @@ class CameraConfig:
     stale_action: Literal["cap", "stop"] = field(
         default="cap", metadata=rule(doc="A stale or invalid frame caps at V_c (cap) or stops (stop)")
     )
+    max_frame_age_s: float = field(
+        default=0.15, metadata=rule(gt=0, doc="A skeleton frame older than this (capture to scan) is stale")
+    )
+    min_valid_joints: int = field(
+        default=8,
+        metadata=rule(ge=1, le=32, doc="A frame with some valid joints but fewer than this is invalid (0 = nobody)"),
+    )
+    human_speed_mps: float = field(
+        default=1.6, metadata=rule(gt=0, doc="v_h of the ISO/TS 15066 bound when the speed is not measured")
+    )
+    position_uncertainty_m: float = field(
+        default=0.05, metadata=rule(ge=0, doc="Z_d of the ISO/TS 15066 bound: the camera's joint position tolerance")
+    )
+    stopping_model: Literal["braking", "constant_speed"] = field(
+        default="braking",
+        metadata=rule(doc="S_s of the ISO/TS 15066 bound: constant deceleration, or full speed for all of T_s"),
+    )
 
 
 @dataclass(frozen=True, slots=True)
 class SafetyConfig:
+    """The safety program's parameters (issue 4): restart behaviour, monitoring times, ISO supplements."""
+
     restart: Literal["automatic", "manual"] = field(
         default="automatic", metadata=rule(doc="After a zone stop: restart when clear, or wait for Reset")
     )
     start_reset: bool = field(default=True, metadata=rule(doc="S_StartReset: come up running when clear"))
+    discrepancy_s: float = field(
+        default=0.1, metadata=rule(gt=0, doc="SF_Equivalent DiscrepancyTime of each OSSD pair")
+    )
+    test_pulse_timeout_s: float = field(
+        default=0.1, metadata=rule(gt=0, doc="An OSSD channel high this long without a test pulse is a fault")
+    )
+    max_frame_age_s: float = field(
+        default=0.1, metadata=rule(gt=0, doc="A scanner frame older than this is stale (= field occupied)")
+    )
+    field_set_timeout_s: float = field(
+        default=0.12, metadata=rule(gt=0, doc="Longest a scanner may report another field set than commanded")
+    )
+    estop_present: bool = field(default=True, metadata=rule(doc="The cell has a dual-channel e-stop (Activate)"))
+    estop_discrepancy_s: float = field(
+        default=0.2, metadata=rule(gt=0, doc="SF_Equivalent DiscrepancyTime of the e-stop's two contacts")
+    )
+    robot_link_timeout_s: float = field(
+        default=0.2, metadata=rule(gt=0, doc="Heartbeat older than this = robot link lost (armed by the first one)")
+    )
+    stop_monitoring_s: float = field(
+        default=1.0, metadata=rule(gt=0, doc="SF_SafetyRequest MonitoringTime: commanded stop to robot standstill")
+    )
+    supplement_general_m: float = field(
+        default=0.1, metadata=rule(ge=0, doc="ISO 13855 supplement Z: scanner measurement tolerance (Z_T / Z_G)")
+    )
+    supplement_reflection_m: float = field(
+        default=0.0, metadata=rule(ge=0, doc="ISO 13855 supplement Z for reflective surfaces near the field (Z_R)")
+    )
+    robot_position_uncertainty_m: float = field(
+        default=0.01, metadata=rule(ge=0, doc="Z_r of ISO/TS 15066: uncertainty of the robot's position")
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -236,9 +286,37 @@ def _cross_checks(cfg: CellConfig, source: str) -> list[str]:
             f"{source}: speeds: must satisfy danger_fraction <= warning_fraction <= normal_fraction, got "
             f"{speeds.danger_fraction:g} / {speeds.warning_fraction:g} / {speeds.normal_fraction:g}"
         )
+    problems.extend(_safety_cross_checks(cfg, source))
     major = cfg.rtde.controller_version[0]
     if major < 3:
         problems.append(f"{source}: rtde.controller_version: major must be >= 3, got {major}")
+    return problems
+
+
+def _safety_cross_checks(cfg: CellConfig, source: str) -> list[str]:
+    """Rules between the safety program's keys and the rest of the cell."""
+    problems: list[str] = []
+    camera = cfg.camera
+    if camera.stop_distance_m >= camera.warning_distance_m:
+        problems.append(
+            f"{source}: camera.stop_distance_m: must be smaller than camera.warning_distance_m "
+            f"({camera.warning_distance_m:g}), got {camera.stop_distance_m:g}"
+        )
+    if camera.enabled:
+        newest_s = camera.latency_s + 1.0 / camera.rate_hz
+        if camera.max_frame_age_s <= newest_s:
+            problems.append(
+                f"{source}: camera.max_frame_age_s: must be larger than camera.latency_s + 1 / camera.rate_hz "
+                f"({newest_s:g}: the age of the newest frame), got {camera.max_frame_age_s:g}"
+            )
+    period_s = cfg.scan.period_s
+    for key in ("discrepancy_s", "test_pulse_timeout_s", "max_frame_age_s", "field_set_timeout_s",
+                "estop_discrepancy_s", "robot_link_timeout_s", "stop_monitoring_s"):
+        value = getattr(cfg.safety, key)
+        if value <= period_s:
+            problems.append(
+                f"{source}: safety.{key}: must be larger than scan.period_s ({period_s:g}), got {value:g}"
+            )
     return problems
 
 

@@ -177,11 +177,42 @@ class OutputImage:
     field_sets: tuple[int, ...] = ()
 
 
-def forced_safe(previous: OutputImage, scan: int, t_s: float, cause: str) -> OutputImage:
-    """The image published when the program cannot be trusted (watchdog): stop, fraction 0.
+# Fault names and their bit in output int register 39 (DESIGN 6, docs/journal.md). The program
+# (logic/program.py) detects all but ``scan_stalled``, which the RTDE server publishes when the
+# scan stops. New faults get the next free bit; a bit never changes meaning.
+FAULT_BITS: dict[str, int] = {
+    "watchdog": 1 << 0,
+    "scanner_stale": 1 << 1,
+    "discrepancy": 1 << 2,
+    "test_pulse_missing": 1 << 3,
+    "field_set_mismatch": 1 << 4,
+    "estop": 1 << 5,
+    "robot_link_lost": 1 << 6,
+    "lyapunov_violation": 1 << 7,
+    "reset_static": 1 << 8,
+    "stop_monitoring": 1 << 9,
+    "scan_stalled": 1 << 10,
+}
 
-    The zones stay as last sensed; only the commands go to the safe state.
+
+def fault_bits_of(names: tuple[str, ...] | set[str] | frozenset[str]) -> int:
+    bits = 0
+    for name in names:
+        bits |= FAULT_BITS.get(name, 0)
+    return bits
+
+
+def forced_safe(previous: OutputImage, scan: int, t_s: float, cause: str) -> OutputImage:
+    """The image published when the program cannot be trusted (watchdog, stalled scan): stop, fraction 0.
+
+    The zones stay as last sensed; only the commands go to the safe state. The fault is
+    ``scan_stalled`` when the RTDE server says the scan stopped, else ``watchdog``.
     """
+    name = "scan_stalled" if cause == "scan_stalled" else "watchdog"
+    faults = tuple(sorted({*previous.active_faults, name}))
+    causes = previous.fault_causes
+    if name not in previous.active_faults:
+        causes = (*causes, (name, cause))
     return replace(
         previous,
         scan=scan,
@@ -191,6 +222,8 @@ def forced_safe(previous: OutputImage, scan: int, t_s: float, cause: str) -> Out
         stop_category=max(previous.stop_category, 1),
         safety_mode=SafetyMode.PROTECTIVE_STOP,
         mode_cause=cause,
-        active_faults=tuple(sorted({*previous.active_faults, "watchdog"})),
-        fault_causes=(*previous.fault_causes, ("watchdog", cause)),
+        active_faults=faults,
+        fault_causes=causes,
+        fault_bits=fault_bits_of(faults),
+        robot_enable=False,
     )

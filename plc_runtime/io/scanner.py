@@ -16,6 +16,8 @@ from plc_runtime.image import OssdPair, ScannerFrame
 
 Positions = Callable[[float], Sequence[tuple[float, float]]]
 
+TEST_PULSE_PERIOD_S = 0.040  # each OSSD tests itself this often, the two channels half a period apart
+
 
 @dataclass(frozen=True, slots=True)
 class Rect:
@@ -56,6 +58,14 @@ class FieldScanner:
             name=self.name,
             frame=number,
             capture_t_s=number * self.frame_period_s,
-            ossd=(OssdPair(protective_free, protective_free),),
+            # The card counts pulse slots by time; a channel that is low has no pulses to check.
+            ossd=(
+                OssdPair(
+                    protective_free,
+                    protective_free,
+                    int(t_s / TEST_PULSE_PERIOD_S),
+                    int(t_s / TEST_PULSE_PERIOD_S + 0.5),
+                ),
+            ),
             warning_free=(warning_free,),
         )

@@ -1,120 +1,409 @@
 """The cell program: one scan turns an InputImage into an OutputImage (pure, deterministic).
 
-Owns the cell's safety logic as the PSS 4000 of the seed cell would run it: the zone of each
-quadrant from its scanners, the primary speed law U(d) for the robot's quadrant, the stop
-request, and the latched faults that only a Reset edge clears. No clock, socket or logging in
-here; the executor passes ``t`` and ``dt`` in the image.
+Owns the cell's safety logic as the PSS 4000 of the seed cell would run it, built from the
+function blocks of ``logic/diagram.py`` and executed in the diagram's order: per scanner the OSSD
+pair through SF_Equivalent into SF_ESPE, test-pulse and field-set monitoring and the stale-frame
+rule; the e-stop through SF_Equivalent into SF_EmergencyStop; the robot link and the robot's stop
+confirmation (SF_SafetyRequest); the fault latches (set by the cause, cleared by a Reset edge once
+the cause is gone); the robot's quadrants and the quadrant interlock; the robot's enable through
+SF_OutControl; and the speed law of DESIGN 5 (U(d), the camera stage, the minimum of all bounds)
+for the modes proposed, traditional and autonomous.
+
+No clock, socket or logging in here; the executor passes ``t`` and ``dt`` in the image.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-from plc_runtime.config import QUADRANTS, CellConfig
-from plc_runtime.image import InputImage, OutputImage, SafetyMode, ScannerFrame, Zone
-from plc_runtime.logic.standard import RTrig
+from plc_runtime.config import QUADRANTS, CellConfig, quadrant_of_y
+from plc_runtime.image import FAULT_BITS, InputImage, OutputImage, SafetyMode, ScannerFrame, Zone
+from plc_runtime.logic.camera import CameraStage, CameraView, robot_points_of
+from plc_runtime.logic.diagram import COMMANDED_FIELD_SET, OSSD_PAIRS, Block, cell_diagram
+from plc_runtime.logic.plcopen import (
+    EmergencyStop,
+    Equivalent,
+    Espe,
+    EStopDiag,
+    OutControl,
+    OutControlDiag,
+    SafetyRequest,
+    SafetyRequestDiag,
+)
+from plc_runtime.logic.plcopen.safety_block import STATIC_RESET_ERRORS, SafetyBlock, is_error
+from plc_runtime.logic.standard import SR, TON, RTrig
 
-# Fault bits of output int register 39 (DESIGN 6); the journal uses the names.
-FAULT_BITS: dict[str, int] = {
-    "watchdog": 1 << 0,
-    "scanner_stale": 1 << 1,
-}
+__all__ = ["FAULT_BITS", "CellProgram", "instantiate"]
+
+_STATUS_LYAPUNOV_VIOLATION = 1 << 0  # input int register 26 (DESIGN 6)
+_STATUS_STANDSTILL = 1 << 1
+_LATCHED_FAULTS = tuple(name for name in FAULT_BITS if name != "scan_stalled")
+_NORMAL, _WARNING, _DANGER = Zone.NORMAL, Zone.WARNING, Zone.DANGER
+_ESTOP_LATCHED = frozenset({EStopDiag.DEMAND, EStopDiag.WAIT_FOR_RESET_2, EStopDiag.STATIC_RESET_2})
+_ESTOP_STARTING = frozenset({EStopDiag.IDLE, EStopDiag.INIT})
+_STOP_NOT_CONFIRMED = frozenset({
+    SafetyRequestDiag.ACKNOWLEDGE_LOST, SafetyRequestDiag.NOT_CONFIRMED_IN_TIME,
+    SafetyRequestDiag.STATIC_RESET_ACKNOWLEDGE_LOST, SafetyRequestDiag.STATIC_RESET_NOT_CONFIRMED,
+})
+_WAITING_FOR_START_RESET = frozenset({
+    EStopDiag.WAIT_FOR_RESET_1, EStopDiag.STATIC_RESET_1, OutControlDiag.INIT, OutControlDiag.STATIC_RESET_INIT,
+})
+_WAITING_FOR_RESTART_RESET = frozenset({
+    EStopDiag.WAIT_FOR_RESET_2, EStopDiag.STATIC_RESET_2, OutControlDiag.RESTART_INHIBIT,
+})
 
 
-@dataclass(frozen=True, slots=True)
-class QuadrantZone:
-    zone: Zone
-    cause: str
-    stale: bool
+def instantiate(blocks: tuple[Block, ...]) -> dict[str, object]:
+    """One function-block object per stateful block of the diagram (functions have none)."""
+    instances: dict[str, object] = {}
+    for block in blocks:
+        if block.type_name == "R_TRIG":
+            instances[block.instance] = RTrig()
+        elif block.type_name == "TON":
+            instances[block.instance] = TON(float(block.parameter("PT")))
+        elif block.type_name == "SR":
+            instances[block.instance] = SR()
+        elif block.type_name == "SF_Equivalent":
+            instances[block.instance] = Equivalent(float(block.parameter("DiscrepancyTime")))
+        elif block.type_name == "SF_ESPE":
+            instances[block.instance] = Espe()
+        elif block.type_name == "SF_EmergencyStop":
+            instances[block.instance] = EmergencyStop()
+        elif block.type_name == "SF_SafetyRequest":
+            instances[block.instance] = SafetyRequest(float(block.parameter("MonitoringTime")))
+        elif block.type_name == "SF_OutControl":
+            instances[block.instance] = OutControl(bool(block.parameter("StaticControl")))
+        elif block.kind != "function":
+            raise ValueError(f"diagram block {block.instance}: no implementation of type {block.type_name}")
+    return instances
 
 
-def zone_of_quadrant(frames: list[ScannerFrame], names: list[str], t_s: float, max_age_s: float) -> QuadrantZone:
-    """Danger if any protective field is occupied or any frame is stale, warning if a warning field is."""
-    zone, cause, stale = Zone.NORMAL, "", False
-    for frame, name in zip(frames, names):
-        if t_s - frame.capture_t_s > max_age_s:
-            return QuadrantZone(Zone.DANGER, f"{name}.stale", True)
-        if not all(pair.level_a and pair.level_b for pair in frame.ossd):
-            return QuadrantZone(Zone.DANGER, f"{name}.protective_field", stale)
-        if zone is Zone.NORMAL and not all(frame.warning_free):
-            zone, cause = Zone.WARNING, f"{name}.warning_field"
-    return QuadrantZone(zone, cause, stale)
+@dataclass(slots=True)
+class _Pair:
+    """The blocks of one OSSD pair and the pulse counters seen last scan."""
+
+    name: str
+    pulses_a: TON
+    pulses_b: TON
+    equivalent: Equivalent
+    espe: Espe
+    last_pulses_a: int | None = None
+    last_pulses_b: int | None = None
+
+
+@dataclass(slots=True)
+class _Scanner:
+    name: str
+    quadrant: int
+    field_set: TON
+    pairs: tuple[_Pair, ...]
+
+
+def _worst(zone: Zone, cause: str, other: Zone, other_cause: str) -> tuple[Zone, str]:
+    return (other, other_cause) if other > zone else (zone, cause)
 
 
 class CellProgram:
-    """The zone program of the seed cell (walking-skeleton depth: zones, U(d), latched faults)."""
+    """The zone program of the seed cell: ``scan(InputImage) -> OutputImage`` once per scan."""
 
     def __init__(self, cfg: CellConfig):
         self.cfg = cfg
-        self._scanners_of = {
-            quadrant: [i for i, s in enumerate(cfg.scanners) if s.quadrant == quadrant] for quadrant in QUADRANTS
-        }
-        self._names = [s.name for s in cfg.scanners]
-        # A frame older than its scanner's response time plus a few scans is treated as stale.
-        self._max_age_s = max(s.response_time_s for s in cfg.scanners) + 5 * cfg.scan.period_s
-        speeds = cfg.speeds
-        self._fraction = {
-            Zone.NORMAL: speeds.normal_fraction,
-            Zone.WARNING: speeds.warning_fraction,
-            Zone.DANGER: speeds.danger_fraction,
-        }
-        self._robot_quadrant = QUADRANTS.index(cfg.robot.working_quadrant)
-        self._reset_edge = RTrig()
-        self._latched: set[str] = set()
-        self._zone_stop_latched = False
-
-    def scan(self, image: InputImage) -> OutputImage:
-        reset = self._reset_edge(image.commands.reset)
-        zones: list[QuadrantZone] = []
-        for quadrant in QUADRANTS:
-            indices = self._scanners_of[quadrant]
-            zones.append(
-                zone_of_quadrant(
-                    [image.scanners[i] for i in indices], [self._names[i] for i in indices], image.t_s, self._max_age_s
-                )
+        self.diagram = cell_diagram(cfg)
+        self.instances = instantiate(self.diagram)
+        get = self.instances.__getitem__
+        self._scanners = tuple(
+            _Scanner(
+                s.name,
+                QUADRANTS.index(s.quadrant),
+                get(f"{s.name}.field_set"),  # type: ignore[arg-type]
+                tuple(
+                    _Pair(
+                        f"{s.name}.ossd{n}",
+                        get(f"{s.name}.ossd{n}.pulses_a"),  # type: ignore[arg-type]
+                        get(f"{s.name}.ossd{n}.pulses_b"),  # type: ignore[arg-type]
+                        get(f"{s.name}.ossd{n}.equivalent"),  # type: ignore[arg-type]
+                        get(f"{s.name}.ossd{n}.espe"),  # type: ignore[arg-type]
+                    )
+                    for n in range(1, OSSD_PAIRS + 1)
+                ),
             )
-        present = {"watchdog"} if image.watchdog_tripped else set()
-        if any(z.stale for z in zones):
-            present.add("scanner_stale")
-        if reset:
-            self._latched &= present  # a Reset edge clears only faults whose cause is gone
-        self._latched |= present
+            for s in cfg.scanners
+        )
+        self._reset_edge: RTrig = get("reset_edge")  # type: ignore[assignment]
+        self._estop_equivalent: Equivalent = get("estop.equivalent")  # type: ignore[assignment]
+        self._estop: EmergencyStop = get("estop")  # type: ignore[assignment]
+        self._robot_stop: SafetyRequest = get("robot_stop")  # type: ignore[assignment]
+        self._robot_enable: OutControl = get("robot_enable")  # type: ignore[assignment]
+        self._latches: tuple[tuple[str, SR], ...] = tuple(
+            (name, get(f"fault.{name}")) for name in _LATCHED_FAULTS  # type: ignore[misc]
+        )
+        # (instance, block) of every PLCopen block in diagram order: OutputImage.diag
+        self._safety_blocks: tuple[tuple[str, SafetyBlock], ...] = tuple(
+            (b.instance, get(b.instance)) for b in self.diagram if b.kind == "safety"  # type: ignore[misc]
+        )
+        self._reset_blocks = tuple(
+            (name, block) for name, block in self._safety_blocks if not isinstance(block, Equivalent)
+        )
+        safety = cfg.safety
+        self._period_s = cfg.scan.period_s
+        self._max_age_s = safety.max_frame_age_s
+        self._link_timeout_s = safety.robot_link_timeout_s
+        self._start_reset = safety.start_reset
+        self._auto_restart = safety.restart == "automatic"
+        self._estop_present = safety.estop_present
+        self._mode = cfg.cell.mode
+        speeds = cfg.speeds
+        self._fraction = (speeds.normal_fraction, speeds.warning_fraction, speeds.danger_fraction)
+        self._normal_fraction = speeds.normal_fraction
+        self._camera = CameraStage(cfg)
+        self._camera_applies = cfg.cell.mode != "traditional"  # the PFL baseline has no camera loop
+        self._working_quadrant = QUADRANTS.index(cfg.robot.working_quadrant)
+        self._centre_y_m = cfg.area.centre_y_m
+        self._field_sets = (COMMANDED_FIELD_SET,) * len(cfg.scanners)
+        self._causes: dict[str, str] = {}  # latched fault -> the cause that set it
+        self._last_stop = False
 
-        robot_zone = zones[self._robot_quadrant]
-        fraction = self._fraction[robot_zone.zone]
-        if self.cfg.safety.restart == "manual":
-            if robot_zone.zone is Zone.DANGER:
-                self._zone_stop_latched = True
-            elif reset:
-                self._zone_stop_latched = False
-        zone_stop = robot_zone.zone is Zone.DANGER or self._zone_stop_latched
+    # -- one scan ---------------------------------------------------------------------------
+    def scan(self, image: InputImage) -> OutputImage:
+        dt = image.dt_s
+        if not dt >= 0.0 or dt == math.inf:  # NaN, negative or infinite: count one period
+            dt = self._period_s
+        t_s = image.t_s
+        reset = image.commands.reset or image.estop.reset_button
+        reset_edge = self._reset_edge(reset)
+        present: dict[str, str] = {}
+        if image.watchdog_tripped:
+            present["watchdog"] = "watchdog_tripped"
 
-        stop_category = -1
-        if self._latched:
-            mode, cause, fraction, stop_category = SafetyMode.PROTECTIVE_STOP, sorted(self._latched)[0], 0.0, 1
-        elif image.commands.stop_request:
-            mode, cause, fraction, stop_category = SafetyMode.SAFEGUARD_STOP, "stop_request", 0.0, 2
-        elif zone_stop:
-            cause = robot_zone.cause or "zone_stop_latched"
-            mode, fraction, stop_category = SafetyMode.SAFEGUARD_STOP, 0.0, 2
-        elif robot_zone.zone is Zone.WARNING:
-            mode, cause = SafetyMode.REDUCED, robot_zone.cause
+        zones = [_NORMAL, _NORMAL]
+        zone_causes = ["", ""]
+        quadrant_ok = [True, True]  # every SF_ESPE of the quadrant enables
+        frames = image.scanners
+        for index, scanner in enumerate(self._scanners):
+            frame = frames[index] if index < len(frames) else None
+            zone, cause, ok = self._scan_scanner(scanner, frame, t_s, dt, reset, present)
+            q = scanner.quadrant
+            zones[q], zone_causes[q] = _worst(zones[q], zone_causes[q], zone, cause)
+            quadrant_ok[q] = quadrant_ok[q] and ok
+
+        estop_in = self._estop_equivalent(self._estop_present, image.estop.channel_a, image.estop.channel_b, dt)
+        if self._estop_equivalent.error:
+            present.setdefault("discrepancy", "estop.equivalent")
+        estop_ok = self._estop(self._estop_present, estop_in, self._start_reset, False, reset)
+        if not self._estop_present:
+            estop_ok = True  # no e-stop in the cell: the block stays idle and out of the chain
+        elif self._estop.state in _ESTOP_LATCHED or (not estop_in and self._estop.state not in _ESTOP_STARTING):
+            present["estop"] = "estop"  # pressed, or released and waiting for its Reset
+
+        robot = image.robot
+        if robot.connected and not robot.heartbeat_age_s <= self._link_timeout_s:
+            present["robot_link_lost"] = "robot.heartbeat"
+        if robot.status_bits & _STATUS_LYAPUNOV_VIOLATION:
+            present["lyapunov_violation"] = "robot.lyapunov"
+        self._robot_stop(
+            robot.connected, not self._last_stop, bool(robot.status_bits & _STATUS_STANDSTILL), True, reset, dt
+        )
+        if self._robot_stop.state in _STOP_NOT_CONFIRMED:
+            present["stop_monitoring"] = "robot_stop"
+        for name, block in self._reset_blocks:
+            if block.state in STATIC_RESET_ERRORS:
+                present.setdefault("reset_static", name)
+
+        active = self._latch(present, reset_edge)
+
+        robot_quadrants, robot_quadrant, target_only = self._robot_quadrants(image)
+        relevant = robot_quadrants if self._mode == "proposed" else (0, 1)
+        zone, zone_cause = _NORMAL, ""
+        chain_ok = True
+        for q in relevant:
+            zone, zone_cause = _worst(zone, zone_cause, zones[q], zone_causes[q])
+            chain_ok = chain_ok and quadrant_ok[q]
+        safe_control = estop_ok and chain_ok and not active
+        enable = self._robot_enable(
+            True, safe_control, not image.commands.stop_request, self._start_reset, True, reset
+        )
+
+        if self._mode == "autonomous":
+            primary = self._fraction[0] if zone == _NORMAL else 0.0
         else:
-            mode, cause = SafetyMode.NORMAL, ""
+            primary = self._fraction[zone]
+        fraction, bound_cause = primary, zone_cause
+        camera = self._camera(t_s, image.skeleton, robot.geometry)
+        if self._camera_applies:
+            camera_bound = camera.fraction_bound
+            if self._mode == "autonomous" and camera.view is CameraView.PERSON and camera.closest_m < self._camera.warning_m:
+                camera_bound = 0.0  # any detection stops the robot
+            if camera_bound < fraction:
+                fraction, bound_cause = camera_bound, camera.cause
+        if not enable:
+            fraction = 0.0
+        stop = fraction <= 0.0
+        self._last_stop = stop
+
+        if "estop" in active:
+            mode, mode_cause, category = SafetyMode.ROBOT_EMERGENCY_STOP, "estop", 1
+        elif active:
+            mode, mode_cause, category = SafetyMode.PROTECTIVE_STOP, active[0], 1
+        elif stop:
+            mode, category = SafetyMode.SAFEGUARD_STOP, 2
+            if enable:
+                mode_cause = bound_cause
+            elif image.commands.stop_request:
+                mode_cause = "stop_request"
+            elif not estop_ok:
+                mode_cause = _starting_cause("estop", self._estop.state)
+            elif not chain_ok:
+                interlock = target_only and self._mode == "proposed"
+                mode_cause = self._chain_cause(relevant, zones, zone_causes, interlock)
+            else:
+                mode_cause = _starting_cause("robot_enable", self._robot_enable.state)
+        elif fraction < self._normal_fraction:
+            mode, mode_cause, category = SafetyMode.REDUCED, bound_cause, -1
+        else:
+            mode, mode_cause, category = SafetyMode.NORMAL, "", -1
+
+        diag = tuple((name, block.state) for name, block in self._safety_blocks)
+        first_failing = 0
+        for _, code in diag:
+            if is_error(code):
+                first_failing = code
+                break
         fault_bits = 0
-        for name in self._latched:
+        for name in active:
             fault_bits |= FAULT_BITS[name]
+        causes = self._causes
         return OutputImage(
             scan=image.scan,
-            t_s=image.t_s,
+            t_s=t_s,
             safe_fraction=fraction,
-            stop=stop_category >= 0,
-            stop_category=stop_category,
+            stop=stop,
+            stop_category=category if stop else -1,
             safety_mode=mode,
-            zones=(zones[0].zone, zones[1].zone),
-            robot_quadrant=self._robot_quadrant,
-            zone_causes=(zones[0].cause, zones[1].cause),
-            mode_cause=cause,
+            zones=(zones[0], zones[1]),
+            robot_quadrant=robot_quadrant,
+            zone_causes=(zone_causes[0], zone_causes[1]),
+            mode_cause=mode_cause,
+            k_s=camera.k_s,
+            closest_distance_m=camera.closest_m,
+            required_sp_m=self._camera.separation_m(fraction, camera.human_speed_mps),
             fault_bits=fault_bits,
-            active_faults=tuple(sorted(self._latched)),
+            active_faults=active,
+            fault_causes=tuple((name, causes[name]) for name in active),
+            diag=diag,
+            first_failing_diag=first_failing,
+            lyapunov_v=robot.lyapunov_v,
+            robot_enable=enable,
+            field_sets=self._field_sets,
         )
+
+    # -- parts of the scan ------------------------------------------------------------------
+    def _scan_scanner(
+        self, scanner: _Scanner, frame: ScannerFrame | None, t_s: float, dt: float, reset: bool,
+        present: dict[str, str],
+    ) -> tuple[Zone, str, bool]:
+        """One scanner: (its zone, the cause, every SF_ESPE output TRUE). A stale frame is a
+        field occupied (DESIGN 4.1): both channels go FALSE into SF_Equivalent."""
+        name = scanner.name
+        age_s = t_s - frame.capture_t_s if frame is not None else math.inf
+        fresh = frame is not None and -self._period_s <= age_s <= self._max_age_s  # NaN: not fresh
+        zone, cause = _NORMAL, ""
+        if not fresh:
+            present.setdefault("scanner_stale", f"{name}.stale")
+            zone, cause = _DANGER, f"{name}.stale"
+        field_set_ok = fresh and frame is not None and frame.field_set == COMMANDED_FIELD_SET
+        if scanner.field_set(fresh and not field_set_ok, dt):
+            present.setdefault("field_set_mismatch", f"{name}.field_set")
+        if fresh and not field_set_ok:
+            zone, cause = _DANGER, f"{name}.field_set"
+        pairs = frame.ossd if fresh and frame is not None else ()
+        all_ok = True
+        for number, blocks in enumerate(scanner.pairs):
+            pair = pairs[number] if number < len(pairs) else None
+            level_a = pair is not None and pair.level_a
+            level_b = pair is not None and pair.level_b
+            if pair is not None:
+                stuck_a = level_a and pair.pulses_a == blocks.last_pulses_a
+                stuck_b = level_b and pair.pulses_b == blocks.last_pulses_b
+                blocks.last_pulses_a, blocks.last_pulses_b = pair.pulses_a, pair.pulses_b
+            else:
+                stuck_a = stuck_b = False
+            if blocks.pulses_a(stuck_a, dt):
+                present.setdefault("test_pulse_missing", f"{blocks.name}.channel_a")
+            if blocks.pulses_b(stuck_b, dt):
+                present.setdefault("test_pulse_missing", f"{blocks.name}.channel_b")
+            equivalent_out = blocks.equivalent(True, level_a, level_b, dt)
+            if blocks.equivalent.error:
+                present.setdefault("discrepancy", f"{blocks.name}.equivalent")
+            all_ok = blocks.espe(True, equivalent_out and field_set_ok, self._start_reset, self._auto_restart, reset) and all_ok
+            if zone != _DANGER and fresh:
+                if not level_a and not level_b:
+                    zone, cause = _DANGER, f"{name}.protective_field"
+                elif not (level_a and level_b) or blocks.equivalent.error:
+                    zone, cause = _DANGER, f"{name}.discrepancy"
+        if zone != _DANGER and fresh and frame is not None:
+            for extra in pairs[len(scanner.pairs):]:
+                if not (extra.level_a and extra.level_b):
+                    zone, cause, all_ok = _DANGER, f"{name}.protective_field", False
+            if zone == _NORMAL and not all(frame.warning_free):
+                zone, cause = _WARNING, f"{name}.warning_field"
+        return zone, cause, all_ok
+
+    def _latch(self, present: dict[str, str], reset_edge: bool) -> tuple[str, ...]:
+        """Set-dominant latches: a fault stays until a Reset edge comes while its cause is gone."""
+        active: list[str] = []
+        causes = self._causes
+        for name, latch in self._latches:
+            was = latch.q1
+            cause_present = name in present
+            if latch(cause_present, reset_edge):
+                active.append(name)
+                if not was:
+                    causes[name] = present[name]
+            elif was:
+                del causes[name]
+        return tuple(sorted(active))
+
+    def _robot_quadrants(self, image: InputImage) -> tuple[tuple[int, ...], int, bool]:
+        """(the quadrants the robot occupies, its quadrant for output int register 40, whether the
+        target quadrant alone was added). With the robot client connected: the quadrant of its TCP
+        and the one its motion goes to (an unknown TCP or target counts as both quadrants);
+        without it: ``robot.working_quadrant``."""
+        robot = image.robot
+        if not robot.connected:
+            return (self._working_quadrant,), self._working_quadrant, False
+        target = robot.target_quadrant if robot.target_quadrant in (0, 1) else None
+        points = robot_points_of(robot.geometry)
+        if points is None:
+            reported = target if target is not None else self._working_quadrant
+            return (0, 1), reported, False
+        tcp = QUADRANTS.index(quadrant_of_y(self.cfg, float(points[0, 1])))
+        if target is None:
+            return (0, 1), tcp, False
+        if target == tcp:
+            return (tcp,), tcp, False
+        return (tcp, target), tcp, True
+
+    def _chain_cause(self, relevant: tuple[int, ...], zones: list[Zone], causes: list[str], target_only: bool) -> str:
+        """Why the zone chain is open: the danger zone's cause, the quadrant interlock, or a
+        restart interlock waiting for Reset."""
+        for q in relevant:
+            if zones[q] == _DANGER:
+                if target_only and q == relevant[-1]:
+                    return f"quadrant_interlock.{QUADRANTS[q]}"
+                return causes[q]
+        for scanner in self._scanners:
+            if scanner.quadrant in relevant:
+                for pair in scanner.pairs:
+                    if not pair.espe.output:
+                        return _starting_cause(scanner.name, pair.espe.state)
+        return "zone_chain"
+
+
+def _starting_cause(name: str, state: int) -> str:
+    """Why a block that is not in fault keeps the output off: its start-up or restart interlock."""
+    if state in _WAITING_FOR_START_RESET:
+        return "start_up_inhibit"
+    if state in _WAITING_FOR_RESTART_RESET:
+        return f"{name}.restart_interlock"
+    return "start_up"

@@ -2,11 +2,19 @@
 
 Each block is a small class with explicit state, called once per scan; timers count the ``dt``
 they are passed and never read a clock (DESIGN 3).
+
+Timer convention (the same as an IEC timer that reads the clock at each call): ET is 0 in the
+scan where the timer starts and grows by each later scan's ``dt``; Q switches in the first scan
+whose ET reaches PT. So with a 2 ms scan a TON with PT = 10 ms sees IN TRUE for five scans
+before Q goes TRUE, at exactly 10 ms after IN was first seen.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+# Sums of float periods drift by a few ulps (50 x 0.002 != 0.1); a timer compares with this slack.
+TIME_EPSILON_S = 1e-9
 
 
 @dataclass(slots=True)
@@ -57,18 +65,22 @@ class RS:
 
 @dataclass(slots=True)
 class TON:
-    """TON: Q goes TRUE once IN has been TRUE for PT; ET counts up to PT; IN FALSE resets."""
+    """TON: Q goes TRUE once IN has been TRUE for PT; ET counts up to PT; IN FALSE resets both."""
 
     pt_s: float
     et_s: float = 0.0
     q: bool = False
+    _last_in: bool = False
 
     def __call__(self, in_: bool, dt_s: float) -> bool:
-        if in_:
+        if not in_:
+            self.et_s = 0.0
+        elif self._last_in:
             self.et_s = min(self.pt_s, self.et_s + dt_s)
         else:
             self.et_s = 0.0
-        self.q = in_ and self.et_s >= self.pt_s
+        self._last_in = in_
+        self.q = in_ and self.et_s >= self.pt_s - TIME_EPSILON_S
         return self.q
 
 
@@ -79,14 +91,19 @@ class TOF:
     pt_s: float
     et_s: float = 0.0
     q: bool = False
+    _last_in: bool = False
 
     def __call__(self, in_: bool, dt_s: float) -> bool:
         if in_:
             self.et_s = 0.0
             self.q = True
+        elif self._last_in:
+            self.et_s = 0.0  # the falling edge: the off-delay starts now
+            self.q = self.pt_s > TIME_EPSILON_S
         elif self.q:
             self.et_s = min(self.pt_s, self.et_s + dt_s)
-            self.q = self.et_s < self.pt_s
+            self.q = self.et_s < self.pt_s - TIME_EPSILON_S
+        self._last_in = in_
         return self.q
 
 
@@ -102,12 +119,11 @@ class TP:
     def __call__(self, in_: bool, dt_s: float) -> bool:
         if self.q:
             self.et_s = min(self.pt_s, self.et_s + dt_s)
-            if self.et_s >= self.pt_s:
-                self.q = False
+            self.q = self.et_s < self.pt_s - TIME_EPSILON_S
         elif in_ and not self._last_in:
-            self.q = True
             self.et_s = 0.0
-        elif not in_ and self.et_s >= self.pt_s:
-            self.et_s = 0.0
+            self.q = self.pt_s > TIME_EPSILON_S
+        elif not in_:
+            self.et_s = 0.0  # IEC: ET returns to 0 once the pulse is over and IN is FALSE
         self._last_in = in_
         return self.q

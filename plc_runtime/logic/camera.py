@@ -1,0 +1,194 @@
+"""The secondary speed loop (DESIGN 5): from the depth camera's skeleton to a bound on the fraction.
+
+Owns the camera's distance d (robot points TCP, wrist, elbow to the closest valid joint), its
+freshness and validity (DESIGN 4.1), k_s(d), the cap, the ISO/TS 15066 speed bound with the
+camera's own intrusion distance, and the measured approach speed of the person. The camera is
+the non-safety channel: its bound can only lower the fraction, never raise it.
+
+Reaction time of this loop (the T_r of its S_p): a person moves just after a capture, so the
+next frame shows it one frame period later, delivered ``latency_s`` after that; the scan sees it
+within 2 periods, RTDE within 1 period, then the robot reacts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from plc_runtime.config import CellConfig
+from plc_runtime.image import FloatArray, RobotGeometry, SkeletonFrame
+from plc_runtime.logic.distances import largest_safe_speed_mps, protective_separation
+
+JOINTS = 32
+
+
+class CameraView(Enum):
+    DISABLED = "disabled"  # no camera in the cell: no bound
+    NOBODY = "nobody"  # a fresh, valid frame with no valid joint: no bound
+    PERSON = "person"  # a fresh, valid frame with a person: d, k_s and the bounds apply
+    STALE = "stale"  # no frame yet, or the newest is too old
+    INVALID = "invalid"  # NaN coordinates, too few joints, a malformed frame
+
+
+@dataclass(frozen=True, slots=True)
+class CameraResult:
+    view: CameraView
+    fraction_bound: float  # 1.0 = no bound
+    cause: str  # what sets the bound ("" if none)
+    closest_m: float  # inf when unknown or nobody
+    k_s: float
+    human_speed_mps: float
+
+
+def robot_points_of(geometry: RobotGeometry | None) -> FloatArray | None:
+    """The (3, 3) robot points if they are usable, else None (then the reach envelope is used)."""
+    if geometry is None:
+        return None
+    points = geometry.points_m
+    if not isinstance(points, np.ndarray) or points.shape != (3, 3) or not np.isfinite(points).all():
+        return None
+    return points
+
+
+class CameraStage:
+    """Per-scan camera bound; keeps the last frame and the last measured approach speed."""
+
+    def __init__(self, cfg: CellConfig):
+        camera = cfg.camera
+        self.enabled = camera.enabled
+        self.warning_m = camera.warning_distance_m
+        self.stop_m = camera.stop_distance_m
+        self.cap = camera.cap
+        self.collaborative = cfg.speeds.warning_fraction
+        self.full_mps = cfg.speeds.full_tcp_mps
+        self.max_age_s = camera.max_frame_age_s
+        self.future_tolerance_s = cfg.scan.period_s
+        self.min_joints = camera.min_valid_joints
+        self.measured = camera.measured_human_speed
+        self.human_speed_mps = camera.human_speed_mps
+        self.speed_floor_mps = camera.human_speed_floor_mps
+        self.stale_bound = self.collaborative if camera.stale_action == "cap" else 0.0
+        self.model = camera.stopping_model
+        self.intrusion_m = camera.intrusion_m
+        self.uncertainty_m = camera.position_uncertainty_m + cfg.safety.robot_position_uncertainty_m
+        self.reaction_s = reaction_time_s(cfg)
+        self.stopping_s = cfg.robot.stopping_time_s
+        base = cfg.robot.base
+        self.base_xy = np.array([base.x_m, base.y_m])
+        self.envelope_m = cfg.robot.reach_m + cfg.robot.tool_length_m
+        self._frame: SkeletonFrame | None = None
+        self._previous: SkeletonFrame | None = None  # the frame before _frame (approach speed)
+        self._measured_mps: float | None = None
+
+    def separation_m(self, fraction: float, human_speed_mps: float) -> float:
+        """S_p the camera loop requires at this fraction of full speed."""
+        return protective_separation(
+            fraction * self.full_mps, human_speed_mps, self.reaction_s, self.full_mps, self.stopping_s,
+            self.intrusion_m, self.uncertainty_m, self.model,
+        )
+
+    def joint_distances_m(self, joints: FloatArray, points: FloatArray | None) -> FloatArray:
+        """Distance of each joint to the nearest robot point, or to the reach envelope when the
+        robot's points are unknown: max(0, horizontal distance to the base axis - (reach + tool))."""
+        if points is not None:
+            offsets = joints[:, None, :] - points[None, :, :]
+            distances: FloatArray = np.sqrt(np.einsum("jpk,jpk->jp", offsets, offsets)).min(axis=1)
+            return distances
+        horizontal = joints[:, :2] - self.base_xy
+        radial: FloatArray = np.sqrt(np.einsum("jk,jk->j", horizontal, horizontal))
+        return np.maximum(0.0, radial - self.envelope_m)
+
+    def _valid_joints(self, frame: SkeletonFrame) -> tuple[FloatArray, np.ndarray] | None:
+        """(joints, valid) if the frame is well formed and its valid joints finite, else None."""
+        joints, valid = frame.joints_m, frame.valid
+        if not isinstance(joints, np.ndarray) or not isinstance(valid, np.ndarray):
+            return None
+        if joints.shape != (JOINTS, 3) or valid.shape != (JOINTS,):
+            return None
+        mask = valid.astype(bool)
+        if not np.isfinite(joints[mask]).all():
+            return None
+        return joints, mask
+
+    def _update_speed(self, points: FloatArray | None) -> None:
+        """Approach speed of the person towards the robot, from the last two frames (both measured
+        against today's robot points, so only the person's motion counts)."""
+        if self._previous is None or self._frame is None:
+            return
+        dt_s = self._frame.capture_t_s - self._previous.capture_t_s
+        now = self._valid_joints(self._frame)
+        before = self._valid_joints(self._previous)
+        if now is None or before is None or not dt_s > 0.0:
+            return
+        both = now[1] & before[1]
+        if not both.any():
+            return
+        d_now = self.joint_distances_m(now[0], points)
+        d_before = self.joint_distances_m(before[0], points)
+        near = both & (d_now < self.warning_m)
+        if not near.any():
+            self._measured_mps = 0.0
+            return
+        self._measured_mps = float(((d_before - d_now)[near]).max() / dt_s)
+
+    def __call__(self, t_s: float, skeleton: SkeletonFrame | None, geometry: RobotGeometry | None) -> CameraResult:
+        if not self.enabled:
+            return CameraResult(CameraView.DISABLED, 1.0, "", math.inf, 1.0, self.human_speed_mps)
+        points = robot_points_of(geometry)
+        if skeleton is not None and (self._frame is None or skeleton is not self._frame):
+            newer = self._frame is None or skeleton.capture_t_s > self._frame.capture_t_s
+            if newer:
+                self._previous = self._frame
+            self._frame = skeleton
+            if newer and self.measured:
+                self._update_speed(points)
+        human_mps = self.human_speed_mps
+        if self.measured and self._measured_mps is not None:
+            human_mps = max(self.speed_floor_mps, self._measured_mps)
+        frame = self._frame
+        if frame is None:
+            return CameraResult(CameraView.STALE, self.stale_bound, "camera.stale", math.inf, 1.0, human_mps)
+        age_s = t_s - frame.capture_t_s
+        if not -self.future_tolerance_s <= age_s <= self.max_age_s:  # also False for NaN
+            return CameraResult(CameraView.STALE, self.stale_bound, "camera.stale", math.inf, 1.0, human_mps)
+        checked = self._valid_joints(frame)
+        if checked is None:
+            return CameraResult(CameraView.INVALID, self.stale_bound, "camera.invalid", math.inf, 1.0, human_mps)
+        joints, mask = checked
+        count = int(mask.sum())
+        if count == 0:
+            return CameraResult(CameraView.NOBODY, 1.0, "", math.inf, 1.0, human_mps)
+        if count < self.min_joints:
+            return CameraResult(CameraView.INVALID, self.stale_bound, "camera.invalid", math.inf, 1.0, human_mps)
+        closest_m = float(self.joint_distances_m(joints[mask], points).min())
+        return self._bound(closest_m, human_mps)
+
+    def _bound(self, closest_m: float, human_mps: float) -> CameraResult:
+        k_s = min(1.0, max(0.0, (closest_m - self.stop_m) / (self.warning_m - self.stop_m)))
+        bound, cause = 1.0, ""
+        if closest_m < self.warning_m:
+            bound, cause = self.collaborative * k_s, "camera.k_s"
+            if self.cap < bound:
+                bound, cause = self.cap, "camera.cap"
+        safe_mps = largest_safe_speed_mps(
+            closest_m, human_mps, self.reaction_s, self.full_mps, self.stopping_s,
+            self.intrusion_m, self.uncertainty_m, self.model,
+        )
+        separation_bound = min(1.0, safe_mps / self.full_mps)
+        if separation_bound < bound:
+            bound, cause = separation_bound, "camera.separation"
+        return CameraResult(CameraView.PERSON, bound, cause, closest_m, k_s, human_mps)
+
+
+def reaction_time_s(cfg: CellConfig) -> float:
+    """T_r of the camera loop: frame period + latency + 2 scans + 1 RTDE period + robot reaction."""
+    return (
+        1.0 / cfg.camera.rate_hz
+        + cfg.camera.latency_s
+        + 2.0 * cfg.scan.period_s
+        + 1.0 / cfg.rtde.base_rate_hz
+        + cfg.robot.reaction_time_s
+    )

@@ -1,0 +1,240 @@
+"""Minimum distances: ISO 13855 (S = K T + C + Z) and ISO/TS 15066 (protective separation S_p).
+
+Pure functions of numbers, each returning its terms so that ``plc-runtime check`` can print every
+one. ISO 13855 works in millimetres and mm/s, as the standard writes it; ISO/TS 15066 in metres
+and m/s, as the runtime does inside. Formulas and worked examples: reference/safety.md 1 and 2,
+docs/safety.md.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+StoppingModel = Literal["braking", "constant_speed"]
+
+# ISO 13855 constants (mm, mm/s)
+K_HAND_MM_S = 2000.0  # hand / arm approach, orthogonal fields, where S <= 500 mm
+K_WALK_MM_S = 1600.0  # walking approach; parallel (horizontal) fields
+S_HAND_LIMIT_MM = 500.0
+S_FINGER_MIN_MM = 100.0
+C_HORIZONTAL_MIN_MM = 850.0
+H_MAX_MM = 1000.0
+CRAWL_UNDER_H_MM = 300.0
+
+
+@dataclass(frozen=True, slots=True)
+class Iso13855Distance:
+    """S = K T + C + Z with the rule that chose each term."""
+
+    t_s: float
+    k_mm_s: float
+    k_rule: str
+    c_mm: float
+    c_rule: str
+    z_mm: float
+    s_mm: float
+    problems: tuple[str, ...] = ()  # a problem fails the check whatever the distance
+    notes: tuple[str, ...] = ()
+
+
+def stopping_performance_s(parts: Sequence[tuple[str, float]]) -> float:
+    """T of ISO 13855: the sum of the response and stopping times along the chain."""
+    return math.fsum(seconds for _, seconds in parts)
+
+
+def horizontal_intrusion_mm(height_mm: float, resolution_mm: float) -> tuple[float, str, tuple[str, ...], tuple[str, ...]]:
+    """C for a horizontal field (parallel approach): 1200 - 0.4 H, at least 850 mm.
+
+    The height H must satisfy 15 (d - 50) <= H <= 1000 mm for the detection capability d.
+    Returns (C, rule, problems, notes).
+    """
+    problems: list[str] = []
+    notes: list[str] = []
+    h_min_mm = max(0.0, 15.0 * (resolution_mm - 50.0))
+    if height_mm < h_min_mm:
+        problems.append(
+            f"H = {height_mm:.0f} mm is below H_min = 15 (d - 50) = {h_min_mm:.0f} mm for d = {resolution_mm:.0f} mm"
+        )
+    if height_mm > H_MAX_MM:
+        problems.append(f"H = {height_mm:.0f} mm is above the {H_MAX_MM:.0f} mm that ISO 13855 allows")
+    if height_mm > CRAWL_UNDER_H_MM:
+        notes.append(
+            f"H = {height_mm:.0f} mm > {CRAWL_UNDER_H_MM:.0f} mm: a person may crawl beneath the field "
+            "(ISO 13855: consider it in the risk assessment; the 2024 edition reportedly says 200 mm)"
+        )
+    raw_mm = 1200.0 - 0.4 * height_mm
+    c_mm = max(C_HORIZONTAL_MIN_MM, raw_mm)
+    rule = f"C = 1200 - 0.4 H = 1200 - 0.4 x {height_mm:.0f} = {raw_mm:.0f} mm"
+    rule += f", raised to the minimum {C_HORIZONTAL_MIN_MM:.0f} mm" if raw_mm < C_HORIZONTAL_MIN_MM else " (>= 850)"
+    return c_mm, rule, tuple(problems), tuple(notes)
+
+
+def horizontal_minimum_distance(t_s: float, height_mm: float, resolution_mm: float, z_mm: float) -> Iso13855Distance:
+    """ISO 13855 for a horizontal protective field (a safety laser scanner): S = 1600 T + C + Z."""
+    c_mm, c_rule, problems, notes = horizontal_intrusion_mm(height_mm, resolution_mm)
+    s_mm = K_WALK_MM_S * t_s + c_mm + z_mm
+    return Iso13855Distance(
+        t_s=t_s,
+        k_mm_s=K_WALK_MM_S,
+        k_rule="K = 1600 mm/s (parallel approach to a horizontal field)",
+        c_mm=c_mm,
+        c_rule=c_rule,
+        z_mm=z_mm,
+        s_mm=s_mm,
+        problems=problems,
+        notes=notes,
+    )
+
+
+def orthogonal_minimum_distance(t_s: float, resolution_mm: float, z_mm: float = 0.0) -> Iso13855Distance:
+    """ISO 13855 for a vertical ESPE (light curtain, multi-beam grid) approached orthogonally.
+
+    d <= 40 mm: S = 2000 T + 8 (d - 14), at least 100 mm; if that exceeds 500 mm, S = 1600 T +
+    8 (d - 14), but not below 500 mm. 40 < d <= 70 mm: S = 1600 T + 850. Coarser (beams): C =
+    1200 mm, the single-beam value, which is also the most conservative.
+    """
+    if resolution_mm <= 40.0:
+        c_mm = max(0.0, 8.0 * (resolution_mm - 14.0))
+        c_rule = f"C = 8 (d - 14) = 8 x ({resolution_mm:.0f} - 14) = {c_mm:.0f} mm (d <= 40 mm)"
+        s_hand_mm = K_HAND_MM_S * t_s + c_mm
+        if s_hand_mm <= S_HAND_LIMIT_MM:
+            s_mm = max(S_FINGER_MIN_MM, s_hand_mm)
+            k_mm_s = K_HAND_MM_S
+            k_rule = "K = 2000 mm/s (S <= 500 mm)"
+            if s_hand_mm < S_FINGER_MIN_MM:
+                k_rule += f"; S raised to the minimum {S_FINGER_MIN_MM:.0f} mm"
+        else:
+            s_walk_mm = K_WALK_MM_S * t_s + c_mm
+            s_mm = max(S_HAND_LIMIT_MM, s_walk_mm)
+            k_mm_s = K_WALK_MM_S
+            k_rule = "K = 1600 mm/s (S with 2000 mm/s was above 500 mm)"
+            if s_walk_mm < S_HAND_LIMIT_MM:
+                k_rule += f"; S raised to {S_HAND_LIMIT_MM:.0f} mm"
+        return Iso13855Distance(t_s, k_mm_s, k_rule, c_mm, c_rule, z_mm, s_mm + z_mm)
+    if resolution_mm <= 70.0:
+        c_mm, c_rule = 850.0, "C = 850 mm (40 < d <= 70 mm: arm / leg detection)"
+    else:
+        c_mm, c_rule = 1200.0, "C = 1200 mm (d > 70 mm: beams, the single-beam value)"
+    s_mm = K_WALK_MM_S * t_s + c_mm + z_mm
+    return Iso13855Distance(t_s, K_WALK_MM_S, "K = 1600 mm/s", c_mm, c_rule, z_mm, s_mm)
+
+
+def largest_passing_time_s(available_mm: float, k_mm_s: float, c_mm: float, z_mm: float) -> float:
+    """The largest T with K T + C + Z <= available (negative: no T passes)."""
+    return (available_mm - c_mm - z_mm) / k_mm_s
+
+
+# -- ISO/TS 15066 ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class SeparationTerms:
+    """S_p = S_h + S_r + S_s + C + Z_d + Z_r (ISO/TS 15066 5.5.4), constant speeds over each interval."""
+
+    v_r_mps: float
+    v_h_mps: float
+    t_r_s: float
+    t_s_s: float
+    s_h_m: float
+    s_r_m: float
+    s_s_m: float
+    c_m: float
+    z_d_m: float
+    z_r_m: float
+
+    @property
+    def total_m(self) -> float:
+        return self.s_h_m + self.s_r_m + self.s_s_m + self.c_m + self.z_d_m + self.z_r_m
+
+
+def stopping_time_at_s(speed_mps: float, full_speed_mps: float, full_stopping_s: float, model: StoppingModel) -> float:
+    """T_s at a speed: ``braking`` = constant deceleration (T_s scales with the speed); ``constant_speed`` =
+    the stopping time from full speed whatever the speed."""
+    if model == "constant_speed":
+        return full_stopping_s
+    return full_stopping_s * min(1.0, max(0.0, speed_mps) / full_speed_mps)
+
+
+def separation_terms(
+    v_r_mps: float,
+    v_h_mps: float,
+    t_r_s: float,
+    t_s_s: float,
+    c_m: float,
+    z_d_m: float,
+    z_r_m: float,
+    model: StoppingModel,
+) -> SeparationTerms:
+    """The terms of S_p for a robot at v_r with stopping time T_s.
+
+    S_h = v_h (T_r + T_s); S_r = v_r T_r; S_s = v_r T_s / 2 (``braking``: linear deceleration to
+    standstill within T_s) or v_r T_s (``constant_speed``: the robot assumed to keep its speed
+    through T_s, the bound when no braking data are known).
+    """
+    braking_factor = 0.5 if model == "braking" else 1.0
+    return SeparationTerms(
+        v_r_mps=v_r_mps,
+        v_h_mps=v_h_mps,
+        t_r_s=t_r_s,
+        t_s_s=t_s_s,
+        s_h_m=v_h_mps * (t_r_s + t_s_s),
+        s_r_m=v_r_mps * t_r_s,
+        s_s_m=braking_factor * v_r_mps * t_s_s,
+        c_m=c_m,
+        z_d_m=z_d_m,
+        z_r_m=z_r_m,
+    )
+
+
+def protective_separation(
+    v_r_mps: float,
+    v_h_mps: float,
+    t_r_s: float,
+    full_speed_mps: float,
+    full_stopping_s: float,
+    c_m: float,
+    z_m: float,
+    model: StoppingModel,
+) -> float:
+    """S_p at robot speed v_r, with T_s from the stopping model and Z = Z_d + Z_r."""
+    t_s_s = stopping_time_at_s(v_r_mps, full_speed_mps, full_stopping_s, model)
+    return separation_terms(v_r_mps, v_h_mps, t_r_s, t_s_s, c_m, z_m, 0.0, model).total_m
+
+
+def largest_safe_speed_mps(
+    distance_m: float,
+    v_h_mps: float,
+    t_r_s: float,
+    full_speed_mps: float,
+    full_stopping_s: float,
+    c_m: float,
+    z_m: float,
+    model: StoppingModel,
+) -> float:
+    """The largest robot speed v >= 0 with S_p(v) <= distance (0 if even a standing robot is too close).
+
+    ``constant_speed``: S_p(v) = (v_h + v)(T_r + T_s) + C + Z is linear in v. ``braking``: with the
+    deceleration a = full speed / full stopping time, T_s(v) = v / a and S_p(v) = v^2 / (2a) +
+    v (T_r + v_h / a) + v_h T_r + C + Z, a quadratic whose positive root is the answer. Not capped
+    at full speed: the caller turns it into a fraction.
+    """
+    if not math.isfinite(distance_m):
+        return math.inf if distance_m > 0 else 0.0
+    if model == "constant_speed":
+        horizon_s = t_r_s + full_stopping_s
+        slack_m = distance_m - v_h_mps * horizon_s - c_m - z_m
+        if slack_m < 0.0:
+            return 0.0
+        return slack_m / horizon_s if horizon_s > 0.0 else math.inf
+    slack_m = distance_m - v_h_mps * t_r_s - c_m - z_m
+    if slack_m < 0.0:
+        return 0.0
+    if full_stopping_s <= 0.0:  # stops at once: S_p(v) = v T_r + v_h T_r + C + Z
+        return slack_m / t_r_s if t_r_s > 0.0 else math.inf
+    inverse_deceleration = full_stopping_s / full_speed_mps  # 1 / a
+    quadratic = 0.5 * inverse_deceleration
+    linear = t_r_s + v_h_mps * inverse_deceleration
+    return (-linear + math.sqrt(linear * linear + 4.0 * quadratic * slack_m)) / (2.0 * quadratic)
