@@ -82,6 +82,9 @@ class CameraStage:
         self._frame: SkeletonFrame | None = None
         self._previous: SkeletonFrame | None = None  # the frame before _frame (approach speed)
         self._measured_mps: float | None = None
+        # The bound of the last fresh, valid frame: a stale or invalid frame caps at V_c but never
+        # above it (DESIGN 4.1: stale input never raises the fraction).
+        self._held_bound = 1.0
 
     def separation_m(self, fraction: float, human_speed_mps: float) -> float:
         """S_p the camera loop requires at this fraction of full speed."""
@@ -150,21 +153,29 @@ class CameraStage:
             human_mps = max(self.speed_floor_mps, self._measured_mps)
         frame = self._frame
         if frame is None:
-            return CameraResult(CameraView.STALE, self.stale_bound, "camera.stale", math.inf, 1.0, human_mps)
+            return self._unusable(CameraView.STALE, human_mps)
         age_s = t_s - frame.capture_t_s
         if not -self.future_tolerance_s <= age_s <= self.max_age_s:  # also False for NaN
-            return CameraResult(CameraView.STALE, self.stale_bound, "camera.stale", math.inf, 1.0, human_mps)
+            return self._unusable(CameraView.STALE, human_mps)
         checked = self._valid_joints(frame)
         if checked is None:
-            return CameraResult(CameraView.INVALID, self.stale_bound, "camera.invalid", math.inf, 1.0, human_mps)
+            return self._unusable(CameraView.INVALID, human_mps)
         joints, mask = checked
         count = int(mask.sum())
         if count == 0:
+            self._held_bound = 1.0
             return CameraResult(CameraView.NOBODY, 1.0, "", math.inf, 1.0, human_mps)
         if count < self.min_joints:
-            return CameraResult(CameraView.INVALID, self.stale_bound, "camera.invalid", math.inf, 1.0, human_mps)
+            return self._unusable(CameraView.INVALID, human_mps)
         closest_m = float(self.joint_distances_m(joints[mask], points).min())
-        return self._bound(closest_m, human_mps)
+        result = self._bound(closest_m, human_mps)
+        self._held_bound = result.fraction_bound
+        return result
+
+    def _unusable(self, view: CameraView, human_mps: float) -> CameraResult:
+        """A stale or invalid frame: at most V_c (or 0), and never more than the last fresh bound."""
+        cause = "camera.stale" if view is CameraView.STALE else "camera.invalid"
+        return CameraResult(view, min(self.stale_bound, self._held_bound), cause, math.inf, 1.0, human_mps)
 
     def _bound(self, closest_m: float, human_mps: float) -> CameraResult:
         k_s = min(1.0, max(0.0, (closest_m - self.stop_m) / (self.warning_m - self.stop_m)))

@@ -237,4 +237,6 @@ def largest_safe_speed_mps(
     inverse_deceleration = full_stopping_s / full_speed_mps  # 1 / a
     quadratic = 0.5 * inverse_deceleration
     linear = t_r_s + v_h_mps * inverse_deceleration
-    return (-linear + math.sqrt(linear * linear + 4.0 * quadratic * slack_m)) / (2.0 * quadratic)
+    # the positive root of quadratic v^2 + linear v - slack, in the form that does not cancel
+    denominator = linear + math.sqrt(linear * linear + 4.0 * quadratic * slack_m)
+    return 2.0 * slack_m / denominator if denominator > 0.0 else math.inf

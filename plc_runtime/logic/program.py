@@ -25,6 +25,7 @@ from plc_runtime.logic.plcopen import (
     EmergencyStop,
     Equivalent,
     Espe,
+    EquivalentDiag,
     EStopDiag,
     OutControl,
     OutControlDiag,
@@ -46,6 +47,7 @@ _STOP_NOT_CONFIRMED = frozenset({
     SafetyRequestDiag.ACKNOWLEDGE_LOST, SafetyRequestDiag.NOT_CONFIRMED_IN_TIME,
     SafetyRequestDiag.STATIC_RESET_ACKNOWLEDGE_LOST, SafetyRequestDiag.STATIC_RESET_NOT_CONFIRMED,
 })
+_STARTING = frozenset({EStopDiag.IDLE, EStopDiag.INIT, EquivalentDiag.INIT})
 _WAITING_FOR_START_RESET = frozenset({
     EStopDiag.WAIT_FOR_RESET_1, EStopDiag.STATIC_RESET_1, OutControlDiag.INIT, OutControlDiag.STATIC_RESET_INIT,
 })
@@ -256,6 +258,8 @@ class CellProgram:
             elif not chain_ok:
                 interlock = target_only and self._mode == "proposed"
                 mode_cause = self._chain_cause(relevant, zones, zone_causes, interlock)
+            elif self._robot_enable.state == OutControlDiag.INIT and self._start_reset:
+                mode_cause = "start_up"
             else:
                 mode_cause = _starting_cause("robot_enable", self._robot_enable.state)
         elif fraction < self._normal_fraction:
@@ -401,9 +405,12 @@ class CellProgram:
 
 
 def _starting_cause(name: str, state: int) -> str:
-    """Why a block that is not in fault keeps the output off: its start-up or restart interlock."""
+    """Why a block that is not in fault keeps the output off: start-up, an interlock waiting for
+    Reset, or the scan or two a block takes to re-enable (one state change per scan, as PLCopen)."""
+    if state in _STARTING:
+        return "start_up"
     if state in _WAITING_FOR_START_RESET:
         return "start_up_inhibit"
     if state in _WAITING_FOR_RESTART_RESET:
         return f"{name}.restart_interlock"
-    return "start_up"
+    return f"{name}.restarting"

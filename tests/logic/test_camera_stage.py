@@ -1,0 +1,175 @@
+"""The camera stage (DESIGN 5): k_s(d), the cap, the ISO/TS 15066 bound, freshness and validity."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from plc_runtime.logic.camera import CameraStage, CameraView, reaction_time_s
+from plc_runtime.logic.distances import largest_safe_speed_mps
+from tests.logic.bench import cell, geometry_at, skeleton_at
+
+ENABLED = ("camera.enabled=true",)
+TCP = (0.5, 0.2, 1.0)
+
+
+def stage(*overrides: str) -> CameraStage:
+    return CameraStage(cell(*ENABLED, *overrides))
+
+
+def person_at(distance_m: float, frame: int = 1, t_s: float = 1.0) -> object:
+    """A skeleton with every joint distance_m in front of the TCP (along +x)."""
+    return skeleton_at(frame, t_s, [(TCP[0] + distance_m, TCP[1], TCP[2])])
+
+
+def bound_at(camera: CameraStage, distance_m: float) -> object:
+    return camera(1.0, person_at(distance_m), geometry_at(TCP))  # type: ignore[arg-type]
+
+
+def test_a_disabled_camera_puts_no_bound() -> None:
+    result = CameraStage(cell())(1.0, None, None)
+    assert result.view is CameraView.DISABLED and result.fraction_bound == 1.0
+
+
+def test_no_frame_yet_is_stale_and_caps_at_the_collaborative_speed() -> None:
+    result = stage()(0.0, None, None)
+    assert result.view is CameraView.STALE and result.fraction_bound == 0.5 and result.cause == "camera.stale"
+
+
+def test_stale_action_stop_stops_instead_of_capping() -> None:
+    assert stage("camera.stale_action=stop")(0.0, None, None).fraction_bound == 0.0
+
+
+def test_a_fresh_frame_with_nobody_in_view_puts_no_bound() -> None:
+    result = stage()(1.0, skeleton_at(1, 1.0, None), geometry_at(TCP))
+    assert result.view is CameraView.NOBODY and result.fraction_bound == 1.0 and math.isinf(result.closest_m)
+
+
+def test_k_s_is_linear_from_the_warning_to_the_stop_distance() -> None:
+    result = bound_at(stage(), 0.75)  # k_s = (0.75 - 0.3) / (1.2 - 0.3) = 0.5
+    assert result.k_s == pytest.approx(0.5)  # type: ignore[attr-defined]
+    assert result.fraction_bound == pytest.approx(0.25)  # type: ignore[attr-defined]  # V_c x k_s, below the cap
+    assert result.cause == "camera.k_s"  # type: ignore[attr-defined]
+    assert result.closest_m == pytest.approx(0.75)  # type: ignore[attr-defined]
+
+
+def test_the_cap_bounds_inside_the_warning_distance() -> None:
+    result = bound_at(stage(), 1.0)  # V_c x k_s = 0.39 > cap 0.3
+    assert result.fraction_bound == pytest.approx(0.3) and result.cause == "camera.cap"  # type: ignore[attr-defined]
+
+
+def test_the_separation_bound_takes_over_close_to_s_p_of_a_standing_robot() -> None:
+    cfg = cell(*ENABLED)
+    camera = CameraStage(cfg)
+    result = bound_at(camera, 0.40)
+    expected = largest_safe_speed_mps(0.40, 1.6, reaction_time_s(cfg), 1.0, cfg.robot.stopping_time_s, 0.1, 0.06,
+                                      "braking")
+    assert result.cause == "camera.separation"  # type: ignore[attr-defined]
+    assert result.fraction_bound == pytest.approx(expected)  # type: ignore[attr-defined]
+    assert 0.0 < expected < 0.05
+
+
+def test_closer_than_s_p_of_a_standing_robot_stops() -> None:
+    assert bound_at(stage(), 0.35).fraction_bound == 0.0  # type: ignore[attr-defined]  # S_p(0) = 0.393 m
+
+
+def test_beyond_the_warning_distance_only_the_separation_bound_remains() -> None:
+    result = bound_at(stage(), 1.25)
+    assert result.k_s == 1.0 and result.cause == "camera.separation"  # type: ignore[attr-defined]
+    assert 0.9 < result.fraction_bound < 1.0  # type: ignore[attr-defined]
+    assert bound_at(stage(), 2.0).fraction_bound == 1.0  # type: ignore[attr-defined]
+
+
+def test_the_closest_of_the_three_robot_points_counts() -> None:
+    camera = stage()
+    geometry = geometry_at((0.0, 0.0, 1.0), wrist=(0.3, 0.0, 1.0), elbow=(1.4, 0.0, 1.0))
+    result = camera(1.0, skeleton_at(1, 1.0, [(2.0, 0.0, 1.0)]), geometry)
+    assert result.closest_m == pytest.approx(0.6)  # the elbow
+
+
+def test_without_robot_points_the_reach_envelope_is_used() -> None:
+    result = stage()(1.0, skeleton_at(1, 1.0, [(2.0, 0.0, 1.2)]), None)
+    assert result.closest_m == pytest.approx(1.0)  # 2.0 m from the base axis - (0.85 + 0.15)
+    inside = stage()(1.0, skeleton_at(1, 1.0, [(0.5, 0.3, 1.2)]), None)
+    assert inside.closest_m == 0.0
+
+
+def test_nan_joints_make_the_frame_invalid() -> None:
+    frame = skeleton_at(1, 1.0, [(2.0, 0.0, 1.0)])
+    frame.joints_m[3, 1] = np.nan
+    result = stage()(1.0, frame, geometry_at(TCP))
+    assert result.view is CameraView.INVALID and result.fraction_bound == 0.5
+
+
+def test_nan_in_an_invalid_joint_is_ignored() -> None:
+    frame = skeleton_at(1, 1.0, [(2.5, 0.0, 1.0)], valid_count=20)
+    frame.joints_m[25] = np.nan
+    assert stage()(1.0, frame, geometry_at(TCP)).view is CameraView.PERSON
+
+
+def test_too_few_valid_joints_make_the_frame_invalid() -> None:
+    frame = skeleton_at(1, 1.0, [(2.5, 0.0, 1.0)], valid_count=5)
+    assert stage()(1.0, frame, geometry_at(TCP)).view is CameraView.INVALID
+
+
+def test_a_malformed_frame_is_invalid() -> None:
+    frame = skeleton_at(1, 1.0, [(2.5, 0.0, 1.0)])
+    short = type(frame)(frame=1, capture_t_s=1.0, joints_m=frame.joints_m[:10], valid=frame.valid[:10])
+    assert stage()(1.0, short, geometry_at(TCP)).view is CameraView.INVALID
+
+
+def test_an_old_frame_is_stale_and_a_repeated_frame_ages() -> None:
+    camera = stage()
+    frame = person_at(2.0, frame=7, t_s=1.0)
+    assert camera(1.05, frame, geometry_at(TCP)).view is CameraView.PERSON  # type: ignore[arg-type]
+    assert camera(1.20, frame, geometry_at(TCP)).view is CameraView.STALE  # type: ignore[arg-type]  # > 0.15 s
+    assert camera(1.30, None, geometry_at(TCP)).view is CameraView.STALE  # the last frame keeps aging
+
+
+def test_no_new_frame_this_scan_keeps_using_the_last_one() -> None:
+    camera = stage()
+    camera(1.0, person_at(0.75), geometry_at(TCP))  # type: ignore[arg-type]
+    result = camera(1.01, None, geometry_at(TCP))
+    assert result.view is CameraView.PERSON and result.closest_m == pytest.approx(0.75)
+
+
+def test_a_frame_from_the_future_is_stale() -> None:
+    assert stage()(1.0, person_at(2.0, t_s=1.5), geometry_at(TCP)).view is CameraView.STALE  # type: ignore[arg-type]
+
+
+def test_measured_human_speed_replaces_1_6_mps_with_the_approach_speed_and_a_floor() -> None:
+    camera = stage("camera.measured_human_speed=true")
+    first = camera(1.0, person_at(1.0, frame=1, t_s=1.0), geometry_at(TCP))  # type: ignore[arg-type]
+    assert first.human_speed_mps == 1.6  # nothing measured yet: the default
+    approaching = camera(1.1, person_at(0.95, frame=2, t_s=1.1), geometry_at(TCP))  # type: ignore[arg-type]
+    assert approaching.human_speed_mps == pytest.approx(0.5)
+    still = camera(1.2, person_at(0.95, frame=3, t_s=1.2), geometry_at(TCP))  # type: ignore[arg-type]
+    assert still.human_speed_mps == pytest.approx(0.3)  # the floor
+    assert still.fraction_bound >= approaching.fraction_bound
+
+
+def test_a_slower_measured_person_allows_more_speed_than_the_default() -> None:
+    default = bound_at(stage(), 0.5)
+    camera = stage("camera.measured_human_speed=true", "camera.cap=1.0", "camera.warning_distance_m=0.31")
+    camera(1.0, person_at(0.5, frame=1, t_s=0.9), geometry_at(TCP))  # type: ignore[arg-type]
+    measured = camera(1.0, person_at(0.5, frame=2, t_s=1.0), geometry_at(TCP))  # type: ignore[arg-type]
+    assert measured.human_speed_mps == pytest.approx(0.3)
+    assert measured.fraction_bound > default.fraction_bound  # type: ignore[attr-defined]
+
+
+def test_separation_at_a_fraction_uses_the_camera_intrusion_distance() -> None:
+    camera = stage()
+    # standing robot: v_h T_r + C + Z_d + Z_r = 1.6 x 0.145 + 0.1 + 0.05 + 0.01
+    assert camera.separation_m(0.0, 1.6) == pytest.approx(1.6 * camera.reaction_s + 0.16)
+    assert camera.reaction_s == pytest.approx(1 / 30 + 0.05 + 0.004 + 0.008 + 0.05)
+
+
+def test_a_stale_frame_never_raises_the_bound_of_the_last_fresh_frame() -> None:
+    camera = stage()
+    assert camera(1.0, person_at(0.5, frame=1, t_s=1.0), geometry_at(TCP)).fraction_bound < 0.2  # type: ignore[arg-type]
+    held = camera(1.5, None, geometry_at(TCP))
+    assert held.view is CameraView.STALE and held.fraction_bound < 0.2  # not back up to V_c = 0.5
+    camera(1.6, skeleton_at(2, 1.6, None), geometry_at(TCP))  # a fresh frame, nobody
+    assert camera(2.0, None, geometry_at(TCP)).fraction_bound == 0.5
