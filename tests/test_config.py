@@ -72,8 +72,8 @@ def test_bad_config_gets_one_clear_message_and_exit_code_2(
 
 
 def test_set_overrides_a_key_on_every_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["check", str(CONFIGS / "cell.yaml"), "--set", "robot.stopping_time_s=0.5"]) == 0
-    assert "stopping 500 ms" in capsys.readouterr().out
+    assert main(["check", str(CONFIGS / "cell.yaml"), "--set", "robot.stopping_time_s=0.4"]) == 0
+    assert "stopping 400 ms" in capsys.readouterr().out
     cfg = load_cell(CONFIGS / "cell.yaml", ["scanners[1].warning_field.depth_m=4.4", "scanners.0.name=front"])
     assert cfg.scanners[1].warning_field.depth_m == 4.4
     assert cfg.scanners[0].name == "front"

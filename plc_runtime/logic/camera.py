@@ -71,6 +71,8 @@ class CameraStage:
         self.human_speed_mps = camera.human_speed_mps
         self.speed_floor_mps = camera.human_speed_floor_mps
         self.stale_bound = self.collaborative if camera.stale_action == "cap" else 0.0
+        # mode autonomous (DESIGN 5): nobody belongs in the cell, any detection stops the robot
+        self.stop_on_detection = cfg.cell.mode == "autonomous"
         self.model = camera.stopping_model
         self.intrusion_m = camera.intrusion_m
         self.uncertainty_m = camera.position_uncertainty_m + cfg.safety.robot_position_uncertainty_m
@@ -180,6 +182,8 @@ class CameraStage:
     def _bound(self, closest_m: float, human_mps: float) -> CameraResult:
         k_s = min(1.0, max(0.0, (closest_m - self.stop_m) / (self.warning_m - self.stop_m)))
         bound, cause = 1.0, ""
+        if closest_m < self.warning_m and self.stop_on_detection:
+            return CameraResult(CameraView.PERSON, 0.0, "camera.detection", closest_m, k_s, human_mps)
         if closest_m < self.warning_m:
             bound, cause = self.collaborative * k_s, "camera.k_s"
             if self.cap < bound:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 from plc_runtime.config import QUADRANTS, CellConfig, quadrant_of_y
 from plc_runtime.image import FAULT_BITS, InputImage, OutputImage, SafetyMode, ScannerFrame, Zone
-from plc_runtime.logic.camera import CameraStage, CameraView, robot_points_of
+from plc_runtime.logic.camera import CameraStage, robot_points_of
 from plc_runtime.logic.diagram import COMMANDED_FIELD_SET, OSSD_PAIRS, Block, cell_diagram
 from plc_runtime.logic.plcopen import (
     EmergencyStop,
@@ -232,12 +232,8 @@ class CellProgram:
             primary = self._fraction[zone]
         fraction, bound_cause = primary, zone_cause
         camera = self._camera(t_s, image.skeleton, robot.geometry)
-        if self._camera_applies:
-            camera_bound = camera.fraction_bound
-            if self._mode == "autonomous" and camera.view is CameraView.PERSON and camera.closest_m < self._camera.warning_m:
-                camera_bound = 0.0  # any detection stops the robot
-            if camera_bound < fraction:
-                fraction, bound_cause = camera_bound, camera.cause
+        if self._camera_applies and camera.fraction_bound < fraction:
+            fraction, bound_cause = camera.fraction_bound, camera.cause
         if not enable:
             fraction = 0.0
         stop = fraction <= 0.0

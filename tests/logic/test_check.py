@@ -1,0 +1,128 @@
+"""``plc-runtime check``: every ISO 13855 term, PASS / FAIL and the exit codes; ``--program`` prints the diagram."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from plc_runtime.cli import main
+from plc_runtime.logic.check import available_distance_m, cell_checks
+from plc_runtime.logic.diagram import cell_diagram
+from tests.conftest import CONFIGS
+from tests.logic.bench import cell
+
+
+def check(capsys: pytest.CaptureFixture[str], name: str, *overrides: str) -> tuple[int, str]:
+    args = ["check", str(CONFIGS / name)]
+    for item in overrides:
+        args += ["--set", item]
+    code = main(args)
+    return code, capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["cell.yaml", "cell_ur5e.yaml"])
+def test_the_shipped_cells_pass(capsys: pytest.CaptureFixture[str], name: str) -> None:
+    code, out = check(capsys, name)
+    assert code == 0
+    assert "result: PASS (5 checks)" in out and "FAIL" not in out
+
+
+def test_the_check_prints_every_iso_13855_term(capsys: pytest.CaptureFixture[str]) -> None:
+    _, out = check(capsys, "cell.yaml")
+    for text in (
+        "ISO 13855 minimum distance, scanner_left (left quadrant)",
+        "ISO 13855 minimum distance, scanner_right (right quadrant)",
+        "T = 62 ms scanner response + 4 ms 2 scan periods + 8 ms 1 RTDE period + 50 ms robot reaction + "
+        "350 ms robot stopping = 474 ms",
+        "K = 1600 mm/s (parallel approach to a horizontal field)",
+        "C = 1200 - 0.4 H = 1200 - 0.4 x 400 = 1040 mm (>= 850)",
+        "Z = 100 mm general + 0 mm reflection = 100 mm",
+        "S = K T + C + Z = 758 + 1040 + 100 = 1898 mm",
+        "hazard zone boundary 1.000 m from the base axis",
+        ": 2000 mm",
+        "PASS  margin 102 mm; robot.stopping_time_s up to 0.413 s would pass",
+        "seed rule (MSD, Katyara et al. eq. 1), scanner_left",
+        "MSD = K T + C + delta = 758 + 1040 + 110 = 1908 mm",
+        "ISO/TS 15066 protective separation, camera loop",
+        "S_p 2.207 m",
+    ):
+        assert text in out, text
+
+
+def test_the_seed_literal_layout_fails_and_no_stopping_time_saves_it(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out = check(capsys, "cell_seed_literal.yaml")
+    assert code == 1
+    assert "FAIL  short by 1898 mm; no stopping time passes" in out
+    assert "result: FAIL (4 of 5 checks failed)" in out
+
+
+def test_a_slower_robot_fails_and_the_check_says_by_how_much(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out = check(capsys, "cell.yaml", "robot.stopping_time_s=0.5")
+    assert code == 1
+    assert "S = K T + C + Z = 998 + 1040 + 100 = 2138 mm" in out
+    assert "FAIL  short by 138 mm; robot.stopping_time_s up to 0.413 s would pass" in out
+
+
+def test_the_largest_passing_stopping_time_is_the_boundary(capsys: pytest.CaptureFixture[str]) -> None:
+    _, out = check(capsys, "cell.yaml")
+    largest = min(float(value) for value in re.findall(r"up to (\d\.\d+) s would pass", out))
+    assert largest == 0.407  # the seed rule's delta (110 mm) is 10 mm more than ISO 13855's Z
+    assert check(capsys, "cell.yaml", f"robot.stopping_time_s={largest - 0.001}")[0] == 0
+    assert check(capsys, "cell.yaml", f"robot.stopping_time_s={largest + 0.001}")[0] == 1
+
+
+def test_a_scan_plane_too_low_for_the_resolution_fails(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out = check(capsys, "cell.yaml", "scanners[0].height_m=0.25")
+    assert code == 1
+    assert "FAIL  H = 250 mm is below H_min = 15 (d - 50) = 300 mm for d = 70 mm" in out
+
+
+def test_reflection_supplement_adds_to_z(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out = check(capsys, "cell.yaml", "safety.supplement_reflection_m=0.2")
+    assert code == 1 and "Z = 100 mm general + 200 mm reflection = 300 mm" in out
+
+
+def test_a_monitoring_time_shorter_than_the_robots_stop_fails(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out = check(capsys, "cell.yaml", "safety.stop_monitoring_s=0.3")
+    assert code == 1 and "a robot that stops as configured would raise stop_monitoring" in out
+
+
+def test_distance_is_measured_from_the_field_edge_to_the_envelope_across_the_quadrant() -> None:
+    cfg = cell("robot.base.y_m=0.8", "robot.reach_m=0.85")  # the base beside the left strip (y 0..0.45)
+    left = cfg.scanners[0]
+    expected = ((3.0 - 0.0) ** 2 + (0.8 - 0.45) ** 2) ** 0.5 - 1.0
+    assert available_distance_m(cfg, left) == pytest.approx(expected)
+
+
+def test_informative_results_never_fail_the_cell() -> None:
+    results = cell_checks(cell())
+    assert {r.verdict for r in results if r.informative} == {"INFO"}
+
+
+def test_check_program_prints_every_instance_with_its_plcopen_type_and_wiring(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    code = main(["check", "--program", str(CONFIGS / "cell.yaml")])
+    out = capsys.readouterr().out
+    assert code == 0
+    for block in cell_diagram(cell()):
+        assert f"  {block.instance}  : {block.type_name}  ({block.kind})" in out
+    for text in (
+        "scanner_left.ossd1.equivalent  : SF_Equivalent  (safety)",
+        "scanner_left.ossd1.espe  : SF_ESPE  (safety)",
+        "estop  : SF_EmergencyStop  (safety)",
+        "robot_enable  : SF_OutControl  (safety)",
+        "robot_stop  : SF_SafetyRequest  (safety)",
+        "S_ESPE_In := scanner_left.ossd1.equivalent.S_EquivalentOut AND scanner_left.field_set = 0",
+        "DiscrepancyTime := T#100ms",
+        "ProcessControl := NOT commands.stop_request",
+        "8 PLCopen safety blocks",
+    ):
+        assert text in out, text
+
+
+def test_check_program_follows_the_config(capsys: pytest.CaptureFixture[str]) -> None:
+    main(["check", "--program", str(CONFIGS / "cell.yaml"), "--set", "safety.restart=manual"])
+    out = capsys.readouterr().out
+    assert out.count("S_AutoReset := FALSE") == 3  # two SF_ESPE and the e-stop
