@@ -48,7 +48,9 @@ def robot_points_of(geometry: RobotGeometry | None) -> FloatArray | None:
     if geometry is None:
         return None
     points = geometry.points_m
-    if not isinstance(points, np.ndarray) or points.shape != (3, 3) or not np.isfinite(points).all():
+    if not isinstance(points, np.ndarray) or points.shape != (3, 3):
+        return None
+    if not math.isfinite(float(np.add.reduce(points, None))):  # a NaN or an infinity anywhere
         return None
     return points
 
@@ -82,8 +84,13 @@ class CameraStage:
         self.base_xy = np.array([base.x_m, base.y_m])
         self.envelope_m = cfg.robot.reach_m + cfg.robot.tool_length_m
         self._frame: SkeletonFrame | None = None
-        self._previous: SkeletonFrame | None = None  # the frame before _frame (approach speed)
+        self._mask: np.ndarray | None = None  # valid joints of _frame (None: malformed or NaN)
+        self._clean: FloatArray | None = None  # its joints with the invalid ones zeroed
         self._measured_mps: float | None = None
+        self._usable: FloatArray | None = None  # the valid joints of _frame, None if it is invalid
+        self._count = -1  # valid joints in _frame (-1: malformed)
+        self._pending_speed: tuple[SkeletonFrame | None, np.ndarray | None, FloatArray | None] | None = None
+        self._closest_of: tuple[FloatArray | None, FloatArray | None, float] = (None, None, math.inf)
         # The bound of the last fresh, valid frame: a stale or invalid frame caps at V_c but never
         # above it (DESIGN 4.1: stale input never raises the fraction).
         self._held_bound = 1.0
@@ -91,8 +98,14 @@ class CameraStage:
     def separation_m(self, fraction: float, human_speed_mps: float) -> float:
         """S_p the camera loop requires at this fraction of full speed."""
         return protective_separation(
-            fraction * self.full_mps, human_speed_mps, self.reaction_s, self.full_mps, self.stopping_s,
-            self.intrusion_m, self.uncertainty_m, self.model,
+            fraction * self.full_mps,
+            human_speed_mps,
+            self.reaction_s,
+            self.full_mps,
+            self.stopping_s,
+            self.intrusion_m,
+            self.uncertainty_m,
+            self.model,
         )
 
     def joint_distances_m(self, joints: FloatArray, points: FloatArray | None) -> FloatArray:
@@ -106,7 +119,19 @@ class CameraStage:
         radial: FloatArray = np.sqrt(np.einsum("jk,jk->j", horizontal, horizontal))
         return np.maximum(0.0, radial - self.envelope_m)
 
-    def _valid_joints(self, frame: SkeletonFrame) -> tuple[FloatArray, np.ndarray] | None:
+    def closest_m(self, joints: FloatArray, points: FloatArray | None) -> float:
+        """The smallest of ``joint_distances_m``, with one square root (the scan's hot path: plain
+        ufunc reductions, no per-joint square roots)."""
+        if points is not None:
+            offsets = joints[:, None, :] - points
+            squared = np.add.reduce(offsets * offsets, 2)
+            return math.sqrt(float(np.minimum.reduce(squared, None)))
+        horizontal = joints[:, :2] - self.base_xy
+        squared = np.add.reduce(horizontal * horizontal, 1)
+        return max(0.0, math.sqrt(float(np.minimum.reduce(squared, None))) - self.envelope_m)
+
+    @staticmethod
+    def valid_joints(frame: SkeletonFrame) -> tuple[FloatArray, np.ndarray] | None:
         """(joints, valid) if the frame is well formed and its valid joints finite, else None."""
         joints, valid = frame.joints_m, frame.valid
         if not isinstance(joints, np.ndarray) or not isinstance(valid, np.ndarray):
@@ -118,38 +143,55 @@ class CameraStage:
             return None
         return joints, mask
 
-    def _update_speed(self, points: FloatArray | None) -> None:
-        """Approach speed of the person towards the robot, from the last two frames (both measured
-        against today's robot points, so only the person's motion counts)."""
-        if self._previous is None or self._frame is None:
-            return
-        dt_s = self._frame.capture_t_s - self._previous.capture_t_s
-        now = self._valid_joints(self._frame)
-        before = self._valid_joints(self._previous)
-        if now is None or before is None or not dt_s > 0.0:
-            return
-        both = now[1] & before[1]
-        if not both.any():
-            return
-        d_now = self.joint_distances_m(now[0], points)
-        d_before = self.joint_distances_m(before[0], points)
-        near = both & (d_now < self.warning_m)
-        if not near.any():
-            self._measured_mps = 0.0
-            return
-        self._measured_mps = float(((d_before - d_now)[near]).max() / dt_s)
+    def _take(self, skeleton: SkeletonFrame, points: FloatArray | None) -> None:
+        """A frame object not seen before: check it once (frames come at 30 Hz, scans at 500 Hz)."""
+        newer = self._frame is None or skeleton.capture_t_s > self._frame.capture_t_s
+        previous = (self._frame, self._mask, self._clean)
+        self._frame = skeleton
+        checked = self.valid_joints(skeleton)
+        if checked is None:
+            self._mask = self._clean = self._usable = None
+            self._count = -1
+        else:
+            joints, mask = checked
+            self._mask = mask
+            self._clean = np.where(mask[:, None], joints, 0.0)  # invalid joints zeroed: no NaN arithmetic
+            self._usable = np.ascontiguousarray(joints[mask])
+            self._count = int(mask.sum())
+        if newer and self.measured:
+            # measured in the next scan: spreads a new frame's work over two scans (2 ms on 33 ms)
+            self._pending_speed = previous
 
-    def __call__(self, t_s: float, skeleton: SkeletonFrame | None, geometry: RobotGeometry | None) -> CameraResult:
+    def _update_speed(
+        self,
+        previous: tuple[SkeletonFrame | None, np.ndarray | None, FloatArray | None],
+        points: FloatArray | None,
+    ) -> None:
+        """Approach speed of the person towards the robot from the last two frames: the largest
+        decrease of distance among the joints valid in both and inside the warning distance, both
+        frames measured against today's robot points so that only the person's motion counts."""
+        frame_before, mask_before, clean_before = previous
+        if frame_before is None or mask_before is None or clean_before is None:
+            return
+        if self._frame is None or self._mask is None or self._clean is None:
+            return
+        dt_s = self._frame.capture_t_s - frame_before.capture_t_s
+        if not dt_s > 0.0:
+            return
+        distances = self.joint_distances_m(np.concatenate((self._clean, clean_before)), points)
+        d_now, d_before = distances[:JOINTS], distances[JOINTS:]
+        near = self._mask & mask_before & (d_now < self.warning_m)
+        self._measured_mps = float((d_before - d_now)[near].max() / dt_s) if near.any() else 0.0
+
+    def __call__(self, t_s: float, skeleton: SkeletonFrame | None, points: FloatArray | None) -> CameraResult:
+        """The camera's bound this scan; ``points`` are the robot's (3, 3) points or None (unknown)."""
         if not self.enabled:
             return CameraResult(CameraView.DISABLED, 1.0, "", math.inf, 1.0, self.human_speed_mps)
-        points = robot_points_of(geometry)
-        if skeleton is not None and (self._frame is None or skeleton is not self._frame):
-            newer = self._frame is None or skeleton.capture_t_s > self._frame.capture_t_s
-            if newer:
-                self._previous = self._frame
-            self._frame = skeleton
-            if newer and self.measured:
-                self._update_speed(points)
+        if self._pending_speed is not None:
+            self._update_speed(self._pending_speed, points)
+            self._pending_speed = None
+        if skeleton is not None and skeleton is not self._frame:
+            self._take(skeleton, points)
         human_mps = self.human_speed_mps
         if self.measured and self._measured_mps is not None:
             human_mps = max(self.speed_floor_mps, self._measured_mps)
@@ -159,18 +201,15 @@ class CameraStage:
         age_s = t_s - frame.capture_t_s
         if not -self.future_tolerance_s <= age_s <= self.max_age_s:  # also False for NaN
             return self._unusable(CameraView.STALE, human_mps)
-        checked = self._valid_joints(frame)
-        if checked is None:
-            return self._unusable(CameraView.INVALID, human_mps)
-        joints, mask = checked
-        count = int(mask.sum())
+        count = self._count
         if count == 0:
             self._held_bound = 1.0
             return CameraResult(CameraView.NOBODY, 1.0, "", math.inf, 1.0, human_mps)
-        if count < self.min_joints:
+        if self._usable is None or count < self.min_joints:
             return self._unusable(CameraView.INVALID, human_mps)
-        closest_m = float(self.joint_distances_m(joints[mask], points).min())
-        result = self._bound(closest_m, human_mps)
+        if self._usable is not self._closest_of[0] or points is not self._closest_of[1]:
+            self._closest_of = (self._usable, points, self.closest_m(self._usable, points))
+        result = self._bound(self._closest_of[2], human_mps)
         self._held_bound = result.fraction_bound
         return result
 
@@ -189,8 +228,14 @@ class CameraStage:
             if self.cap < bound:
                 bound, cause = self.cap, "camera.cap"
         safe_mps = largest_safe_speed_mps(
-            closest_m, human_mps, self.reaction_s, self.full_mps, self.stopping_s,
-            self.intrusion_m, self.uncertainty_m, self.model,
+            closest_m,
+            human_mps,
+            self.reaction_s,
+            self.full_mps,
+            self.stopping_s,
+            self.intrusion_m,
+            self.uncertainty_m,
+            self.model,
         )
         separation_bound = min(1.0, safe_mps / self.full_mps)
         if separation_bound < bound:

@@ -32,6 +32,8 @@ from plc_runtime.logic.distances import (
     stopping_time_at_s,
 )
 
+MODELS: tuple[StoppingModel, ...] = ("braking", "constant_speed")
+
 
 @dataclass(frozen=True, slots=True)
 class CheckResult:
@@ -122,11 +124,14 @@ def iso13855_check(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
         distance.k_rule,
         f"{distance.c_rule}; H = {height_mm:.0f} mm, d = {resolution_mm:.0f} mm: needs "
         f"{h_min_mm:.0f} <= H <= 1000 mm",
-        f"Z = {safety.supplement_general_m * 1e3:.0f} mm general + {safety.supplement_reflection_m * 1e3:.0f} mm "
+        f"Z = {safety.supplement_general_m * 1e3:.0f} mm general + "
+        f"{safety.supplement_reflection_m * 1e3:.0f} mm "
         f"reflection = {z_mm:.0f} mm",
-        f"S = K T + C + Z = {distance.k_mm_s * t_s:.0f} + {distance.c_mm:.0f} + {z_mm:.0f} = {distance.s_mm:.0f} mm",
-        f"configured: protective field edge at x = {field_edge_x_m(cfg, scanner):.3f} m, hazard zone boundary "
-        f"{envelope_m(cfg):.3f} m from the base axis ({cfg.robot.reach_m:g} m reach + {cfg.robot.tool_length_m:g} m "
+        f"S = K T + C + Z = {distance.k_mm_s * t_s:.0f} + {distance.c_mm:.0f} + {z_mm:.0f} = "
+        f"{distance.s_mm:.0f} mm",
+        f"configured: protective field edge at x = {field_edge_x_m(cfg, scanner):.3f} m, "
+        f"hazard zone boundary {envelope_m(cfg):.3f} m from the base axis "
+        f"({cfg.robot.reach_m:g} m reach + {cfg.robot.tool_length_m:g} m "
         f"tool): {available_mm:.0f} mm",
         *(f"note: {note}" for note in distance.notes),
     ]
@@ -146,7 +151,9 @@ def seed_rule_check(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
     parts = stopping_parts(cfg, scanner)
     t_s = stopping_performance_s(parts)
     safety = cfg.safety
-    delta_mm = (safety.supplement_general_m + safety.supplement_reflection_m + safety.robot_position_uncertainty_m) * 1e3
+    delta_mm = (
+        safety.supplement_general_m + safety.supplement_reflection_m + safety.robot_position_uncertainty_m
+    ) * 1e3
     distance = horizontal_minimum_distance(t_s, scanner.height_m * 1e3, scanner.resolution_m * 1e3, delta_mm)
     base = cfg.robot.base
     tcp_x = base.x_m + envelope_m(cfg)  # the arm stretched out along +x, towards the person
@@ -154,7 +161,8 @@ def seed_rule_check(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
     lines = [
         _t_line(parts, t_s),
         f"K = {distance.k_mm_s:.0f} mm/s, C = {distance.c_mm:.0f} mm (as ISO 13855)",
-        f"delta = {(safety.supplement_general_m + safety.supplement_reflection_m) * 1e3:.0f} mm person (scanner) "
+        f"delta = {(safety.supplement_general_m + safety.supplement_reflection_m) * 1e3:.0f} mm "
+        "person (scanner) "
         f"+ {safety.robot_position_uncertainty_m * 1e3:.0f} mm robot = {delta_mm:.0f} mm",
         f"MSD = K T + C + delta = {distance.k_mm_s * t_s:.0f} + {distance.c_mm:.0f} + {delta_mm:.0f} = "
         f"{distance.s_mm:.0f} mm",
@@ -162,40 +170,63 @@ def seed_rule_check(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
         f"{field_edge_x_m(cfg, scanner):.3f} m: {available_mm:.0f} mm",
     ]
     passed, verdict = _verdict(distance, available_mm, cfg.robot.stopping_time_s)
-    return CheckResult(f"seed rule (MSD, Katyara et al. eq. 1), {scanner.name}", tuple(lines), passed, verdict)
+    return CheckResult(
+        f"seed rule (MSD, Katyara et al. eq. 1), {scanner.name}", tuple(lines), passed, verdict
+    )
 
 
 def _separation_line(
-    label: str, fraction: float, cfg: CellConfig, v_h_mps: float, t_r_s: float, c_m: float, z_d_m: float,
+    label: str,
+    fraction: float,
+    cfg: CellConfig,
+    v_h_mps: float,
+    t_r_s: float,
+    c_m: float,
+    z_d_m: float,
     model: StoppingModel,
 ) -> str:
     full = cfg.speeds.full_tcp_mps
     v_r = fraction * full
     t_s_s = stopping_time_at_s(v_r, full, cfg.robot.stopping_time_s, model)
-    terms = separation_terms(v_r, v_h_mps, t_r_s, t_s_s, c_m, z_d_m, cfg.safety.robot_position_uncertainty_m, model)
+    terms = separation_terms(
+        v_r, v_h_mps, t_r_s, t_s_s, c_m, z_d_m, cfg.safety.robot_position_uncertainty_m, model
+    )
     return (
-        f"{label} v_r = {v_r:.2f} m/s, {model}: T_s = {t_s_s:.3f} s, S_h {terms.s_h_m:.3f} + S_r {terms.s_r_m:.3f}"
+        f"{label} v_r = {v_r:.2f} m/s, {model}: T_s = {t_s_s:.3f} s, "
+        f"S_h {terms.s_h_m:.3f} + S_r {terms.s_r_m:.3f}"
         f" + S_s {terms.s_s_m:.3f} + C {terms.c_m:.3f} + Z_d {terms.z_d_m:.3f} + Z_r {terms.z_r_m:.3f}"
         f" = S_p {terms.total_m:.3f} m"
     )
 
 
 def scanner_separation_info(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
-    t_r_s = scanner.response_time_s + 2.0 * cfg.scan.period_s + 1.0 / cfg.rtde.base_rate_hz + cfg.robot.reaction_time_s
+    t_r_s = (
+        scanner.response_time_s
+        + 2.0 * cfg.scan.period_s
+        + 1.0 / cfg.rtde.base_rate_hz
+        + cfg.robot.reaction_time_s
+    )
     c_m = horizontal_intrusion_mm(scanner.height_m * 1e3, scanner.resolution_m * 1e3)[0] / 1e3
     z_d_m = cfg.safety.supplement_general_m + cfg.safety.supplement_reflection_m
     v_h = K_WALK_MM_S / 1e3  # the ISO 13855 walking speed
-    lines = [f"T_r = {t_r_s:.3f} s (scanner, 2 scans, RTDE, robot reaction), T_s = "
-             f"{cfg.robot.stopping_time_s:.3f} s from full speed, v_h = {v_h} m/s, C = {c_m:.3f} m"]
+    lines = [
+        f"T_r = {t_r_s:.3f} s (scanner, 2 scans, RTDE, robot reaction), T_s = "
+        f"{cfg.robot.stopping_time_s:.3f} s from full speed, v_h = {v_h} m/s, C = {c_m:.3f} m"
+    ]
     for label, fraction in (("V_f", cfg.speeds.normal_fraction), ("V_c", cfg.speeds.warning_fraction)):
-        for model in ("braking", "constant_speed"):
-            lines.append(_separation_line(label, fraction, cfg, v_h, t_r_s, c_m, z_d_m, model))  # type: ignore[arg-type]
+        for model in MODELS:
+            lines.append(_separation_line(label, fraction, cfg, v_h, t_r_s, c_m, z_d_m, model))
     lines.append(
         "measured from the robot's moving part where it is; the ISO 13855 distance above is measured from "
         "the envelope, which already holds the robot's own travel S_r + S_s"
     )
-    return CheckResult(f"ISO/TS 15066 protective separation, {scanner.name} path", tuple(lines), True, "INFO",
-                       informative=True)
+    return CheckResult(
+        f"ISO/TS 15066 protective separation, {scanner.name} path",
+        tuple(lines),
+        True,
+        "INFO",
+        informative=True,
+    )
 
 
 def camera_separation_info(cfg: CellConfig) -> CheckResult:
@@ -203,31 +234,57 @@ def camera_separation_info(cfg: CellConfig) -> CheckResult:
     t_r_s = camera_reaction_time_s(cfg)
     z_d_m = camera.position_uncertainty_m
     lines = [
-        f"T_r = {t_r_s:.3f} s ({1 / camera.rate_hz:.3f} frame + {camera.latency_s:.3f} latency + 2 scans + RTDE + "
-        f"robot reaction), C = camera.intrusion_m {camera.intrusion_m:.3f} m, v_h = {camera.human_speed_mps} m/s"
+        f"T_r = {t_r_s:.3f} s ({1 / camera.rate_hz:.3f} frame + {camera.latency_s:.3f} latency + 2 scans "
+        f"+ RTDE + robot reaction), C = camera.intrusion_m {camera.intrusion_m:.3f} m, "
+        f"v_h = {camera.human_speed_mps} m/s"
         + (" (or measured, at least the floor)" if camera.measured_human_speed else ""),
     ]
-    for label, fraction in (("standing", 0.0), ("V_c", cfg.speeds.warning_fraction), ("V_f", cfg.speeds.normal_fraction)):
+    for label, fraction in (
+        ("standing", 0.0),
+        ("V_c", cfg.speeds.warning_fraction),
+        ("V_f", cfg.speeds.normal_fraction),
+    ):
         lines.append(
-            _separation_line(label, fraction, cfg, camera.human_speed_mps, t_r_s, camera.intrusion_m, z_d_m,
-                             camera.stopping_model)
+            _separation_line(
+                label,
+                fraction,
+                cfg,
+                camera.human_speed_mps,
+                t_r_s,
+                camera.intrusion_m,
+                z_d_m,
+                camera.stopping_model,
+            )
         )
-    lines.append(f"camera.enabled = {str(camera.enabled).lower()}; the loop bounds the fraction to the speed whose "
-                 "S_p fits the measured distance")
-    return CheckResult("ISO/TS 15066 protective separation, camera loop", tuple(lines), True, "INFO", informative=True)
+    lines.append(
+        f"camera.enabled = {str(camera.enabled).lower()}; the loop bounds the fraction to the speed whose "
+        "S_p fits the measured distance"
+    )
+    return CheckResult(
+        "ISO/TS 15066 protective separation, camera loop", tuple(lines), True, "INFO", informative=True
+    )
 
 
 def monitoring_check(cfg: CellConfig) -> CheckResult:
-    needed_s = cfg.robot.reaction_time_s + cfg.robot.stopping_time_s + 1.0 / cfg.rtde.base_rate_hz + 2 * cfg.scan.period_s
+    needed_s = (
+        cfg.robot.reaction_time_s
+        + cfg.robot.stopping_time_s
+        + 1.0 / cfg.rtde.base_rate_hz
+        + 2 * cfg.scan.period_s
+    )
     have_s = cfg.safety.stop_monitoring_s
     lines = (
         f"robot reaction {_ms(cfg.robot.reaction_time_s)} + stopping {_ms(cfg.robot.stopping_time_s)} + "
         f"1 RTDE period + 2 scans = {_ms(needed_s)}; safety.stop_monitoring_s = {_ms(have_s)}",
     )
     if have_s >= needed_s:
-        return CheckResult("SF_SafetyRequest monitoring time", lines, True, f"PASS  margin {_ms(have_s - needed_s)}")
+        return CheckResult(
+            "SF_SafetyRequest monitoring time", lines, True, f"PASS  margin {_ms(have_s - needed_s)}"
+        )
     return CheckResult(
-        "SF_SafetyRequest monitoring time", lines, False,
+        "SF_SafetyRequest monitoring time",
+        lines,
+        False,
         f"FAIL  a robot that stops as configured would raise stop_monitoring; needs >= {needed_s:.3f} s",
     )
 

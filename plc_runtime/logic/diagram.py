@@ -57,7 +57,9 @@ def cell_diagram(cfg: CellConfig) -> tuple[Block, ...]:
     auto_reset = safety.restart == "automatic"
     blocks: list[Block] = [
         Block(
-            "reset_edge", "R_TRIG", "standard",
+            "reset_edge",
+            "R_TRIG",
+            "standard",
             (("CLK", "commands.reset OR estop.reset_button"),),
             (("Q", "fault.*.R"),),
         ),
@@ -67,14 +69,23 @@ def cell_diagram(cfg: CellConfig) -> tuple[Block, ...]:
         name = scanner.name
         blocks.append(
             Block(
-                f"{name}.frame_age", "LE", "function",
+                f"{name}.frame_age",
+                "LE",
+                "function",
                 (("IN1", f"t_s - {name}.capture_t_s"), ("IN2", _time(safety.max_frame_age_s))),
-                (("OUT", f"{name}.fresh (NOT fresh = stale: channels forced FALSE, fault.scanner_stale.S1)"),),
+                (
+                    (
+                        "OUT",
+                        f"{name}.fresh (NOT fresh = stale: channels forced FALSE, fault.scanner_stale.S1)",
+                    ),
+                ),
             )
         )
         blocks.append(
             Block(
-                f"{name}.field_set", "TON", "standard",
+                f"{name}.field_set",
+                "TON",
+                "standard",
                 (("IN", f"{name}.fresh AND {name}.field_set <> {COMMANDED_FIELD_SET}"),),
                 (("Q", "fault.field_set_mismatch.S1"),),
                 (("PT", safety.field_set_timeout_s),),
@@ -85,15 +96,25 @@ def cell_diagram(cfg: CellConfig) -> tuple[Block, ...]:
             for channel in ("a", "b"):
                 blocks.append(
                     Block(
-                        f"{ossd}.pulses_{channel}", "TON", "standard",
-                        (("IN", f"{name}.fresh AND {ossd}.level_{channel} AND {ossd}.pulses_{channel} unchanged"),),
+                        f"{ossd}.pulses_{channel}",
+                        "TON",
+                        "standard",
+                        (
+                            (
+                                "IN",
+                                f"{name}.fresh AND {ossd}.level_{channel} "
+                                f"AND {ossd}.pulses_{channel} unchanged",
+                            ),
+                        ),
                         (("Q", "fault.test_pulse_missing.S1"),),
                         (("PT", safety.test_pulse_timeout_s),),
                     )
                 )
             blocks.append(
                 Block(
-                    f"{ossd}.equivalent", "SF_Equivalent", "safety",
+                    f"{ossd}.equivalent",
+                    "SF_Equivalent",
+                    "safety",
                     (
                         ("Activate", "TRUE"),
                         ("S_ChannelA", f"{ossd}.level_a AND {name}.fresh"),
@@ -105,11 +126,15 @@ def cell_diagram(cfg: CellConfig) -> tuple[Block, ...]:
             )
             blocks.append(
                 Block(
-                    f"{ossd}.espe", "SF_ESPE", "safety",
+                    f"{ossd}.espe",
+                    "SF_ESPE",
+                    "safety",
                     (
                         ("Activate", "TRUE"),
-                        ("S_ESPE_In", f"{ossd}.equivalent.S_EquivalentOut AND {name}.field_set = "
-                                      f"{COMMANDED_FIELD_SET}"),
+                        (
+                            "S_ESPE_In",
+                            f"{ossd}.equivalent.S_EquivalentOut AND {name}.field_set = {COMMANDED_FIELD_SET}",
+                        ),
                         ("Reset", "commands.reset OR estop.reset_button"),
                     ),
                     (("S_ESPE_Out", f"zone_chain.{scanner.quadrant}"),),
@@ -119,7 +144,9 @@ def cell_diagram(cfg: CellConfig) -> tuple[Block, ...]:
             espe_outputs.setdefault(scanner.quadrant, []).append(f"{ossd}.espe.S_ESPE_Out")
     blocks.append(
         Block(
-            "estop.equivalent", "SF_Equivalent", "safety",
+            "estop.equivalent",
+            "SF_Equivalent",
+            "safety",
             (
                 ("Activate", "TRUE" if safety.estop_present else "FALSE"),
                 ("S_ChannelA", "estop.channel_a"),
@@ -131,7 +158,9 @@ def cell_diagram(cfg: CellConfig) -> tuple[Block, ...]:
     )
     blocks.append(
         Block(
-            "estop", "SF_EmergencyStop", "safety",
+            "estop",
+            "SF_EmergencyStop",
+            "safety",
             (
                 ("Activate", "TRUE" if safety.estop_present else "FALSE"),
                 ("S_EStopIn", "estop.equivalent.S_EquivalentOut"),
@@ -143,14 +172,18 @@ def cell_diagram(cfg: CellConfig) -> tuple[Block, ...]:
     )
     blocks.append(
         Block(
-            "robot.link", "GT", "function",
+            "robot.link",
+            "GT",
+            "function",
             (("IN1", "robot.heartbeat_age_s (robot.connected)"), ("IN2", _time(safety.robot_link_timeout_s))),
             (("OUT", "fault.robot_link_lost.S1"),),
         )
     )
     blocks.append(
         Block(
-            "robot_stop", "SF_SafetyRequest", "safety",
+            "robot_stop",
+            "SF_SafetyRequest",
+            "safety",
             (
                 ("Activate", "robot.connected"),
                 ("S_OpMode", "NOT stop (the command of the previous scan)"),
@@ -166,7 +199,9 @@ def cell_diagram(cfg: CellConfig) -> tuple[Block, ...]:
             continue  # published by the RTDE server, not latched by the program
         blocks.append(
             Block(
-                f"fault.{fault}", "SR", "standard",
+                f"fault.{fault}",
+                "SR",
+                "standard",
                 (("S1", _fault_source(fault)), ("R", "reset_edge.Q")),
                 (("Q1", "robot_enable.S_SafeControl (any fault), active_faults, output int register 39"),),
             )
@@ -174,14 +209,23 @@ def cell_diagram(cfg: CellConfig) -> tuple[Block, ...]:
     chain = {q: " AND ".join(espe_outputs.get(q, [])) or "TRUE" for q in QUADRANTS}
     blocks.append(
         Block(
-            "zone_chain", "AND", "function",
+            "zone_chain",
+            "AND",
+            "function",
             tuple((f"IN_{q}", chain[q]) for q in QUADRANTS),
-            (("OUT", "robot_enable.S_SafeControl: the quadrants of the robot (mode proposed) or all of them"),),
+            (
+                (
+                    "OUT",
+                    "robot_enable.S_SafeControl: the quadrants of the robot (mode proposed) or all of them",
+                ),
+            ),
         )
     )
     blocks.append(
         Block(
-            "robot_enable", "SF_OutControl", "safety",
+            "robot_enable",
+            "SF_OutControl",
+            "safety",
             (
                 ("Activate", "TRUE"),
                 ("S_SafeControl", "estop.S_EStopOut AND zone_chain.OUT AND NOT fault.*.Q1"),
@@ -194,21 +238,33 @@ def cell_diagram(cfg: CellConfig) -> tuple[Block, ...]:
     )
     blocks.append(
         Block(
-            "speed.primary", "FC_PrimarySpeed", "function",
-            (("zone", "max zone of the robot's quadrants (proposed) or of all quadrants"), ("mode", cfg.cell.mode)),
+            "speed.primary",
+            "FC_PrimarySpeed",
+            "function",
+            (
+                ("zone", "max zone of the robot's quadrants (proposed) or of all quadrants"),
+                ("mode", cfg.cell.mode),
+            ),
             (("U", "speed.min.IN1"),),
         )
     )
     blocks.append(
         Block(
-            "speed.camera", "FC_CameraSpeed", "function",
-            (("skeleton", "skeleton (fresh, valid)"), ("points", "robot.geometry.points_m or the reach envelope")),
+            "speed.camera",
+            "FC_CameraSpeed",
+            "function",
+            (
+                ("skeleton", "skeleton (fresh, valid)"),
+                ("points", "robot.geometry.points_m or the reach envelope"),
+            ),
             (("bound", "speed.min.IN2"), ("k_s", "k_s"), ("d", "closest_distance_m")),
         )
     )
     blocks.append(
         Block(
-            "speed.min", "MIN", "function",
+            "speed.min",
+            "MIN",
+            "function",
             (("IN1", "speed.primary.U"), ("IN2", "speed.camera.bound"), ("EN", "robot_enable.S_OutControl")),
             (("OUT", "safe_fraction (speed_scaling)"),),
         )

@@ -45,7 +45,9 @@ def stopping_performance_s(parts: Sequence[tuple[str, float]]) -> float:
     return math.fsum(seconds for _, seconds in parts)
 
 
-def horizontal_intrusion_mm(height_mm: float, resolution_mm: float) -> tuple[float, str, tuple[str, ...], tuple[str, ...]]:
+def horizontal_intrusion_mm(
+    height_mm: float, resolution_mm: float
+) -> tuple[float, str, tuple[str, ...], tuple[str, ...]]:
     """C for a horizontal field (parallel approach): 1200 - 0.4 H, at least 850 mm.
 
     The height H must satisfy 15 (d - 50) <= H <= 1000 mm for the detection capability d.
@@ -56,7 +58,8 @@ def horizontal_intrusion_mm(height_mm: float, resolution_mm: float) -> tuple[flo
     h_min_mm = max(0.0, 15.0 * (resolution_mm - 50.0))
     if height_mm < h_min_mm:
         problems.append(
-            f"H = {height_mm:.0f} mm is below H_min = 15 (d - 50) = {h_min_mm:.0f} mm for d = {resolution_mm:.0f} mm"
+            f"H = {height_mm:.0f} mm is below H_min = 15 (d - 50) = {h_min_mm:.0f} mm "
+            f"for d = {resolution_mm:.0f} mm"
         )
     if height_mm > H_MAX_MM:
         problems.append(f"H = {height_mm:.0f} mm is above the {H_MAX_MM:.0f} mm that ISO 13855 allows")
@@ -68,11 +71,17 @@ def horizontal_intrusion_mm(height_mm: float, resolution_mm: float) -> tuple[flo
     raw_mm = 1200.0 - 0.4 * height_mm
     c_mm = max(C_HORIZONTAL_MIN_MM, raw_mm)
     rule = f"C = 1200 - 0.4 H = 1200 - 0.4 x {height_mm:.0f} = {raw_mm:.0f} mm"
-    rule += f", raised to the minimum {C_HORIZONTAL_MIN_MM:.0f} mm" if raw_mm < C_HORIZONTAL_MIN_MM else " (>= 850)"
+    rule += (
+        f", raised to the minimum {C_HORIZONTAL_MIN_MM:.0f} mm"
+        if raw_mm < C_HORIZONTAL_MIN_MM
+        else " (>= 850)"
+    )
     return c_mm, rule, tuple(problems), tuple(notes)
 
 
-def horizontal_minimum_distance(t_s: float, height_mm: float, resolution_mm: float, z_mm: float) -> Iso13855Distance:
+def horizontal_minimum_distance(
+    t_s: float, height_mm: float, resolution_mm: float, z_mm: float
+) -> Iso13855Distance:
     """ISO 13855 for a horizontal protective field (a safety laser scanner): S = 1600 T + C + Z."""
     c_mm, c_rule, problems, notes = horizontal_intrusion_mm(height_mm, resolution_mm)
     s_mm = K_WALK_MM_S * t_s + c_mm + z_mm
@@ -150,12 +159,24 @@ class SeparationTerms:
         return self.s_h_m + self.s_r_m + self.s_s_m + self.c_m + self.z_d_m + self.z_r_m
 
 
-def stopping_time_at_s(speed_mps: float, full_speed_mps: float, full_stopping_s: float, model: StoppingModel) -> float:
+def stopping_time_at_s(
+    speed_mps: float, full_speed_mps: float, full_stopping_s: float, model: StoppingModel
+) -> float:
     """T_s at a speed: ``braking`` = constant deceleration (T_s scales with the speed); ``constant_speed`` =
     the stopping time from full speed whatever the speed."""
     if model == "constant_speed":
         return full_stopping_s
     return full_stopping_s * min(1.0, max(0.0, speed_mps) / full_speed_mps)
+
+
+def _terms(
+    v_r_mps: float, v_h_mps: float, t_r_s: float, t_s_s: float, model: StoppingModel
+) -> tuple[float, float, float]:
+    """(S_h, S_r, S_s): S_h = v_h (T_r + T_s); S_r = v_r T_r; S_s = v_r T_s / 2 (``braking``: linear
+    deceleration to standstill within T_s) or v_r T_s (``constant_speed``: the robot assumed to keep
+    its speed through T_s, the bound when no braking data are known)."""
+    braking_factor = 0.5 if model == "braking" else 1.0
+    return v_h_mps * (t_r_s + t_s_s), v_r_mps * t_r_s, braking_factor * v_r_mps * t_s_s
 
 
 def separation_terms(
@@ -168,25 +189,9 @@ def separation_terms(
     z_r_m: float,
     model: StoppingModel,
 ) -> SeparationTerms:
-    """The terms of S_p for a robot at v_r with stopping time T_s.
-
-    S_h = v_h (T_r + T_s); S_r = v_r T_r; S_s = v_r T_s / 2 (``braking``: linear deceleration to
-    standstill within T_s) or v_r T_s (``constant_speed``: the robot assumed to keep its speed
-    through T_s, the bound when no braking data are known).
-    """
-    braking_factor = 0.5 if model == "braking" else 1.0
-    return SeparationTerms(
-        v_r_mps=v_r_mps,
-        v_h_mps=v_h_mps,
-        t_r_s=t_r_s,
-        t_s_s=t_s_s,
-        s_h_m=v_h_mps * (t_r_s + t_s_s),
-        s_r_m=v_r_mps * t_r_s,
-        s_s_m=braking_factor * v_r_mps * t_s_s,
-        c_m=c_m,
-        z_d_m=z_d_m,
-        z_r_m=z_r_m,
-    )
+    """The terms of S_p for a robot at v_r with stopping time T_s (see ``_terms``)."""
+    s_h_m, s_r_m, s_s_m = _terms(v_r_mps, v_h_mps, t_r_s, t_s_s, model)
+    return SeparationTerms(v_r_mps, v_h_mps, t_r_s, t_s_s, s_h_m, s_r_m, s_s_m, c_m, z_d_m, z_r_m)
 
 
 def protective_separation(
@@ -201,7 +206,8 @@ def protective_separation(
 ) -> float:
     """S_p at robot speed v_r, with T_s from the stopping model and Z = Z_d + Z_r."""
     t_s_s = stopping_time_at_s(v_r_mps, full_speed_mps, full_stopping_s, model)
-    return separation_terms(v_r_mps, v_h_mps, t_r_s, t_s_s, c_m, z_m, 0.0, model).total_m
+    s_h_m, s_r_m, s_s_m = _terms(v_r_mps, v_h_mps, t_r_s, t_s_s, model)
+    return s_h_m + s_r_m + s_s_m + c_m + z_m
 
 
 def largest_safe_speed_mps(

@@ -16,44 +16,70 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TypeVar
 
-from plc_runtime.config import QUADRANTS, CellConfig, quadrant_of_y
-from plc_runtime.image import FAULT_BITS, InputImage, OutputImage, SafetyMode, ScannerFrame, Zone
+from plc_runtime.config import QUADRANTS, CellConfig
+from plc_runtime.image import (
+    FAULT_BITS,
+    FloatArray,
+    InputImage,
+    OutputImage,
+    RobotGeometry,
+    RobotInputs,
+    SafetyMode,
+    ScannerFrame,
+    Zone,
+)
 from plc_runtime.logic.camera import CameraStage, robot_points_of
 from plc_runtime.logic.diagram import COMMANDED_FIELD_SET, OSSD_PAIRS, Block, cell_diagram
 from plc_runtime.logic.plcopen import (
     EmergencyStop,
     Equivalent,
-    Espe,
     EquivalentDiag,
+    Espe,
     EStopDiag,
     OutControl,
     OutControlDiag,
     SafetyRequest,
     SafetyRequestDiag,
 )
-from plc_runtime.logic.plcopen.safety_block import STATIC_RESET_ERRORS, SafetyBlock, is_error
+from plc_runtime.logic.plcopen.safety_block import STATIC_RESET_ERRORS, SafetyBlock
 from plc_runtime.logic.standard import SR, TON, RTrig
 
 __all__ = ["FAULT_BITS", "CellProgram", "instantiate"]
 
 _STATUS_LYAPUNOV_VIOLATION = 1 << 0  # input int register 26 (DESIGN 6)
 _STATUS_STANDSTILL = 1 << 1
+_Block = TypeVar("_Block")
 _LATCHED_FAULTS = tuple(name for name in FAULT_BITS if name != "scan_stalled")
 _NORMAL, _WARNING, _DANGER = Zone.NORMAL, Zone.WARNING, Zone.DANGER
+_ERROR_CODES = 0xC000  # DiagCodes 16#C000 and above are errors (safety_block.is_error, inlined)
 _ESTOP_LATCHED = frozenset({EStopDiag.DEMAND, EStopDiag.WAIT_FOR_RESET_2, EStopDiag.STATIC_RESET_2})
 _ESTOP_STARTING = frozenset({EStopDiag.IDLE, EStopDiag.INIT})
-_STOP_NOT_CONFIRMED = frozenset({
-    SafetyRequestDiag.ACKNOWLEDGE_LOST, SafetyRequestDiag.NOT_CONFIRMED_IN_TIME,
-    SafetyRequestDiag.STATIC_RESET_ACKNOWLEDGE_LOST, SafetyRequestDiag.STATIC_RESET_NOT_CONFIRMED,
-})
+_STOP_NOT_CONFIRMED = frozenset(
+    {
+        SafetyRequestDiag.ACKNOWLEDGE_LOST,
+        SafetyRequestDiag.NOT_CONFIRMED_IN_TIME,
+        SafetyRequestDiag.STATIC_RESET_ACKNOWLEDGE_LOST,
+        SafetyRequestDiag.STATIC_RESET_NOT_CONFIRMED,
+    }
+)
 _STARTING = frozenset({EStopDiag.IDLE, EStopDiag.INIT, EquivalentDiag.INIT})
-_WAITING_FOR_START_RESET = frozenset({
-    EStopDiag.WAIT_FOR_RESET_1, EStopDiag.STATIC_RESET_1, OutControlDiag.INIT, OutControlDiag.STATIC_RESET_INIT,
-})
-_WAITING_FOR_RESTART_RESET = frozenset({
-    EStopDiag.WAIT_FOR_RESET_2, EStopDiag.STATIC_RESET_2, OutControlDiag.RESTART_INHIBIT,
-})
+_WAITING_FOR_START_RESET = frozenset(
+    {
+        EStopDiag.WAIT_FOR_RESET_1,
+        EStopDiag.STATIC_RESET_1,
+        OutControlDiag.INIT,
+        OutControlDiag.STATIC_RESET_INIT,
+    }
+)
+_WAITING_FOR_RESTART_RESET = frozenset(
+    {
+        EStopDiag.WAIT_FOR_RESET_2,
+        EStopDiag.STATIC_RESET_2,
+        OutControlDiag.RESTART_INHIBIT,
+    }
+)
 
 
 def instantiate(blocks: tuple[Block, ...]) -> dict[str, object]:
@@ -113,37 +139,37 @@ class CellProgram:
         self.cfg = cfg
         self.diagram = cell_diagram(cfg)
         self.instances = instantiate(self.diagram)
-        get = self.instances.__getitem__
+        get = self._instance
         self._scanners = tuple(
             _Scanner(
                 s.name,
                 QUADRANTS.index(s.quadrant),
-                get(f"{s.name}.field_set"),  # type: ignore[arg-type]
+                get(f"{s.name}.field_set", TON),
                 tuple(
                     _Pair(
                         f"{s.name}.ossd{n}",
-                        get(f"{s.name}.ossd{n}.pulses_a"),  # type: ignore[arg-type]
-                        get(f"{s.name}.ossd{n}.pulses_b"),  # type: ignore[arg-type]
-                        get(f"{s.name}.ossd{n}.equivalent"),  # type: ignore[arg-type]
-                        get(f"{s.name}.ossd{n}.espe"),  # type: ignore[arg-type]
+                        get(f"{s.name}.ossd{n}.pulses_a", TON),
+                        get(f"{s.name}.ossd{n}.pulses_b", TON),
+                        get(f"{s.name}.ossd{n}.equivalent", Equivalent),
+                        get(f"{s.name}.ossd{n}.espe", Espe),
                     )
                     for n in range(1, OSSD_PAIRS + 1)
                 ),
             )
             for s in cfg.scanners
         )
-        self._reset_edge: RTrig = get("reset_edge")  # type: ignore[assignment]
-        self._estop_equivalent: Equivalent = get("estop.equivalent")  # type: ignore[assignment]
-        self._estop: EmergencyStop = get("estop")  # type: ignore[assignment]
-        self._robot_stop: SafetyRequest = get("robot_stop")  # type: ignore[assignment]
-        self._robot_enable: OutControl = get("robot_enable")  # type: ignore[assignment]
-        self._latches: tuple[tuple[str, SR], ...] = tuple(
-            (name, get(f"fault.{name}")) for name in _LATCHED_FAULTS  # type: ignore[misc]
-        )
+        self._reset_edge = get("reset_edge", RTrig)
+        self._estop_equivalent = get("estop.equivalent", Equivalent)
+        self._estop = get("estop", EmergencyStop)
+        self._robot_stop = get("robot_stop", SafetyRequest)
+        self._robot_enable = get("robot_enable", OutControl)
+        self._latches = tuple((name, get(f"fault.{name}", SR)) for name in _LATCHED_FAULTS)
         # (instance, block) of every PLCopen block in diagram order: OutputImage.diag
-        self._safety_blocks: tuple[tuple[str, SafetyBlock], ...] = tuple(
-            (b.instance, get(b.instance)) for b in self.diagram if b.kind == "safety"  # type: ignore[misc]
+        self._safety_blocks = tuple(
+            (b.instance, get(b.instance, SafetyBlock)) for b in self.diagram if b.kind == "safety"
         )
+        self._safety_names = tuple(name for name, _ in self._safety_blocks)
+        self._safety_objects = tuple(block for _, block in self._safety_blocks)
         self._reset_blocks = tuple(
             (name, block) for name, block in self._safety_blocks if not isinstance(block, Equivalent)
         )
@@ -164,10 +190,21 @@ class CellProgram:
         self._centre_y_m = cfg.area.centre_y_m
         self._field_sets = (COMMANDED_FIELD_SET,) * len(cfg.scanners)
         self._causes: dict[str, str] = {}  # latched fault -> the cause that set it
+        self._active: tuple[str, ...] = ()
+        self._geometry_seen: RobotGeometry | None = None
+        self._points_seen: FloatArray | None = None
         self._last_stop = False
+
+    def _instance(self, name: str, kind: type[_Block]) -> _Block:
+        block = self.instances[name]
+        if not isinstance(block, kind):
+            raise TypeError(f"diagram instance {name} is a {type(block).__name__}, not a {kind.__name__}")
+        return block
 
     # -- one scan ---------------------------------------------------------------------------
     def scan(self, image: InputImage) -> OutputImage:
+        """One scan, in the diagram's order: scanners, e-stop, robot monitors, fault latches, the
+        robot's quadrants and SF_OutControl, the speed law, then the outputs."""
         dt = image.dt_s
         if not dt >= 0.0 or dt == math.inf:  # NaN, negative or infinite: count one period
             dt = self._period_s
@@ -189,32 +226,18 @@ class CellProgram:
             zones[q], zone_causes[q] = _worst(zones[q], zone_causes[q], zone, cause)
             quadrant_ok[q] = quadrant_ok[q] and ok
 
-        estop_in = self._estop_equivalent(self._estop_present, image.estop.channel_a, image.estop.channel_b, dt)
-        if self._estop_equivalent.error:
-            present.setdefault("discrepancy", "estop.equivalent")
-        estop_ok = self._estop(self._estop_present, estop_in, self._start_reset, False, reset)
-        if not self._estop_present:
-            estop_ok = True  # no e-stop in the cell: the block stays idle and out of the chain
-        elif self._estop.state in _ESTOP_LATCHED or (not estop_in and self._estop.state not in _ESTOP_STARTING):
-            present["estop"] = "estop"  # pressed, or released and waiting for its Reset
-
+        estop_ok = self._scan_estop(image, dt, reset, present)
         robot = image.robot
-        if robot.connected and not robot.heartbeat_age_s <= self._link_timeout_s:
-            present["robot_link_lost"] = "robot.heartbeat"
-        if robot.status_bits & _STATUS_LYAPUNOV_VIOLATION:
-            present["lyapunov_violation"] = "robot.lyapunov"
-        self._robot_stop(
-            robot.connected, not self._last_stop, bool(robot.status_bits & _STATUS_STANDSTILL), True, reset, dt
-        )
-        if self._robot_stop.state in _STOP_NOT_CONFIRMED:
-            present["stop_monitoring"] = "robot_stop"
-        for name, block in self._reset_blocks:
-            if block.state in STATIC_RESET_ERRORS:
-                present.setdefault("reset_static", name)
+        self._scan_robot(robot, dt, reset, present)
+        if not STATIC_RESET_ERRORS.isdisjoint([block.state for _, block in self._reset_blocks]):
+            for name, block in self._reset_blocks:
+                if block.state in STATIC_RESET_ERRORS:
+                    present.setdefault("reset_static", name)
 
         active = self._latch(present, reset_edge)
 
-        robot_quadrants, robot_quadrant, target_only = self._robot_quadrants(image)
+        points = self._robot_points(robot.geometry)
+        robot_quadrants, robot_quadrant, target_only = self._robot_quadrants(robot, points)
         relevant = robot_quadrants if self._mode == "proposed" else (0, 1)
         zone, zone_cause = _NORMAL, ""
         chain_ok = True
@@ -231,7 +254,7 @@ class CellProgram:
         else:
             primary = self._fraction[zone]
         fraction, bound_cause = primary, zone_cause
-        camera = self._camera(t_s, image.skeleton, robot.geometry)
+        camera = self._camera(t_s, image.skeleton, points)
         if self._camera_applies and camera.fraction_bound < fraction:
             fraction, bound_cause = camera.fraction_bound, camera.cause
         if not enable:
@@ -239,36 +262,29 @@ class CellProgram:
         stop = fraction <= 0.0
         self._last_stop = stop
 
-        if "estop" in active:
-            mode, mode_cause, category = SafetyMode.ROBOT_EMERGENCY_STOP, "estop", 1
-        elif active:
-            mode, mode_cause, category = SafetyMode.PROTECTIVE_STOP, active[0], 1
-        elif stop:
-            mode, category = SafetyMode.SAFEGUARD_STOP, 2
-            if enable:
-                mode_cause = bound_cause
-            elif image.commands.stop_request:
-                mode_cause = "stop_request"
-            elif not estop_ok:
-                mode_cause = _starting_cause("estop", self._estop.state)
-            elif not chain_ok:
-                interlock = target_only and self._mode == "proposed"
-                mode_cause = self._chain_cause(relevant, zones, zone_causes, interlock)
-            elif self._robot_enable.state == OutControlDiag.INIT and self._start_reset:
-                mode_cause = "start_up"
-            else:
-                mode_cause = _starting_cause("robot_enable", self._robot_enable.state)
+        if active or stop:
+            mode, mode_cause, category = self._stop_mode(
+                active,
+                enable,
+                bound_cause,
+                image.commands.stop_request,
+                estop_ok,
+                chain_ok,
+                relevant,
+                zones,
+                zone_causes,
+                target_only,
+            )
         elif fraction < self._normal_fraction:
             mode, mode_cause, category = SafetyMode.REDUCED, bound_cause, -1
         else:
             mode, mode_cause, category = SafetyMode.NORMAL, "", -1
 
-        diag = tuple((name, block.state) for name, block in self._safety_blocks)
+        states = [block.state for block in self._safety_objects]
+        diag = tuple(zip(self._safety_names, states, strict=True))
         first_failing = 0
-        for _, code in diag:
-            if is_error(code):
-                first_failing = code
-                break
+        if max(states) >= _ERROR_CODES:
+            first_failing = next(code for code in states if code >= _ERROR_CODES)
         fault_bits = 0
         for name in active:
             fault_bits |= FAULT_BITS[name]
@@ -298,8 +314,70 @@ class CellProgram:
         )
 
     # -- parts of the scan ------------------------------------------------------------------
+    def _scan_estop(self, image: InputImage, dt: float, reset: bool, present: dict[str, str]) -> bool:
+        """The e-stop's two contacts through SF_Equivalent into SF_EmergencyStop; TRUE = may run."""
+        estop = image.estop
+        estop_in = self._estop_equivalent(self._estop_present, estop.channel_a, estop.channel_b, dt)
+        if self._estop_equivalent.state >= _ERROR_CODES:
+            present.setdefault("discrepancy", "estop.equivalent")
+        estop_ok = self._estop(self._estop_present, estop_in, self._start_reset, False, reset)
+        if not self._estop_present:
+            return True  # no e-stop in the cell: the block stays idle and out of the chain
+        if self._estop.state in _ESTOP_LATCHED or (not estop_in and self._estop.state not in _ESTOP_STARTING):
+            present["estop"] = "estop"  # pressed, or released and waiting for its Reset
+        return estop_ok
+
+    def _scan_robot(self, robot: RobotInputs, dt: float, reset: bool, present: dict[str, str]) -> None:
+        """The robot client's link (armed by its first heartbeat), its Lyapunov monitor, and
+        SF_SafetyRequest watching that a commanded stop (last scan's output) reaches standstill."""
+        if robot.connected and not robot.heartbeat_age_s <= self._link_timeout_s:  # NaN: lost
+            present["robot_link_lost"] = "robot.heartbeat"
+        if robot.status_bits & _STATUS_LYAPUNOV_VIOLATION:
+            present["lyapunov_violation"] = "robot.lyapunov"
+        standstill = bool(robot.status_bits & _STATUS_STANDSTILL)
+        self._robot_stop(robot.connected, not self._last_stop, standstill, True, reset, dt)
+        if self._robot_stop.state in _STOP_NOT_CONFIRMED:
+            present["stop_monitoring"] = "robot_stop"
+
+    def _stop_mode(
+        self,
+        active: tuple[str, ...],
+        enable: bool,
+        bound_cause: str,
+        stop_request: bool,
+        estop_ok: bool,
+        chain_ok: bool,
+        relevant: tuple[int, ...],
+        zones: list[Zone],
+        zone_causes: list[str],
+        target_only: bool,
+    ) -> tuple[SafetyMode, str, int]:
+        """(UR safety mode, cause, stop category) of a scan that stops: e-stop, a fault, or a stop."""
+        if "estop" in active:
+            return SafetyMode.ROBOT_EMERGENCY_STOP, "estop", 1
+        if active:
+            return SafetyMode.PROTECTIVE_STOP, active[0], 1
+        if enable:
+            cause = bound_cause  # a speed bound of 0 (autonomous detection, the camera)
+        elif stop_request:
+            cause = "stop_request"
+        elif not estop_ok:
+            cause = _starting_cause("estop", self._estop.state)
+        elif not chain_ok:
+            cause = self._chain_cause(relevant, zones, zone_causes, target_only and self._mode == "proposed")
+        elif self._robot_enable.state == OutControlDiag.INIT and self._start_reset:
+            cause = "start_up"
+        else:
+            cause = _starting_cause("robot_enable", self._robot_enable.state)
+        return SafetyMode.SAFEGUARD_STOP, cause, 2
+
     def _scan_scanner(
-        self, scanner: _Scanner, frame: ScannerFrame | None, t_s: float, dt: float, reset: bool,
+        self,
+        scanner: _Scanner,
+        frame: ScannerFrame | None,
+        t_s: float,
+        dt: float,
+        reset: bool,
         present: dict[str, str],
     ) -> tuple[Zone, str, bool]:
         """One scanner: (its zone, the cause, every SF_ESPE output TRUE). A stale frame is a
@@ -333,16 +411,21 @@ class CellProgram:
             if blocks.pulses_b(stuck_b, dt):
                 present.setdefault("test_pulse_missing", f"{blocks.name}.channel_b")
             equivalent_out = blocks.equivalent(True, level_a, level_b, dt)
-            if blocks.equivalent.error:
+            if blocks.equivalent.state >= _ERROR_CODES:
                 present.setdefault("discrepancy", f"{blocks.name}.equivalent")
-            all_ok = blocks.espe(True, equivalent_out and field_set_ok, self._start_reset, self._auto_restart, reset) and all_ok
+            all_ok = (
+                blocks.espe(
+                    True, equivalent_out and field_set_ok, self._start_reset, self._auto_restart, reset
+                )
+                and all_ok
+            )
             if zone != _DANGER and fresh:
                 if not level_a and not level_b:
                     zone, cause = _DANGER, f"{name}.protective_field"
-                elif not (level_a and level_b) or blocks.equivalent.error:
+                elif not (level_a and level_b) or blocks.equivalent.state >= _ERROR_CODES:
                     zone, cause = _DANGER, f"{name}.discrepancy"
         if zone != _DANGER and fresh and frame is not None:
-            for extra in pairs[len(scanner.pairs):]:
+            for extra in pairs[len(scanner.pairs) :]:
                 if not (extra.level_a and extra.level_b):
                     zone, cause, all_ok = _DANGER, f"{name}.protective_field", False
             if zone == _NORMAL and not all(frame.warning_free):
@@ -351,6 +434,8 @@ class CellProgram:
 
     def _latch(self, present: dict[str, str], reset_edge: bool) -> tuple[str, ...]:
         """Set-dominant latches: a fault stays until a Reset edge comes while its cause is gone."""
+        if not present and not reset_edge:
+            return self._active  # nothing can set or clear a latch this scan
         active: list[str] = []
         causes = self._causes
         for name, latch in self._latches:
@@ -362,29 +447,39 @@ class CellProgram:
                     causes[name] = present[name]
             elif was:
                 del causes[name]
-        return tuple(sorted(active))
+        self._active = tuple(sorted(active))
+        return self._active
 
-    def _robot_quadrants(self, image: InputImage) -> tuple[tuple[int, ...], int, bool]:
+    def _robot_points(self, geometry: RobotGeometry | None) -> FloatArray | None:
+        """The robot's (3, 3) points if usable; checked once per geometry object."""
+        if geometry is not self._geometry_seen:
+            self._geometry_seen = geometry
+            self._points_seen = robot_points_of(geometry)
+        return self._points_seen
+
+    def _robot_quadrants(
+        self, robot: RobotInputs, points: FloatArray | None
+    ) -> tuple[tuple[int, ...], int, bool]:
         """(the quadrants the robot occupies, its quadrant for output int register 40, whether the
         target quadrant alone was added). With the robot client connected: the quadrant of its TCP
         and the one its motion goes to (an unknown TCP or target counts as both quadrants);
         without it: ``robot.working_quadrant``."""
-        robot = image.robot
         if not robot.connected:
             return (self._working_quadrant,), self._working_quadrant, False
         target = robot.target_quadrant if robot.target_quadrant in (0, 1) else None
-        points = robot_points_of(robot.geometry)
         if points is None:
             reported = target if target is not None else self._working_quadrant
             return (0, 1), reported, False
-        tcp = QUADRANTS.index(quadrant_of_y(self.cfg, float(points[0, 1])))
+        tcp = 0 if points[0, 1] >= self._centre_y_m else 1  # config.quadrant_of_y: left is y >= centre
         if target is None:
             return (0, 1), tcp, False
         if target == tcp:
             return (tcp,), tcp, False
         return (tcp, target), tcp, True
 
-    def _chain_cause(self, relevant: tuple[int, ...], zones: list[Zone], causes: list[str], target_only: bool) -> str:
+    def _chain_cause(
+        self, relevant: tuple[int, ...], zones: list[Zone], causes: list[str], target_only: bool
+    ) -> str:
         """Why the zone chain is open: the danger zone's cause, the quadrant interlock, or a
         restart interlock waiting for Reset."""
         for q in relevant:

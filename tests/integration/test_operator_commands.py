@@ -22,7 +22,10 @@ NORMAL, PROTECTIVE_STOP, SAFEGUARD_STOP = 1, 3, 5
 
 def command(host: str, *args: str) -> str:
     result = subprocess.run(
-        [sys.executable, "-m", "plc_runtime.cli", *args, "--host", host], capture_output=True, text=True, timeout=20
+        [sys.executable, "-m", "plc_runtime.cli", *args, "--host", host],
+        capture_output=True,
+        text=True,
+        timeout=20,
     )
     assert result.returncode == 0, result.stderr
     return result.stdout
@@ -65,7 +68,9 @@ def test_stop_is_a_category_2_stop_until_released(daemon_factory) -> None:  # ty
         receive.disconnect()
     daemon.stop()
     events = [json.loads(line) for line in daemon.journal.read_text().splitlines()]
-    modes = [(e["new"], e["cause"]) for e in events if e["event"] == "transition" and e["what"] == "safety_mode"]
+    modes = [
+        (e["new"], e["cause"]) for e in events if e["event"] == "transition" and e["what"] == "safety_mode"
+    ]
     assert ("SAFEGUARD_STOP", "stop_request") in modes and modes[-1][0] == "NORMAL"
     commands = [e["name"] for e in events if e["event"] == "command"]
     assert commands == ["stop", "stop_release"]

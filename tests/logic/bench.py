@@ -45,8 +45,12 @@ class ScannerState:
     field_set: int = 0
 
 
-def skeleton_at(frame: int, capture_t_s: float, points: list[tuple[float, float, float]] | None,
-                valid_count: int | None = None) -> SkeletonFrame:
+def skeleton_at(
+    frame: int,
+    capture_t_s: float,
+    points: list[tuple[float, float, float]] | None,
+    valid_count: int | None = None,
+) -> SkeletonFrame:
     """A 32-joint skeleton: the given points repeated over the joints (None = nobody in view)."""
     joints = np.zeros((32, 3))
     valid = np.zeros(32, dtype=bool)
@@ -57,8 +61,11 @@ def skeleton_at(frame: int, capture_t_s: float, points: list[tuple[float, float,
     return SkeletonFrame(frame=frame, capture_t_s=capture_t_s, joints_m=joints, valid=valid)
 
 
-def geometry_at(tcp: tuple[float, float, float], wrist: tuple[float, float, float] | None = None,
-                elbow: tuple[float, float, float] | None = None) -> RobotGeometry:
+def geometry_at(
+    tcp: tuple[float, float, float],
+    wrist: tuple[float, float, float] | None = None,
+    elbow: tuple[float, float, float] | None = None,
+) -> RobotGeometry:
     points = np.array([tcp, wrist or tcp, elbow or tcp], dtype=float)
     return RobotGeometry(points_m=points)
 
@@ -100,7 +107,9 @@ class Bench:
         a = state.protective_free if state.channel_a is None else state.channel_a
         b = state.protective_free if state.channel_b is None else state.channel_b
         pulses_a = int(t / TEST_PULSE_PERIOD_S) if state.pulses_a_frozen is None else state.pulses_a_frozen
-        pulses_b = int(t / TEST_PULSE_PERIOD_S + 0.5) if state.pulses_b_frozen is None else state.pulses_b_frozen
+        pulses_b = (
+            int(t / TEST_PULSE_PERIOD_S + 0.5) if state.pulses_b_frozen is None else state.pulses_b_frozen
+        )
         number = int(t / FRAME_PERIOD_S)
         return ScannerFrame(
             name=name,

@@ -15,6 +15,11 @@ ENABLED = ("camera.enabled=true",)
 TCP = (0.5, 0.2, 1.0)
 
 
+def points_at(*args: object, **kwargs: object) -> object:
+    """The (3, 3) robot points the program hands the camera stage."""
+    return geometry_at(*args, **kwargs).points_m  # type: ignore[arg-type]
+
+
 def stage(*overrides: str) -> CameraStage:
     return CameraStage(cell(*ENABLED, *overrides))
 
@@ -25,7 +30,7 @@ def person_at(distance_m: float, frame: int = 1, t_s: float = 1.0) -> object:
 
 
 def bound_at(camera: CameraStage, distance_m: float) -> object:
-    return camera(1.0, person_at(distance_m), geometry_at(TCP))  # type: ignore[arg-type]
+    return camera(1.0, person_at(distance_m), points_at(TCP))  # type: ignore[arg-type]
 
 
 def test_a_disabled_camera_puts_no_bound() -> None:
@@ -43,7 +48,7 @@ def test_stale_action_stop_stops_instead_of_capping() -> None:
 
 
 def test_a_fresh_frame_with_nobody_in_view_puts_no_bound() -> None:
-    result = stage()(1.0, skeleton_at(1, 1.0, None), geometry_at(TCP))
+    result = stage()(1.0, skeleton_at(1, 1.0, None), points_at(TCP))
     assert result.view is CameraView.NOBODY and result.fraction_bound == 1.0 and math.isinf(result.closest_m)
 
 
@@ -64,8 +69,9 @@ def test_the_separation_bound_takes_over_close_to_s_p_of_a_standing_robot() -> N
     cfg = cell(*ENABLED)
     camera = CameraStage(cfg)
     result = bound_at(camera, 0.40)
-    expected = largest_safe_speed_mps(0.40, 1.6, reaction_time_s(cfg), 1.0, cfg.robot.stopping_time_s, 0.1, 0.06,
-                                      "braking")
+    expected = largest_safe_speed_mps(
+        0.40, 1.6, reaction_time_s(cfg), 1.0, cfg.robot.stopping_time_s, 0.1, 0.06, "braking"
+    )
     assert result.cause == "camera.separation"  # type: ignore[attr-defined]
     assert result.fraction_bound == pytest.approx(expected)  # type: ignore[attr-defined]
     assert 0.0 < expected < 0.05
@@ -84,7 +90,7 @@ def test_beyond_the_warning_distance_only_the_separation_bound_remains() -> None
 
 def test_the_closest_of_the_three_robot_points_counts() -> None:
     camera = stage()
-    geometry = geometry_at((0.0, 0.0, 1.0), wrist=(0.3, 0.0, 1.0), elbow=(1.4, 0.0, 1.0))
+    geometry = points_at((0.0, 0.0, 1.0), wrist=(0.3, 0.0, 1.0), elbow=(1.4, 0.0, 1.0))
     result = camera(1.0, skeleton_at(1, 1.0, [(2.0, 0.0, 1.0)]), geometry)
     assert result.closest_m == pytest.approx(0.6)  # the elbow
 
@@ -99,53 +105,57 @@ def test_without_robot_points_the_reach_envelope_is_used() -> None:
 def test_nan_joints_make_the_frame_invalid() -> None:
     frame = skeleton_at(1, 1.0, [(2.0, 0.0, 1.0)])
     frame.joints_m[3, 1] = np.nan
-    result = stage()(1.0, frame, geometry_at(TCP))
+    result = stage()(1.0, frame, points_at(TCP))
     assert result.view is CameraView.INVALID and result.fraction_bound == 0.5
 
 
 def test_nan_in_an_invalid_joint_is_ignored() -> None:
     frame = skeleton_at(1, 1.0, [(2.5, 0.0, 1.0)], valid_count=20)
     frame.joints_m[25] = np.nan
-    assert stage()(1.0, frame, geometry_at(TCP)).view is CameraView.PERSON
+    assert stage()(1.0, frame, points_at(TCP)).view is CameraView.PERSON
 
 
 def test_too_few_valid_joints_make_the_frame_invalid() -> None:
     frame = skeleton_at(1, 1.0, [(2.5, 0.0, 1.0)], valid_count=5)
-    assert stage()(1.0, frame, geometry_at(TCP)).view is CameraView.INVALID
+    assert stage()(1.0, frame, points_at(TCP)).view is CameraView.INVALID
 
 
 def test_a_malformed_frame_is_invalid() -> None:
     frame = skeleton_at(1, 1.0, [(2.5, 0.0, 1.0)])
     short = type(frame)(frame=1, capture_t_s=1.0, joints_m=frame.joints_m[:10], valid=frame.valid[:10])
-    assert stage()(1.0, short, geometry_at(TCP)).view is CameraView.INVALID
+    assert stage()(1.0, short, points_at(TCP)).view is CameraView.INVALID
 
 
 def test_an_old_frame_is_stale_and_a_repeated_frame_ages() -> None:
     camera = stage()
     frame = person_at(2.0, frame=7, t_s=1.0)
-    assert camera(1.05, frame, geometry_at(TCP)).view is CameraView.PERSON  # type: ignore[arg-type]
-    assert camera(1.20, frame, geometry_at(TCP)).view is CameraView.STALE  # type: ignore[arg-type]  # > 0.15 s
-    assert camera(1.30, None, geometry_at(TCP)).view is CameraView.STALE  # the last frame keeps aging
+    assert camera(1.05, frame, points_at(TCP)).view is CameraView.PERSON  # type: ignore[arg-type]
+    assert camera(1.20, frame, points_at(TCP)).view is CameraView.STALE  # type: ignore[arg-type]  # > 0.15 s
+    assert camera(1.30, None, points_at(TCP)).view is CameraView.STALE  # the last frame keeps aging
 
 
 def test_no_new_frame_this_scan_keeps_using_the_last_one() -> None:
     camera = stage()
-    camera(1.0, person_at(0.75), geometry_at(TCP))  # type: ignore[arg-type]
-    result = camera(1.01, None, geometry_at(TCP))
+    camera(1.0, person_at(0.75), points_at(TCP))  # type: ignore[arg-type]
+    result = camera(1.01, None, points_at(TCP))
     assert result.view is CameraView.PERSON and result.closest_m == pytest.approx(0.75)
 
 
 def test_a_frame_from_the_future_is_stale() -> None:
-    assert stage()(1.0, person_at(2.0, t_s=1.5), geometry_at(TCP)).view is CameraView.STALE  # type: ignore[arg-type]
+    assert stage()(1.0, person_at(2.0, t_s=1.5), points_at(TCP)).view is CameraView.STALE  # type: ignore[arg-type]
 
 
 def test_measured_human_speed_replaces_1_6_mps_with_the_approach_speed_and_a_floor() -> None:
     camera = stage("camera.measured_human_speed=true")
-    first = camera(1.0, person_at(1.0, frame=1, t_s=1.0), geometry_at(TCP))  # type: ignore[arg-type]
+    points = points_at(TCP)
+    first = camera(1.0, person_at(1.0, frame=1, t_s=1.0), points)  # type: ignore[arg-type]
     assert first.human_speed_mps == 1.6  # nothing measured yet: the default
-    approaching = camera(1.1, person_at(0.95, frame=2, t_s=1.1), geometry_at(TCP))  # type: ignore[arg-type]
+    arriving = camera(1.1, person_at(0.95, frame=2, t_s=1.1), points)  # type: ignore[arg-type]
+    assert arriving.human_speed_mps == 1.6  # a new frame's speed is measured in the next scan
+    approaching = camera(1.102, None, points)  # type: ignore[arg-type]
     assert approaching.human_speed_mps == pytest.approx(0.5)
-    still = camera(1.2, person_at(0.95, frame=3, t_s=1.2), geometry_at(TCP))  # type: ignore[arg-type]
+    camera(1.2, person_at(0.95, frame=3, t_s=1.2), points)  # type: ignore[arg-type]
+    still = camera(1.202, None, points)  # type: ignore[arg-type]
     assert still.human_speed_mps == pytest.approx(0.3)  # the floor
     assert still.fraction_bound >= approaching.fraction_bound
 
@@ -153,8 +163,9 @@ def test_measured_human_speed_replaces_1_6_mps_with_the_approach_speed_and_a_flo
 def test_a_slower_measured_person_allows_more_speed_than_the_default() -> None:
     default = bound_at(stage(), 0.5)
     camera = stage("camera.measured_human_speed=true", "camera.cap=1.0", "camera.warning_distance_m=0.31")
-    camera(1.0, person_at(0.5, frame=1, t_s=0.9), geometry_at(TCP))  # type: ignore[arg-type]
-    measured = camera(1.0, person_at(0.5, frame=2, t_s=1.0), geometry_at(TCP))  # type: ignore[arg-type]
+    camera(1.0, person_at(0.5, frame=1, t_s=0.9), points_at(TCP))  # type: ignore[arg-type]
+    camera(1.0, person_at(0.5, frame=2, t_s=1.0), points_at(TCP))  # type: ignore[arg-type]
+    measured = camera(1.002, None, points_at(TCP))  # type: ignore[arg-type]
     assert measured.human_speed_mps == pytest.approx(0.3)
     assert measured.fraction_bound > default.fraction_bound  # type: ignore[attr-defined]
 
@@ -168,8 +179,8 @@ def test_separation_at_a_fraction_uses_the_camera_intrusion_distance() -> None:
 
 def test_a_stale_frame_never_raises_the_bound_of_the_last_fresh_frame() -> None:
     camera = stage()
-    assert camera(1.0, person_at(0.5, frame=1, t_s=1.0), geometry_at(TCP)).fraction_bound < 0.2  # type: ignore[arg-type]
-    held = camera(1.5, None, geometry_at(TCP))
+    assert camera(1.0, person_at(0.5, frame=1, t_s=1.0), points_at(TCP)).fraction_bound < 0.2  # type: ignore[arg-type]
+    held = camera(1.5, None, points_at(TCP))
     assert held.view is CameraView.STALE and held.fraction_bound < 0.2  # not back up to V_c = 0.5
-    camera(1.6, skeleton_at(2, 1.6, None), geometry_at(TCP))  # a fresh frame, nobody
-    assert camera(2.0, None, geometry_at(TCP)).fraction_bound == 0.5
+    camera(1.6, skeleton_at(2, 1.6, None), points_at(TCP))  # a fresh frame, nobody
+    assert camera(2.0, None, points_at(TCP)).fraction_bound == 0.5

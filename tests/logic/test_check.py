@@ -1,4 +1,4 @@
-"""``plc-runtime check``: every ISO 13855 term, PASS / FAIL and the exit codes; ``--program`` prints the diagram."""
+"""``plc-runtime check``: every ISO 13855 term, PASS / FAIL, exit codes; ``--program`` prints the diagram."""
 
 from __future__ import annotations
 
@@ -50,7 +50,9 @@ def test_the_check_prints_every_iso_13855_term(capsys: pytest.CaptureFixture[str
         assert text in out, text
 
 
-def test_the_seed_literal_layout_fails_and_no_stopping_time_saves_it(capsys: pytest.CaptureFixture[str]) -> None:
+def test_the_seed_literal_layout_fails_and_no_stopping_time_saves_it(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     code, out = check(capsys, "cell_seed_literal.yaml")
     assert code == 1
     assert "FAIL  short by 1898 mm; no stopping time passes" in out

@@ -29,7 +29,9 @@ def test_psenscan_at_400_mm_has_c_1040_mm() -> None:
 
 
 def test_psenscan_worked_example_gives_1751_mm() -> None:
-    t_s = stopping_performance_s([("scanner", 0.062), ("PLC, 2 cycles of 10 ms", 0.020), ("robot stop", 0.30)])
+    t_s = stopping_performance_s(
+        [("scanner", 0.062), ("PLC, 2 cycles of 10 ms", 0.020), ("robot stop", 0.30)]
+    )
     assert t_s == pytest.approx(0.382)
     distance = horizontal_minimum_distance(t_s, 400.0, 70.0, z_mm=100.0)
     assert distance.k_mm_s == 1600.0

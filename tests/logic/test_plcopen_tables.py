@@ -99,7 +99,9 @@ def test_sf_equivalent_discrepancy_elapses_exactly_at_the_discrepancy_time() -> 
         (E.ENABLED, True, True, E.FROM_ACTIVE_WAIT),
     ],
 )
-def test_sf_antivalent_is_equivalent_with_the_no_channel_inverted(start: E, nc: bool, no: bool, end: E) -> None:
+def test_sf_antivalent_is_equivalent_with_the_no_channel_inverted(
+    start: E, nc: bool, no: bool, end: E
+) -> None:
     block = Antivalent(DISCREPANCY)
     block.state = start
     block(True, nc, no, DT)
@@ -128,7 +130,15 @@ ESTOP_ROWS = [
     (S.ENABLED, False, False, False, False, True, S.DEMAND),
     (S.DEMAND, False, False, True, False, False, S.DEMAND),
     (S.DEMAND, True, False, False, False, False, S.WAIT_FOR_RESET_2),
-    (S.DEMAND, True, False, False, False, True, S.WAIT_FOR_RESET_2),  # a reset during the demand does not count
+    (
+        S.DEMAND,
+        True,
+        False,
+        False,
+        False,
+        True,
+        S.WAIT_FOR_RESET_2,
+    ),  # a reset during the demand does not count
     (S.DEMAND, True, False, True, False, False, S.ENABLED),
     (S.WAIT_FOR_RESET_2, True, False, False, False, False, S.WAIT_FOR_RESET_2),
     (S.WAIT_FOR_RESET_2, True, False, False, False, True, S.ENABLED),
@@ -142,10 +152,18 @@ ESTOP_ROWS = [
 
 
 @pytest.mark.parametrize("block_type", [EmergencyStop, Espe])
-@pytest.mark.parametrize(("start", "safe_in", "start_reset", "auto_reset", "before", "reset", "end"), ESTOP_ROWS)
+@pytest.mark.parametrize(
+    ("start", "safe_in", "start_reset", "auto_reset", "before", "reset", "end"), ESTOP_ROWS
+)
 def test_sf_emergency_stop_and_sf_espe_state_table(
-    block_type: type[EmergencyStop], start: S, safe_in: bool, start_reset: bool, auto_reset: bool,
-    before: bool, reset: bool, end: S,
+    block_type: type[EmergencyStop],
+    start: S,
+    safe_in: bool,
+    start_reset: bool,
+    auto_reset: bool,
+    before: bool,
+    reset: bool,
+    end: S,
 ) -> None:
     block = block_type()
     block.state, block._last_reset = start, before
@@ -164,65 +182,102 @@ def test_sf_emergency_stop_activate_false_goes_idle_from_any_state(start: S) -> 
 
 
 def test_type_names_are_the_plcopen_names() -> None:
-    names = [cls.TYPE_NAME for cls in (Equivalent, Antivalent, EmergencyStop, Espe, OutControl, SafetyRequest)]
-    assert names == ["SF_Equivalent", "SF_Antivalent", "SF_EmergencyStop", "SF_ESPE", "SF_OutControl",
-                     "SF_SafetyRequest"]
+    names = [
+        cls.TYPE_NAME for cls in (Equivalent, Antivalent, EmergencyStop, Espe, OutControl, SafetyRequest)
+    ]
+    assert names == [
+        "SF_Equivalent",
+        "SF_Antivalent",
+        "SF_EmergencyStop",
+        "SF_ESPE",
+        "SF_OutControl",
+        "SF_SafetyRequest",
+    ]
 
 
-O = OutControlDiag
+C = OutControlDiag
 # (from, S_SafeControl, ProcessControl, ProcessControl last scan, S_StartReset, S_AutoReset,
 #  Reset last scan, Reset now, StaticControl, to)
 OUT_CONTROL_ROWS = [
-    (O.IDLE, True, True, True, True, True, False, False, True, O.INIT),
-    (O.INIT, True, True, True, True, True, False, False, True, O.PROCESS_INACTIVE),
-    (O.INIT, False, True, True, True, True, False, False, True, O.SAFETY_TRIGGERED),
-    (O.INIT, True, False, False, False, True, False, False, True, O.INIT),
-    (O.INIT, True, False, False, False, True, False, True, True, O.PROCESS_INACTIVE),
-    (O.INIT, False, False, False, False, True, False, True, True, O.INIT),
-    (O.INIT, True, False, False, False, True, True, True, True, O.STATIC_RESET_INIT),
-    (O.INIT, True, True, False, False, True, False, True, True, O.RESET_WITH_PROCESS_INIT),
-    (O.STATIC_RESET_INIT, True, False, False, False, True, True, True, True, O.STATIC_RESET_INIT),
-    (O.STATIC_RESET_INIT, True, False, False, False, True, True, False, True, O.INIT),
-    (O.RESET_WITH_PROCESS_INIT, True, True, True, False, True, False, False, True, O.RESET_WITH_PROCESS_INIT),
-    (O.RESET_WITH_PROCESS_INIT, True, False, True, False, True, True, False, True, O.INIT),
-    (O.PROCESS_INACTIVE, True, True, True, False, True, False, False, True, O.ENABLED),
-    (O.PROCESS_INACTIVE, True, False, False, False, True, False, False, True, O.PROCESS_INACTIVE),
-    (O.PROCESS_INACTIVE, False, True, True, False, True, False, False, True, O.SAFETY_TRIGGERED),
-    (O.PROCESS_INACTIVE, True, True, False, False, True, False, False, False, O.ENABLED),  # an edge
-    (O.PROCESS_INACTIVE, True, True, True, False, True, False, False, False, O.STATIC_PROCESS_CONTROL),
-    (O.STATIC_PROCESS_CONTROL, True, True, True, False, True, False, False, False, O.STATIC_PROCESS_CONTROL),
-    (O.STATIC_PROCESS_CONTROL, True, False, True, False, True, False, False, False, O.PROCESS_INACTIVE),
-    (O.ENABLED, True, True, True, False, True, False, False, True, O.ENABLED),
-    (O.ENABLED, False, True, True, False, True, False, False, True, O.SAFETY_TRIGGERED),
-    (O.ENABLED, True, False, True, False, True, False, False, True, O.PROCESS_INACTIVE),
-    (O.SAFETY_TRIGGERED, False, True, True, False, True, False, False, True, O.SAFETY_TRIGGERED),
-    (O.SAFETY_TRIGGERED, True, True, True, False, True, False, False, True, O.PROCESS_INACTIVE),
-    (O.SAFETY_TRIGGERED, True, True, True, False, False, False, False, True, O.RESTART_INHIBIT),
-    (O.RESTART_INHIBIT, True, True, True, False, False, False, False, True, O.RESTART_INHIBIT),
-    (O.RESTART_INHIBIT, True, True, True, False, False, False, True, True, O.PROCESS_INACTIVE),
-    (O.RESTART_INHIBIT, False, True, True, False, False, False, True, True, O.SAFETY_TRIGGERED),
-    (O.RESTART_INHIBIT, True, True, True, False, False, True, True, True, O.STATIC_RESET_LOCK),
-    (O.RESTART_INHIBIT, True, True, False, False, False, False, True, True, O.RESET_WITH_PROCESS_LOCK),
-    (O.STATIC_RESET_LOCK, True, True, True, False, False, True, False, True, O.RESTART_INHIBIT),
-    (O.RESET_WITH_PROCESS_LOCK, True, True, True, False, False, False, False, True, O.RESET_WITH_PROCESS_LOCK),
-    (O.RESET_WITH_PROCESS_LOCK, True, False, True, False, False, True, False, True, O.RESTART_INHIBIT),
+    (C.IDLE, True, True, True, True, True, False, False, True, C.INIT),
+    (C.INIT, True, True, True, True, True, False, False, True, C.PROCESS_INACTIVE),
+    (C.INIT, False, True, True, True, True, False, False, True, C.SAFETY_TRIGGERED),
+    (C.INIT, True, False, False, False, True, False, False, True, C.INIT),
+    (C.INIT, True, False, False, False, True, False, True, True, C.PROCESS_INACTIVE),
+    (C.INIT, False, False, False, False, True, False, True, True, C.INIT),
+    (C.INIT, True, False, False, False, True, True, True, True, C.STATIC_RESET_INIT),
+    (C.INIT, True, True, False, False, True, False, True, True, C.RESET_WITH_PROCESS_INIT),
+    (C.STATIC_RESET_INIT, True, False, False, False, True, True, True, True, C.STATIC_RESET_INIT),
+    (C.STATIC_RESET_INIT, True, False, False, False, True, True, False, True, C.INIT),
+    (C.RESET_WITH_PROCESS_INIT, True, True, True, False, True, False, False, True, C.RESET_WITH_PROCESS_INIT),
+    (C.RESET_WITH_PROCESS_INIT, True, False, True, False, True, True, False, True, C.INIT),
+    (C.PROCESS_INACTIVE, True, True, True, False, True, False, False, True, C.ENABLED),
+    (C.PROCESS_INACTIVE, True, False, False, False, True, False, False, True, C.PROCESS_INACTIVE),
+    (C.PROCESS_INACTIVE, False, True, True, False, True, False, False, True, C.SAFETY_TRIGGERED),
+    (C.PROCESS_INACTIVE, True, True, False, False, True, False, False, False, C.ENABLED),  # an edge
+    (C.PROCESS_INACTIVE, True, True, True, False, True, False, False, False, C.STATIC_PROCESS_CONTROL),
+    (C.STATIC_PROCESS_CONTROL, True, True, True, False, True, False, False, False, C.STATIC_PROCESS_CONTROL),
+    (C.STATIC_PROCESS_CONTROL, True, False, True, False, True, False, False, False, C.PROCESS_INACTIVE),
+    (C.ENABLED, True, True, True, False, True, False, False, True, C.ENABLED),
+    (C.ENABLED, False, True, True, False, True, False, False, True, C.SAFETY_TRIGGERED),
+    (C.ENABLED, True, False, True, False, True, False, False, True, C.PROCESS_INACTIVE),
+    (C.SAFETY_TRIGGERED, False, True, True, False, True, False, False, True, C.SAFETY_TRIGGERED),
+    (C.SAFETY_TRIGGERED, True, True, True, False, True, False, False, True, C.PROCESS_INACTIVE),
+    (C.SAFETY_TRIGGERED, True, True, True, False, False, False, False, True, C.RESTART_INHIBIT),
+    (C.RESTART_INHIBIT, True, True, True, False, False, False, False, True, C.RESTART_INHIBIT),
+    (C.RESTART_INHIBIT, True, True, True, False, False, False, True, True, C.PROCESS_INACTIVE),
+    (C.RESTART_INHIBIT, False, True, True, False, False, False, True, True, C.SAFETY_TRIGGERED),
+    (C.RESTART_INHIBIT, True, True, True, False, False, True, True, True, C.STATIC_RESET_LOCK),
+    (C.RESTART_INHIBIT, True, True, False, False, False, False, True, True, C.RESET_WITH_PROCESS_LOCK),
+    (C.STATIC_RESET_LOCK, True, True, True, False, False, True, False, True, C.RESTART_INHIBIT),
+    (
+        C.RESET_WITH_PROCESS_LOCK,
+        True,
+        True,
+        True,
+        False,
+        False,
+        False,
+        False,
+        True,
+        C.RESET_WITH_PROCESS_LOCK,
+    ),
+    (C.RESET_WITH_PROCESS_LOCK, True, False, True, False, False, True, False, True, C.RESTART_INHIBIT),
 ]
 
 
 @pytest.mark.parametrize(
-    ("start", "safe", "process", "process_before", "start_reset", "auto_reset", "reset_before", "reset", "static",
-     "end"),
+    (
+        "start",
+        "safe",
+        "process",
+        "process_before",
+        "start_reset",
+        "auto_reset",
+        "reset_before",
+        "reset",
+        "static",
+        "end",
+    ),
     OUT_CONTROL_ROWS,
 )
 def test_sf_out_control_state_table(
-    start: O, safe: bool, process: bool, process_before: bool, start_reset: bool, auto_reset: bool,
-    reset_before: bool, reset: bool, static: bool, end: O,
+    start: C,
+    safe: bool,
+    process: bool,
+    process_before: bool,
+    start_reset: bool,
+    auto_reset: bool,
+    reset_before: bool,
+    reset: bool,
+    static: bool,
+    end: C,
 ) -> None:
     block = OutControl(static_control=static)
     block.state, block._last_reset, block._last_process = start, reset_before, process_before
     out = block(True, safe, process, start_reset, auto_reset, reset)
-    assert O(block.state) is end
-    assert out is (end is O.ENABLED)
+    assert C(block.state) is end
+    assert out is (end is C.ENABLED)
 
 
 R = SafetyRequestDiag
@@ -263,8 +318,14 @@ SAFETY_REQUEST_ROWS = [
     SAFETY_REQUEST_ROWS,
 )
 def test_sf_safety_request_state_table(
-    start: R, op_mode: bool, acknowledge: bool, start_reset: bool, reset_before: bool, reset: bool,
-    waited: float, end: R,
+    start: R,
+    op_mode: bool,
+    acknowledge: bool,
+    start_reset: bool,
+    reset_before: bool,
+    reset: bool,
+    waited: float,
+    end: R,
 ) -> None:
     block = SafetyRequest(MONITORING)
     block.state, block._last_reset, block.waited_s = start, reset_before, waited
@@ -280,7 +341,9 @@ scans = st.lists(st.tuples(st.booleans(), st.booleans(), st.booleans(), st.boole
 
 
 @given(scans)
-def test_equivalent_output_true_only_with_both_channels_active(steps: list[tuple[bool, bool, bool, bool]]) -> None:
+def test_equivalent_output_true_only_with_both_channels_active(
+    steps: list[tuple[bool, bool, bool, bool]],
+) -> None:
     block = Equivalent(0.006)
     for activate, a, b, _ in steps:
         out = block(activate, a, b, DT)
@@ -310,7 +373,11 @@ def test_estop_output_needs_the_input_and_a_reset_edge_after_every_demand(
             assert before not in (S.DEMAND, S.START_INHIBIT) or (before == S.DEMAND and auto_reset)
 
 
-@given(st.lists(st.tuples(st.booleans(), st.booleans(), st.booleans()), max_size=80), st.booleans(), st.booleans())
+@given(
+    st.lists(st.tuples(st.booleans(), st.booleans(), st.booleans()), max_size=80),
+    st.booleans(),
+    st.booleans(),
+)
 def test_estop_with_reset_held_true_never_leaves_a_wait_for_reset(
     steps: list[tuple[bool, bool, bool]], start_reset: bool, static: bool
 ) -> None:
@@ -320,19 +387,25 @@ def test_estop_with_reset_held_true_never_leaves_a_wait_for_reset(
         assert not block(True, safe_in, start_reset, False, True)  # Reset held TRUE throughout
 
 
-@given(st.lists(st.tuples(st.booleans(), st.booleans(), st.booleans(), st.booleans()), max_size=80),
-       st.booleans(), st.booleans(), st.booleans())
+@given(
+    st.lists(st.tuples(st.booleans(), st.booleans(), st.booleans(), st.booleans()), max_size=80),
+    st.booleans(),
+    st.booleans(),
+    st.booleans(),
+)
 def test_out_control_output_is_process_control_and_safe_control(
     steps: list[tuple[bool, bool, bool, bool]], start_reset: bool, auto_reset: bool, static: bool
 ) -> None:
     block = OutControl(static)
     for activate, safe, process, reset in steps:
         if block(activate, safe, process, start_reset, auto_reset, reset):
-            assert activate and safe and process and block.state == O.ENABLED
+            assert activate and safe and process and block.state == C.ENABLED
 
 
 @given(st.lists(st.tuples(st.booleans(), st.booleans(), st.booleans(), st.booleans()), max_size=80))
-def test_safety_request_confirms_only_an_acknowledged_request(steps: list[tuple[bool, bool, bool, bool]]) -> None:
+def test_safety_request_confirms_only_an_acknowledged_request(
+    steps: list[tuple[bool, bool, bool, bool]],
+) -> None:
     block = SafetyRequest(0.008)
     for activate, op_mode, acknowledge, reset in steps:
         if block(activate, op_mode, acknowledge, True, reset, DT):

@@ -163,7 +163,11 @@ def test_autonomous_mode_stops_on_any_detection() -> None:
     bench = running(Bench(cell("cell.mode=autonomous")))
     bench["scanner_right"].warning_free = False
     out = bench.step()
-    assert out.safe_fraction == 0.0 and out.stop_category == 2 and out.mode_cause == "scanner_right.warning_field"
+    assert (
+        out.safe_fraction == 0.0
+        and out.stop_category == 2
+        and out.mode_cause == "scanner_right.warning_field"
+    )
     bench["scanner_right"].warning_free = True
     assert bench.step().safe_fraction == 1.0  # a warning-field stop restarts by itself
 
@@ -282,9 +286,14 @@ def test_every_plcopen_instance_reports_its_diag_code() -> None:
     out = running(Bench()).step()
     names = [name for name, _ in out.diag]
     assert names == [
-        "scanner_left.ossd1.equivalent", "scanner_left.ossd1.espe",
-        "scanner_right.ossd1.equivalent", "scanner_right.ossd1.espe",
-        "estop.equivalent", "estop", "robot_stop", "robot_enable",
+        "scanner_left.ossd1.equivalent",
+        "scanner_left.ossd1.espe",
+        "scanner_right.ossd1.equivalent",
+        "scanner_right.ossd1.espe",
+        "estop.equivalent",
+        "estop",
+        "robot_stop",
+        "robot_enable",
     ]
     assert dict(out.diag)["robot_enable"] == 0x8000 and dict(out.diag)["robot_stop"] == 0x0000
     assert out.first_failing_diag == 0 and out.field_sets == (0, 0)
@@ -299,7 +308,10 @@ def test_fault_bits_and_causes_match_the_active_faults() -> None:
     out = bench.step(60)
     assert out.active_faults == ("discrepancy", "watchdog")
     assert out.fault_bits == FAULT_BITS["discrepancy"] | FAULT_BITS["watchdog"]
-    assert dict(out.fault_causes) == {"discrepancy": "scanner_left.ossd1.equivalent", "watchdog": "watchdog_tripped"}
+    assert dict(out.fault_causes) == {
+        "discrepancy": "scanner_left.ossd1.equivalent",
+        "watchdog": "watchdog_tripped",
+    }
     assert out.first_failing_diag == 0xC030
 
 
@@ -377,8 +389,9 @@ def test_nan_heartbeat_age_of_a_connected_robot_is_a_lost_link() -> None:
 
 def test_nan_robot_points_count_as_an_unknown_position() -> None:
     bench = running(Bench())
-    bench.robot = RobotInputs(connected=True, heartbeat=1, target_quadrant=0,
-                              geometry=geometry_at((math.nan, 0.0, 1.0)))
+    bench.robot = RobotInputs(
+        connected=True, heartbeat=1, target_quadrant=0, geometry=geometry_at((math.nan, 0.0, 1.0))
+    )
     bench["scanner_right"].warning_free = False
     assert bench.step().safe_fraction == 0.5
 
@@ -401,7 +414,9 @@ def test_program_instances_are_the_diagram_blocks() -> None:
     assert sorted(program.instances) == sorted(b.instance for b in stateful)
     for block in stateful:
         instance = program.instances[block.instance]
-        expected = getattr(type(instance), "TYPE_NAME", type(instance).__name__.upper().replace("TRIG", "_TRIG"))
+        expected = getattr(
+            type(instance), "TYPE_NAME", type(instance).__name__.upper().replace("TRIG", "_TRIG")
+        )
         assert expected == block.type_name, block.instance
 
 

@@ -161,7 +161,9 @@ def test_estop_is_a_category_1_stop_at_once_latched_until_released_and_reset() -
     assert bench.step().safety_mode is SafetyMode.ROBOT_EMERGENCY_STOP
     bench.estop_a = bench.estop_b = True
     out = bench.step(50)
-    assert out.safety_mode is SafetyMode.ROBOT_EMERGENCY_STOP and out.safe_fraction == 0.0  # released: latched
+    assert (
+        out.safety_mode is SafetyMode.ROBOT_EMERGENCY_STOP and out.safe_fraction == 0.0
+    )  # released: latched
     bench.press_reset()
     assert bench.step(3).safe_fraction == 1.0
 
@@ -171,7 +173,7 @@ def test_one_estop_channel_is_an_estop_at_once() -> None:
     bench.estop_b = False
     out = bench.step()
     assert out.safety_mode is SafetyMode.ROBOT_EMERGENCY_STOP and out.safe_fraction == 0.0
-    count, out = scans_until(bench, "discrepancy")
+    _, out = scans_until(bench, "discrepancy")
     assert dict(out.fault_causes)["discrepancy"] == "estop.equivalent"
 
 
@@ -192,7 +194,9 @@ def test_a_static_reset_never_resets_a_latched_fault() -> None:
 
 def test_robot_link_lost_after_the_timeout_latches() -> None:
     bench = running()
-    bench.robot = RobotInputs(connected=True, heartbeat=5, target_quadrant=0, geometry=geometry_at((0.6, 0.2, 1.0)))
+    bench.robot = RobotInputs(
+        connected=True, heartbeat=5, target_quadrant=0, geometry=geometry_at((0.6, 0.2, 1.0))
+    )
     assert bench.step(10).safe_fraction == 1.0
     bench.heartbeat_alive = False
     count, out = scans_until(bench, "robot_link_lost")
@@ -224,7 +228,9 @@ def test_a_scan_overrun_forces_the_safe_state_in_that_scan_and_latches() -> None
 
 def test_a_lyapunov_violation_of_the_robot_client_latches() -> None:
     bench = running()
-    bench.robot = RobotInputs(connected=True, status_bits=0b01, target_quadrant=0, geometry=geometry_at((0.6, 0.2, 1)))
+    bench.robot = RobotInputs(
+        connected=True, status_bits=0b01, target_quadrant=0, geometry=geometry_at((0.6, 0.2, 1))
+    )
     assert_latched_stop(bench.step(), "lyapunov_violation")
     bench.robot = replace(bench.robot, status_bits=0)
     bench.press_reset()
@@ -237,7 +243,9 @@ def test_a_robot_that_does_not_confirm_a_stop_in_time_raises_stop_monitoring() -
     bench.step(5)
     bench["scanner_left"].protective_free = False
     count, out = scans_until(bench, "stop_monitoring")
-    assert count * SCAN == pytest.approx(1.0 + 2 * SCAN, abs=1e-9)  # the request starts the scan after the stop
+    assert count * SCAN == pytest.approx(
+        1.0 + 2 * SCAN, abs=1e-9
+    )  # the request starts the scan after the stop
     assert out.safety_mode is SafetyMode.PROTECTIVE_STOP and dict(out.diag)["robot_stop"] == 0xC020
 
 
@@ -273,8 +281,11 @@ def test_camera_faults_cap_at_v_c_while_they_last_and_never_latch(kind: str) -> 
     else:
         bench.skeleton = skeleton_at(20, bench.t_s - 0.5, person)  # captured half a second ago
     out = bench.step(100)
-    assert out.safe_fraction == 0.5 and out.active_faults == () and out.mode_cause in ("camera.stale",
-                                                                                       "camera.invalid")
+    assert (
+        out.safe_fraction == 0.5
+        and out.active_faults == ()
+        and out.mode_cause in ("camera.stale", "camera.invalid")
+    )
     bench.skeleton = skeleton_at(30, bench.t_s, person)
     assert bench.step().safe_fraction == 1.0
 

@@ -107,6 +107,7 @@ class CellMachine(RuleBasedStateMachine):
     """Rules and checks shared by both machines: people, robot, camera, operator commands."""
 
     ROBOT_FAULTS = True
+
     def __init__(self) -> None:
         super().__init__()
         self.bench = Bench()
@@ -146,8 +147,10 @@ class CellMachine(RuleBasedStateMachine):
             assert out.safe_fraction == 0.0 and not out.robot_enable
         if image.watchdog_tripped:
             assert "watchdog" in out.active_faults
-        if any(not -bench.period_s <= image.t_s - f.capture_t_s <= bench.cfg.safety.max_frame_age_s
-               for f in image.scanners):
+        if any(
+            not -bench.period_s <= image.t_s - f.capture_t_s <= bench.cfg.safety.max_frame_age_s
+            for f in image.scanners
+        ):
             assert "scanner_stale" in out.active_faults
         if not (image.estop.channel_a and image.estop.channel_b):
             assert out.safe_fraction == 0.0
@@ -194,21 +197,30 @@ class CellMachine(RuleBasedStateMachine):
         age = self.bench.robot.heartbeat_age_s if self.bench.robot.connected else 0.0
         if not self.ROBOT_FAULTS:
             status, alive = status & 0b10, True
-        self.bench.robot = RobotInputs(connected=connected, heartbeat=1, heartbeat_age_s=age,
-                                       target_quadrant=quadrant, status_bits=status, geometry=geometry)
+        self.bench.robot = RobotInputs(
+            connected=connected,
+            heartbeat=1,
+            heartbeat_age_s=age,
+            target_quadrant=quadrant,
+            status_bits=status,
+            geometry=geometry,
+        )
         self.bench.heartbeat_alive = alive
         self.scan()
 
     def deliver_frame(self, capture_t_s: float) -> None:
         self.frame_number += 1
-        frame = skeleton_at(self.frame_number, capture_t_s, self.scene,
-                            valid_count=4 if self.camera_defect == "few" else None)
+        frame = skeleton_at(
+            self.frame_number, capture_t_s, self.scene, valid_count=4 if self.camera_defect == "few" else None
+        )
         if self.camera_defect == "nan":
             frame.joints_m[2, 2] = np.nan
         self.bench.skeleton = frame
 
     @rule(
-        kind=st.sampled_from(["person", "person", "person", "nobody", "dropout", "frozen", "nan", "few", "late"]),
+        kind=st.sampled_from(
+            ["person", "person", "person", "nobody", "dropout", "frozen", "nan", "few", "late"]
+        ),
         distance=st.floats(min_value=0.0, max_value=2.5),
         y=st.floats(min_value=-0.5, max_value=0.5),
     )
@@ -249,7 +261,9 @@ class CellMachine(RuleBasedStateMachine):
         for _ in range(scans):
             if which == "camera":
                 assert fresh.skeleton is not None
-                fresh.skeleton = replace(fresh.skeleton, frame=fresh.skeleton.frame + 1, capture_t_s=fresh.t_s)
+                fresh.skeleton = replace(
+                    fresh.skeleton, frame=fresh.skeleton.frame + 1, capture_t_s=fresh.t_s
+                )
             slow, fast = stale.step(), fresh.step()
             assert slow.safe_fraction <= fast.safe_fraction + 1e-12, (which, slow, fast)
 
@@ -282,8 +296,18 @@ class DeviceFaultMachine(CellMachine):
     """Everything, including broken devices and their repair: (a), (b), (c), (d), (e)."""
 
     @rule(
-        kind=st.sampled_from(["channel_low", "channel_high", "pulses_stop", "frame_frozen", "field_set",
-                              "estop_one", "estop_both", "watchdog"]),
+        kind=st.sampled_from(
+            [
+                "channel_low",
+                "channel_high",
+                "pulses_stop",
+                "frame_frozen",
+                "field_set",
+                "estop_one",
+                "estop_both",
+                "watchdog",
+            ]
+        ),
         scanner=st.sampled_from(SCANNERS),
         channel=st.sampled_from("ab"),
     )
@@ -293,9 +317,13 @@ class DeviceFaultMachine(CellMachine):
             setattr(state, f"channel_{channel}", False)
         elif kind == "channel_high":
             setattr(state, f"channel_{channel}", True)
-            setattr(state, f"pulses_{channel}_frozen", getattr(bench.frame(scanner).ossd[0], f"pulses_{channel}"))
+            setattr(
+                state, f"pulses_{channel}_frozen", getattr(bench.frame(scanner).ossd[0], f"pulses_{channel}")
+            )
         elif kind == "pulses_stop":
-            setattr(state, f"pulses_{channel}_frozen", getattr(bench.frame(scanner).ossd[0], f"pulses_{channel}"))
+            setattr(
+                state, f"pulses_{channel}_frozen", getattr(bench.frame(scanner).ossd[0], f"pulses_{channel}")
+            )
         elif kind == "frame_frozen":
             bench.freeze(scanner)
         elif kind == "field_set":
@@ -332,15 +360,15 @@ class DeviceFaultMachine(CellMachine):
         self.scan(4)
 
 
-
 class HealthyDeviceMachine(CellMachine):
     """Healthy devices and robot: the machine spends its time running, where (a), (d) and (e) bite."""
 
     ROBOT_FAULTS = False
 
 
-SETTINGS = settings(max_examples=100, stateful_step_count=40, deadline=None,
-                    suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(
+    max_examples=100, stateful_step_count=40, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
 DeviceFaultMachine.TestCase.settings = SETTINGS
 HealthyDeviceMachine.TestCase.settings = SETTINGS
 test_any_input_sequence_with_device_faults_is_safe = DeviceFaultMachine.TestCase

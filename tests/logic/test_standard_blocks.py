@@ -26,13 +26,26 @@ def test_r_trig_sees_a_signal_true_at_the_first_call_as_an_edge() -> None:
 
 def test_f_trig_is_true_for_the_one_scan_of_the_falling_edge() -> None:
     trig = FTrig()
-    assert [trig(v) for v in (True, True, False, False, True, False)] == [False, False, True, False, False, True]
+    assert [trig(v) for v in (True, True, False, False, True, False)] == [
+        False,
+        False,
+        True,
+        False,
+        False,
+        True,
+    ]
 
 
 @pytest.mark.parametrize(
     ("q1", "s1", "r", "expected"),
-    [(False, False, False, False), (False, True, False, True), (True, False, False, True),
-     (True, False, True, False), (False, True, True, True), (True, True, True, True)],
+    [
+        (False, False, False, False),
+        (False, True, False, True),
+        (True, False, False, True),
+        (True, False, True, False),
+        (False, True, True, True),
+        (True, True, True, True),
+    ],
 )
 def test_sr_is_set_dominant(q1: bool, s1: bool, r: bool, expected: bool) -> None:
     assert SR(q1)(s1, r) is expected
@@ -40,8 +53,14 @@ def test_sr_is_set_dominant(q1: bool, s1: bool, r: bool, expected: bool) -> None
 
 @pytest.mark.parametrize(
     ("q1", "s", "r1", "expected"),
-    [(False, False, False, False), (False, True, False, True), (True, False, False, True),
-     (True, False, True, False), (False, True, True, False), (True, True, True, False)],
+    [
+        (False, False, False, False),
+        (False, True, False, True),
+        (True, False, False, True),
+        (True, False, True, False),
+        (False, True, True, False),
+        (True, True, True, False),
+    ],
 )
 def test_rs_is_reset_dominant(q1: bool, s: bool, r1: bool, expected: bool) -> None:
     assert RS(q1)(s, r1) is expected
@@ -57,7 +76,14 @@ def test_ton_switches_exactly_pt_after_in_was_first_seen() -> None:
 def test_ton_restarts_from_zero_when_in_drops() -> None:
     timer = TON(pt_s=0.006)
     assert run(timer, [True, True, True, False, True, True, True, True]) == [
-        False, False, False, False, False, False, False, True
+        False,
+        False,
+        False,
+        False,
+        False,
+        False,
+        False,
+        True,
     ]
 
 
@@ -74,13 +100,27 @@ def test_ton_reaches_pt_despite_float_sums() -> None:
 def test_tof_holds_q_for_pt_after_in_falls() -> None:
     timer = TOF(pt_s=0.006)
     assert run(timer, [False, True, False, False, False, False, False]) == [
-        False, True, True, True, True, False, False
+        False,
+        True,
+        True,
+        True,
+        True,
+        False,
+        False,
     ]
 
 
 def test_tof_retriggers_while_in_comes_back() -> None:
     timer = TOF(pt_s=0.004)
-    assert run(timer, [True, False, False, True, False, False, False]) == [True, True, True, True, True, True, False]
+    assert run(timer, [True, False, False, True, False, False, False]) == [
+        True,
+        True,
+        True,
+        True,
+        True,
+        True,
+        False,
+    ]
 
 
 def test_tp_gives_one_pulse_of_pt_that_a_new_edge_does_not_extend() -> None:

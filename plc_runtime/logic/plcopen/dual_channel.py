@@ -81,7 +81,7 @@ class Equivalent(SafetyBlock):
                 self.state = _WAIT_A
                 self.waited_s = 0.0
             return self.state == ENABLED
-        if state == _WAIT_B or state == _WAIT_A or state == _FROM_ACTIVE:
+        if state in (_WAIT_B, _WAIT_A, _FROM_ACTIVE):
             self.waited_s += dt_s
             elapsed = self.waited_s >= self.discrepancy_s - TIME_EPSILON_S
             if state == _FROM_ACTIVE:

@@ -55,7 +55,9 @@ class EmergencyStop(SafetyBlock):
         super().__init__()
         self._last_reset = False
 
-    def __call__(self, activate: bool, safe_in: bool, start_reset: bool, auto_reset: bool, reset: bool) -> bool:
+    def __call__(
+        self, activate: bool, safe_in: bool, start_reset: bool, auto_reset: bool, reset: bool
+    ) -> bool:
         edge = reset and not self._last_reset
         self._last_reset = reset
         state = self.state

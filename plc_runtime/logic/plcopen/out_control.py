@@ -59,7 +59,7 @@ class OutControl(SafetyBlock):
     """SF_OutControl: S_OutControl TRUE = the actuator (the robot's motion) is enabled."""
 
     TYPE_NAME = "SF_OutControl"
-    __slots__ = ("static_control", "_last_reset", "_last_process")
+    __slots__ = ("_last_process", "_last_reset", "static_control")
 
     def __init__(self, static_control: bool):
         super().__init__()

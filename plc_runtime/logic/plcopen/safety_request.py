@@ -60,7 +60,7 @@ class SafetyRequest(SafetyBlock):
     """SF_SafetyRequest: ``output`` is S_SafetyActive (safe state confirmed)."""
 
     TYPE_NAME = "SF_SafetyRequest"
-    __slots__ = ("monitoring_s", "waited_s", "_last_reset")
+    __slots__ = ("_last_reset", "monitoring_s", "waited_s")
 
     def __init__(self, monitoring_s: float):
         super().__init__()
@@ -112,7 +112,7 @@ class SafetyRequest(SafetyBlock):
                 self._enter_requested(op_mode)
             elif reset:
                 self.state = _STATIC_INIT
-        elif state == _ACK_LOST or state == _TIMEOUT:
+        elif state in (_ACK_LOST, _TIMEOUT):
             if edge:
                 self.state = _ERROR_RESET
             elif reset:
