@@ -9,7 +9,8 @@
 #   T = 0.062 scanner + 2 x 0.002 scan + 0.008 RTDE + 0.05 robot reaction + 0.35 robot stop = 0.474 s
 #   S = 1600 mm/s x T + C (1200 - 0.4 x 400 = 1040 mm) + Z (100 mm) = 1898 mm beyond the hazard
 #   zone's boundary, which lies 0.85 m reach + 0.15 m tool = 1.0 m from the base: 2.90 m.
-#   The protective fields reach 3.0 m.
+#   The protective fields reach 3.0 m: `plc-runtime check` PASS by 102 mm (the seed's own MSD
+#   rule, with the robot's 10 mm position uncertainty added: 92 mm). docs/safety.md has the details.
 cell:
   name: seed_cell
   mode: proposed

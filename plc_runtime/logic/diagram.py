@@ -42,7 +42,8 @@ def _time(seconds: float) -> str:
     return f"T#{seconds * 1e3:g}ms"
 
 
-def _constant(value: float | bool) -> str:
+def constant_text(value: float | bool) -> str:
+    """A constant input as an IEC literal: TRUE / FALSE, or a TIME such as T#100ms."""
     if isinstance(value, bool):
         return "TRUE" if value else "FALSE"
     return _time(value)
@@ -301,7 +302,7 @@ def diagram_lines(cfg: CellConfig) -> list[str]:
         for port, source in block.inputs:
             lines.append(f"       {port} := {source}")
         for port, value in block.parameters:
-            lines.append(f"       {port} := {_constant(value)}")
+            lines.append(f"       {port} := {constant_text(value)}")
         for port, target in block.outputs:
             lines.append(f"       {port} => {target}")
     return lines
