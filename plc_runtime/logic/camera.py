@@ -23,6 +23,7 @@ from plc_runtime.image import FloatArray, RobotGeometry, SkeletonFrame
 from plc_runtime.logic.distances import largest_safe_speed_mps, protective_separation
 
 JOINTS = 32
+PLAUSIBLE_M = 1000.0  # a joint or robot point farther than this from the cell origin is a bad value
 
 
 class CameraView(Enum):
@@ -50,7 +51,7 @@ def robot_points_of(geometry: RobotGeometry | None) -> FloatArray | None:
     points = geometry.points_m
     if not isinstance(points, np.ndarray) or points.shape != (3, 3):
         return None
-    if not math.isfinite(float(np.add.reduce(points, None))):  # a NaN or an infinity anywhere
+    if not float(np.abs(points).max()) < PLAUSIBLE_M:  # also False for NaN
         return None
     return points
 
@@ -139,7 +140,8 @@ class CameraStage:
         if joints.shape != (JOINTS, 3) or valid.shape != (JOINTS,):
             return None
         mask = valid.astype(bool)
-        if not np.isfinite(joints[mask]).all():
+        used = joints[mask]
+        if used.size and not float(np.abs(used).max()) < PLAUSIBLE_M:  # NaN, infinite or absurd
             return None
         return joints, mask
 
