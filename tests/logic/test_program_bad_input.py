@@ -47,13 +47,19 @@ joint_arrays = st.one_of(
 )
 skeletons = st.one_of(
     st.none(),
-    st.builds(SkeletonFrame, frame=any_int, capture_t_s=any_float, joints_m=joint_arrays,
-              valid=arrays(np.bool_, st.sampled_from([(32,), (5,)]))),
+    st.builds(
+        SkeletonFrame,
+        frame=any_int,
+        capture_t_s=any_float,
+        joints_m=joint_arrays,
+        valid=arrays(np.bool_, st.sampled_from([(32,), (5,)])),
+    ),
 )
 geometries = st.one_of(
     st.none(),
     st.builds(
-        RobotGeometry, points_m=arrays(np.float64, st.sampled_from([(3, 3), (2, 3)]), elements=odd_coordinates)
+        RobotGeometry,
+        points_m=arrays(np.float64, st.sampled_from([(3, 3), (2, 3)]), elements=odd_coordinates),
     ),
 )
 robots = st.builds(
@@ -84,7 +90,8 @@ images = st.builds(
 def test_any_image_gives_a_well_formed_output_and_a_bad_scanner_frame_stops(
     sequence: list[InputImage], mode: str
 ) -> None:
-    program = CellProgram(cell("camera.enabled=true", "camera.measured_human_speed=true", f"cell.mode={mode}"))
+    cfg = cell("camera.enabled=true", "camera.measured_human_speed=true", f"cell.mode={mode}")
+    program = CellProgram(cfg)
     for image in sequence:
         out = program.scan(image)
         assert 0.0 <= out.safe_fraction <= 1.0
@@ -98,12 +105,21 @@ def test_any_image_gives_a_well_formed_output_and_a_bad_scanner_frame_stops(
 
 
 def test_forced_safe_names_a_stalled_scan_and_a_watchdog_apart() -> None:
-    base = OutputImage(scan=1, t_s=0.0, safe_fraction=1.0, stop=False, stop_category=-1,
-                       safety_mode=SafetyMode.NORMAL, zones=(Zone.NORMAL, Zone.NORMAL), robot_quadrant=0)
+    base = OutputImage(
+        scan=1,
+        t_s=0.0,
+        safe_fraction=1.0,
+        stop=False,
+        stop_category=-1,
+        safety_mode=SafetyMode.NORMAL,
+        zones=(Zone.NORMAL, Zone.NORMAL),
+        robot_quadrant=0,
+    )
     stalled = forced_safe(base, 2, 0.1, "scan_stalled")
     assert stalled.active_faults == ("scan_stalled",) and stalled.fault_bits == FAULT_BITS["scan_stalled"]
     assert stalled.safe_fraction == 0.0 and stalled.stop and not stalled.robot_enable
     watchdog = forced_safe(base, 2, 0.1, "watchdog_time")
-    assert watchdog.active_faults == ("watchdog",) and dict(watchdog.fault_causes) == {"watchdog": "watchdog_time"}
+    assert watchdog.active_faults == ("watchdog",)
+    assert dict(watchdog.fault_causes) == {"watchdog": "watchdog_time"}
     again = forced_safe(watchdog, 3, 0.2, "watchdog_overruns")
     assert again.fault_causes == watchdog.fault_causes  # the first cause stays
