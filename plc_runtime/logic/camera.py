@@ -20,7 +20,7 @@ import numpy as np
 
 from plc_runtime.config import CellConfig
 from plc_runtime.image import FloatArray, RobotGeometry, SkeletonFrame
-from plc_runtime.logic.distances import largest_safe_speed_mps, protective_separation
+from plc_runtime.logic.distances import SeparationModel
 
 JOINTS = 32
 PLAUSIBLE_M = 1000.0  # a joint or robot point farther than this from the cell origin is a bad value
@@ -76,11 +76,14 @@ class CameraStage:
         self.stale_bound = self.collaborative if camera.stale_action == "cap" else 0.0
         # mode autonomous (DESIGN 5): nobody belongs in the cell, any detection stops the robot
         self.stop_on_detection = cfg.cell.mode == "autonomous"
-        self.model = camera.stopping_model
-        self.intrusion_m = camera.intrusion_m
-        self.uncertainty_m = camera.position_uncertainty_m + cfg.safety.robot_position_uncertainty_m
-        self.reaction_s = reaction_time_s(cfg)
-        self.stopping_s = cfg.robot.stopping_time_s
+        self.separation = SeparationModel(
+            t_r_s=reaction_time_s(cfg),
+            full_speed_mps=self.full_mps,
+            full_stopping_s=cfg.robot.stopping_time_s,
+            c_m=camera.intrusion_m,  # the camera's own intrusion distance, not the scanner's 1.04 m
+            z_m=camera.position_uncertainty_m + cfg.safety.robot_position_uncertainty_m,
+            model=camera.stopping_model,
+        )
         base = cfg.robot.base
         self.base_xy = np.array([base.x_m, base.y_m])
         self.envelope_m = cfg.robot.reach_m + cfg.robot.tool_length_m
@@ -98,16 +101,7 @@ class CameraStage:
 
     def separation_m(self, fraction: float, human_speed_mps: float) -> float:
         """S_p the camera loop requires at this fraction of full speed."""
-        return protective_separation(
-            fraction * self.full_mps,
-            human_speed_mps,
-            self.reaction_s,
-            self.full_mps,
-            self.stopping_s,
-            self.intrusion_m,
-            self.uncertainty_m,
-            self.model,
-        )
+        return self.separation.separation_m(fraction * self.full_mps, human_speed_mps)
 
     def joint_distances_m(self, joints: FloatArray, points: FloatArray | None) -> FloatArray:
         """Distance of each joint to the nearest robot point, or to the reach envelope when the
@@ -229,16 +223,7 @@ class CameraStage:
             bound, cause = self.collaborative * k_s, "camera.k_s"
             if self.cap < bound:
                 bound, cause = self.cap, "camera.cap"
-        safe_mps = largest_safe_speed_mps(
-            closest_m,
-            human_mps,
-            self.reaction_s,
-            self.full_mps,
-            self.stopping_s,
-            self.intrusion_m,
-            self.uncertainty_m,
-            self.model,
-        )
+        safe_mps = self.separation.largest_safe_speed_mps(closest_m, human_mps)
         separation_bound = min(1.0, safe_mps / self.full_mps)
         if separation_bound < bound:
             bound, cause = separation_bound, "camera.separation"

@@ -194,55 +194,49 @@ def separation_terms(
     return SeparationTerms(v_r_mps, v_h_mps, t_r_s, t_s_s, s_h_m, s_r_m, s_s_m, c_m, z_d_m, z_r_m)
 
 
-def protective_separation(
-    v_r_mps: float,
-    v_h_mps: float,
-    t_r_s: float,
-    full_speed_mps: float,
-    full_stopping_s: float,
-    c_m: float,
-    z_m: float,
-    model: StoppingModel,
-) -> float:
-    """S_p at robot speed v_r, with T_s from the stopping model and Z = Z_d + Z_r."""
-    t_s_s = stopping_time_at_s(v_r_mps, full_speed_mps, full_stopping_s, model)
-    s_h_m, s_r_m, s_s_m = _terms(v_r_mps, v_h_mps, t_r_s, t_s_s, model)
-    return s_h_m + s_r_m + s_s_m + c_m + z_m
+@dataclass(frozen=True, slots=True)
+class SeparationModel:
+    """What S_p needs besides the two speeds, fixed for one sensing loop: its reaction time T_r, the
+    robot's braking (full speed, stopping time from it, the stopping model), C and Z = Z_d + Z_r."""
 
+    t_r_s: float
+    full_speed_mps: float
+    full_stopping_s: float
+    c_m: float
+    z_m: float
+    model: StoppingModel
 
-def largest_safe_speed_mps(
-    distance_m: float,
-    v_h_mps: float,
-    t_r_s: float,
-    full_speed_mps: float,
-    full_stopping_s: float,
-    c_m: float,
-    z_m: float,
-    model: StoppingModel,
-) -> float:
-    """The largest robot speed v >= 0 with S_p(v) <= distance (0 if even a standing robot is too close).
+    def separation_m(self, v_r_mps: float, v_h_mps: float) -> float:
+        """S_p at robot speed v_r, with T_s from the stopping model."""
+        t_s_s = stopping_time_at_s(v_r_mps, self.full_speed_mps, self.full_stopping_s, self.model)
+        s_h_m, s_r_m, s_s_m = _terms(v_r_mps, v_h_mps, self.t_r_s, t_s_s, self.model)
+        return s_h_m + s_r_m + s_s_m + self.c_m + self.z_m
 
-    ``constant_speed``: S_p(v) = (v_h + v)(T_r + T_s) + C + Z is linear in v. ``braking``: with the
-    deceleration a = full speed / full stopping time, T_s(v) = v / a and S_p(v) = v^2 / (2a) +
-    v (T_r + v_h / a) + v_h T_r + C + Z, a quadratic whose positive root is the answer. Not capped
-    at full speed: the caller turns it into a fraction.
-    """
-    if not math.isfinite(distance_m):
-        return math.inf if distance_m > 0 else 0.0
-    if model == "constant_speed":
-        horizon_s = t_r_s + full_stopping_s
-        slack_m = distance_m - v_h_mps * horizon_s - c_m - z_m
+    def largest_safe_speed_mps(self, distance_m: float, v_h_mps: float) -> float:
+        """The largest robot speed v >= 0 with S_p(v) <= distance (0 if even a standing robot is too close).
+
+        ``constant_speed``: S_p(v) = (v_h + v)(T_r + T_s) + C + Z is linear in v. ``braking``: with the
+        deceleration a = full speed / full stopping time, T_s(v) = v / a and S_p(v) = v^2 / (2a) +
+        v (T_r + v_h / a) + v_h T_r + C + Z, a quadratic whose positive root is the answer. Not capped
+        at full speed: the caller turns it into a fraction.
+        """
+        if not math.isfinite(distance_m):
+            return math.inf if distance_m > 0 else 0.0
+        t_r_s, full_stopping_s = self.t_r_s, self.full_stopping_s
+        if self.model == "constant_speed":
+            horizon_s = t_r_s + full_stopping_s
+            slack_m = distance_m - v_h_mps * horizon_s - self.c_m - self.z_m
+            if slack_m < 0.0:
+                return 0.0
+            return slack_m / horizon_s if horizon_s > 0.0 else math.inf
+        slack_m = distance_m - v_h_mps * t_r_s - self.c_m - self.z_m
         if slack_m < 0.0:
             return 0.0
-        return slack_m / horizon_s if horizon_s > 0.0 else math.inf
-    slack_m = distance_m - v_h_mps * t_r_s - c_m - z_m
-    if slack_m < 0.0:
-        return 0.0
-    if full_stopping_s <= 0.0:  # stops at once: S_p(v) = v T_r + v_h T_r + C + Z
-        return slack_m / t_r_s if t_r_s > 0.0 else math.inf
-    inverse_deceleration = full_stopping_s / full_speed_mps  # 1 / a
-    quadratic = 0.5 * inverse_deceleration
-    linear = t_r_s + v_h_mps * inverse_deceleration
-    # the positive root of quadratic v^2 + linear v - slack, in the form that does not cancel
-    denominator = linear + math.sqrt(linear * linear + 4.0 * quadratic * slack_m)
-    return 2.0 * slack_m / denominator if denominator > 0.0 else math.inf
+        if full_stopping_s <= 0.0:  # stops at once: S_p(v) = v T_r + v_h T_r + C + Z
+            return slack_m / t_r_s if t_r_s > 0.0 else math.inf
+        inverse_deceleration = full_stopping_s / self.full_speed_mps  # 1 / a
+        quadratic = 0.5 * inverse_deceleration
+        linear = t_r_s + v_h_mps * inverse_deceleration
+        # the positive root of quadratic v^2 + linear v - slack, in the form that does not cancel
+        denominator = linear + math.sqrt(linear * linear + 4.0 * quadratic * slack_m)
+        return 2.0 * slack_m / denominator if denominator > 0.0 else math.inf

@@ -33,6 +33,15 @@ def cell(*overrides: str, name: str = "cell.yaml") -> CellConfig:
     return load_cell(CONFIGS / name, overrides)
 
 
+def connected_robot(
+    tcp: tuple[float, float, float] = (0.6, 0.2, 1.0), target: int = 0, **fields: object
+) -> RobotInputs:
+    """A robot client that has sent its heartbeat, its TCP at ``tcp``, moving to quadrant ``target``."""
+    return RobotInputs(
+        connected=True, heartbeat=1, target_quadrant=target, geometry=geometry_at(tcp), **fields
+    )  # type: ignore[arg-type]
+
+
 @dataclass
 class ScannerState:
     protective_free: bool = True

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from plc_runtime.logic.camera import CameraStage, CameraView, reaction_time_s
-from plc_runtime.logic.distances import largest_safe_speed_mps
 from tests.logic.bench import cell, geometry_at, skeleton_at
 
 ENABLED = ("camera.enabled=true",)
@@ -69,9 +68,8 @@ def test_the_separation_bound_takes_over_close_to_s_p_of_a_standing_robot() -> N
     cfg = cell(*ENABLED)
     camera = CameraStage(cfg)
     result = bound_at(camera, 0.40)
-    expected = largest_safe_speed_mps(
-        0.40, 1.6, reaction_time_s(cfg), 1.0, cfg.robot.stopping_time_s, 0.1, 0.06, "braking"
-    )
+    expected = camera.separation.largest_safe_speed_mps(0.40, 1.6)
+    assert camera.separation.t_r_s == pytest.approx(reaction_time_s(cfg)) and camera.separation.c_m == 0.1
     assert result.cause == "camera.separation"  # type: ignore[attr-defined]
     assert result.fraction_bound == pytest.approx(expected)  # type: ignore[attr-defined]
     assert 0.0 < expected < 0.05
@@ -173,8 +171,8 @@ def test_a_slower_measured_person_allows_more_speed_than_the_default() -> None:
 def test_separation_at_a_fraction_uses_the_camera_intrusion_distance() -> None:
     camera = stage()
     # standing robot: v_h T_r + C + Z_d + Z_r = 1.6 x 0.145 + 0.1 + 0.05 + 0.01
-    assert camera.separation_m(0.0, 1.6) == pytest.approx(1.6 * camera.reaction_s + 0.16)
-    assert camera.reaction_s == pytest.approx(1 / 30 + 0.05 + 0.004 + 0.008 + 0.05)
+    assert camera.separation_m(0.0, 1.6) == pytest.approx(1.6 * camera.separation.t_r_s + 0.16)
+    assert camera.separation.t_r_s == pytest.approx(1 / 30 + 0.05 + 0.004 + 0.008 + 0.05)
 
 
 def test_a_stale_frame_never_raises_the_bound_of_the_last_fresh_frame() -> None:

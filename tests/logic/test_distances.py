@@ -9,12 +9,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from plc_runtime.logic.distances import (
+    SeparationModel,
+    StoppingModel,
     horizontal_intrusion_mm,
     horizontal_minimum_distance,
     largest_passing_time_s,
-    largest_safe_speed_mps,
     orthogonal_minimum_distance,
-    protective_separation,
     separation_terms,
     stopping_performance_s,
     stopping_time_at_s,
@@ -97,7 +97,13 @@ def test_braking_model_scales_the_stopping_time_with_speed() -> None:
     assert stopping_time_at_s(2.0, 1.0, 0.35, "braking") == 0.35
 
 
-models = st.sampled_from(["braking", "constant_speed"])
+models: st.SearchStrategy[StoppingModel] = st.sampled_from(["braking", "constant_speed"])
+
+
+def model_of(t_r: float, t_stop: float, model: StoppingModel) -> SeparationModel:
+    return SeparationModel(
+        t_r_s=t_r, full_speed_mps=1.0, full_stopping_s=t_stop, c_m=0.1, z_m=0.06, model=model
+    )
 
 
 @given(
@@ -108,27 +114,33 @@ models = st.sampled_from(["braking", "constant_speed"])
     model=models,
 )
 def test_largest_safe_speed_is_where_s_p_meets_the_distance(
-    distance: float, v_h: float, t_r: float, t_stop: float, model: str
+    distance: float, v_h: float, t_r: float, t_stop: float, model: StoppingModel
 ) -> None:
-    full = 1.0
-    speed = largest_safe_speed_mps(distance, v_h, t_r, full, t_stop, 0.1, 0.06, model)  # type: ignore[arg-type]
+    separation = model_of(t_r, t_stop, model)
+    speed = separation.largest_safe_speed_mps(distance, v_h)
     assert speed >= 0.0
     if speed == 0.0:
-        assert protective_separation(0.0, v_h, t_r, full, t_stop, 0.1, 0.06, model) >= distance - 1e-9  # type: ignore[arg-type]
-    elif speed <= full:
-        s_p = protective_separation(speed, v_h, t_r, full, t_stop, 0.1, 0.06, model)  # type: ignore[arg-type]
-        assert s_p == pytest.approx(distance, abs=1e-7)
+        assert separation.separation_m(0.0, v_h) >= distance - 1e-9
+    elif speed <= 1.0:
+        assert separation.separation_m(speed, v_h) == pytest.approx(distance, abs=1e-7)
     else:
-        assert protective_separation(full, v_h, t_r, full, t_stop, 0.1, 0.06, model) <= distance + 1e-9  # type: ignore[arg-type]
+        assert separation.separation_m(1.0, v_h) <= distance + 1e-9
 
 
 @given(st.floats(min_value=0.0, max_value=4.0), st.floats(min_value=0.0, max_value=4.0), models)
-def test_largest_safe_speed_grows_with_the_distance(d1: float, d2: float, model: str) -> None:
+def test_largest_safe_speed_grows_with_the_distance(d1: float, d2: float, model: StoppingModel) -> None:
     low, high = sorted((d1, d2))
-    slow = largest_safe_speed_mps(low, 1.6, 0.145, 1.0, 0.35, 0.1, 0.06, model)  # type: ignore[arg-type]
-    fast = largest_safe_speed_mps(high, 1.6, 0.145, 1.0, 0.35, 0.1, 0.06, model)  # type: ignore[arg-type]
-    assert slow <= fast + 1e-12
+    separation = model_of(0.145, 0.35, model)
+    assert separation.largest_safe_speed_mps(low, 1.6) <= separation.largest_safe_speed_mps(high, 1.6) + 1e-12
 
 
 def test_an_infinite_distance_allows_any_speed() -> None:
-    assert largest_safe_speed_mps(math.inf, 1.6, 0.1, 1.0, 0.3, 0.1, 0.05, "braking") == math.inf
+    assert model_of(0.1, 0.3, "braking").largest_safe_speed_mps(math.inf, 1.6) == math.inf
+
+
+def test_separation_model_matches_the_terms() -> None:
+    separation = SeparationModel(0.1, 1.0, 0.3, 1.04, 0.12, "braking")
+    assert separation.separation_m(1.0, 1.6) == pytest.approx(2.05)
+    assert separation.separation_m(0.5, 1.6) == pytest.approx(
+        separation_terms(0.5, 1.6, 0.1, 0.15, 1.04, 0.12, 0.0, "braking").total_m
+    )

@@ -11,7 +11,7 @@ import pytest
 
 from plc_runtime.image import FAULT_BITS, OssdPair, RobotInputs, SafetyMode, Zone
 from plc_runtime.logic.program import CellProgram
-from tests.logic.bench import Bench, cell, geometry_at, skeleton_at
+from tests.logic.bench import Bench, cell, connected_robot, geometry_at, skeleton_at
 
 LEFT_TCP = (0.6, 0.2, 1.0)
 RIGHT_TCP = (0.6, -0.2, 1.0)
@@ -21,10 +21,6 @@ def running(bench: Bench) -> Bench:
     out = bench.step(3)
     assert out.safe_fraction == 1.0 and out.safety_mode is SafetyMode.NORMAL, out
     return bench
-
-
-def connected(tcp: tuple[float, float, float], target: int) -> RobotInputs:
-    return RobotInputs(connected=True, heartbeat=1, target_quadrant=target, geometry=geometry_at(tcp))
 
 
 # -- start-up --------------------------------------------------------------------------------
@@ -96,7 +92,7 @@ def test_a_person_in_the_other_quadrant_does_not_stop_the_robot() -> None:
 
 def test_the_robots_quadrant_comes_from_its_tcp_once_the_client_reports_it() -> None:
     bench = running(Bench())
-    bench.robot = connected(RIGHT_TCP, target=1)
+    bench.robot = connected_robot(RIGHT_TCP, target=1)
     bench["scanner_left"].protective_free = False
     out = bench.step(3)
     assert out.robot_quadrant == 1 and out.safe_fraction == 1.0
@@ -106,7 +102,7 @@ def test_the_robots_quadrant_comes_from_its_tcp_once_the_client_reports_it() -> 
 
 def test_quadrant_interlock_stops_a_motion_towards_an_occupied_danger_zone() -> None:
     bench = running(Bench())
-    bench.robot = connected(LEFT_TCP, target=0)
+    bench.robot = connected_robot(LEFT_TCP, target=0)
     bench["scanner_right"].protective_free = False
     assert bench.step(3).safe_fraction == 1.0
     bench.robot = replace(bench.robot, target_quadrant=1)
@@ -119,7 +115,7 @@ def test_quadrant_interlock_stops_a_motion_towards_an_occupied_danger_zone() -> 
 
 def test_the_target_quadrants_warning_zone_slows_the_robot() -> None:
     bench = running(Bench())
-    bench.robot = connected(LEFT_TCP, target=1)
+    bench.robot = connected_robot(LEFT_TCP, target=1)
     bench["scanner_right"].warning_free = False
     assert bench.step().safe_fraction == 0.5
 
@@ -127,7 +123,7 @@ def test_the_target_quadrants_warning_zone_slows_the_robot() -> None:
 @pytest.mark.parametrize("target", [-1, 2, 99])
 def test_an_unknown_target_quadrant_counts_as_both(target: int) -> None:
     bench = running(Bench())
-    bench.robot = connected(LEFT_TCP, target=target)
+    bench.robot = connected_robot(LEFT_TCP, target=target)
     bench["scanner_right"].warning_free = False
     assert bench.step().safe_fraction == 0.5
 
@@ -196,7 +192,7 @@ def test_manual_restart_ignores_a_reset_held_through_the_stop() -> None:
 
 def test_a_person_in_the_other_quadrant_with_manual_restart_locks_that_quadrant_only() -> None:
     bench = running(Bench(cell("safety.restart=manual")))
-    bench.robot = connected(LEFT_TCP, target=0)
+    bench.robot = connected_robot(LEFT_TCP, target=0)
     bench["scanner_right"].protective_free = False
     bench.step(5)
     bench["scanner_right"].protective_free = True
@@ -236,7 +232,7 @@ def test_the_reset_button_of_the_estop_frame_is_a_reset_too() -> None:
 
 def camera_bench(*overrides: str) -> Bench:
     bench = Bench(cell("camera.enabled=true", *overrides))
-    bench.robot = connected(LEFT_TCP, target=0)
+    bench.robot = connected_robot(LEFT_TCP, target=0)
     return bench
 
 
@@ -317,13 +313,13 @@ def test_fault_bits_and_causes_match_the_active_faults() -> None:
 
 def test_lyapunov_v_is_mirrored() -> None:
     bench = running(Bench())
-    bench.robot = replace(connected(LEFT_TCP, 0), lyapunov_v=3.25)
+    bench.robot = replace(connected_robot(LEFT_TCP, 0), lyapunov_v=3.25)
     assert bench.step().lyapunov_v == 3.25
 
 
 def test_stop_is_true_exactly_when_the_fraction_is_zero() -> None:
     bench = Bench(cell("camera.enabled=true", "safety.restart=manual"))
-    bench.robot = connected(LEFT_TCP, 0)
+    bench.robot = connected_robot(LEFT_TCP, 0)
     for step in range(400):
         if step == 50:
             bench.skeleton = skeleton_at(1, bench.t_s, [(LEFT_TCP[0] + 0.35, 0.2, 1.0)])
@@ -381,7 +377,7 @@ def test_an_extra_ossd_pair_with_a_low_channel_is_a_demand() -> None:
 
 def test_nan_heartbeat_age_of_a_connected_robot_is_a_lost_link() -> None:
     bench = running(Bench())
-    bench.robot = replace(connected(LEFT_TCP, 0), heartbeat_age_s=math.nan)
+    bench.robot = replace(connected_robot(LEFT_TCP, 0), heartbeat_age_s=math.nan)
     program = bench.program
     out = program.scan(bench.image())
     assert "robot_link_lost" in out.active_faults

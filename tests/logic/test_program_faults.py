@@ -10,7 +10,7 @@ import pytest
 from plc_runtime.image import OutputImage, RobotInputs, SafetyMode, Zone
 from plc_runtime.journal import diff
 from plc_runtime.logic.program import CellProgram
-from tests.logic.bench import Bench, cell, geometry_at, skeleton_at
+from tests.logic.bench import Bench, cell, connected_robot, skeleton_at
 
 SCAN = 0.002
 
@@ -194,9 +194,7 @@ def test_a_static_reset_never_resets_a_latched_fault() -> None:
 
 def test_robot_link_lost_after_the_timeout_latches() -> None:
     bench = running()
-    bench.robot = RobotInputs(
-        connected=True, heartbeat=5, target_quadrant=0, geometry=geometry_at((0.6, 0.2, 1.0))
-    )
+    bench.robot = connected_robot()
     assert bench.step(10).safe_fraction == 1.0
     bench.heartbeat_alive = False
     count, out = scans_until(bench, "robot_link_lost")
@@ -228,9 +226,7 @@ def test_a_scan_overrun_forces_the_safe_state_in_that_scan_and_latches() -> None
 
 def test_a_lyapunov_violation_of_the_robot_client_latches() -> None:
     bench = running()
-    bench.robot = RobotInputs(
-        connected=True, status_bits=0b01, target_quadrant=0, geometry=geometry_at((0.6, 0.2, 1))
-    )
+    bench.robot = connected_robot(status_bits=0b01)
     assert_latched_stop(bench.step(), "lyapunov_violation")
     bench.robot = replace(bench.robot, status_bits=0)
     bench.press_reset()
@@ -239,7 +235,7 @@ def test_a_lyapunov_violation_of_the_robot_client_latches() -> None:
 
 def test_a_robot_that_does_not_confirm_a_stop_in_time_raises_stop_monitoring() -> None:
     bench = running()
-    bench.robot = RobotInputs(connected=True, target_quadrant=0, geometry=geometry_at((0.6, 0.2, 1.0)))
+    bench.robot = connected_robot()
     bench.step(5)
     bench["scanner_left"].protective_free = False
     count, out = scans_until(bench, "stop_monitoring")
@@ -251,7 +247,7 @@ def test_a_robot_that_does_not_confirm_a_stop_in_time_raises_stop_monitoring() -
 
 def test_a_robot_that_confirms_standstill_raises_nothing() -> None:
     bench = running()
-    bench.robot = RobotInputs(connected=True, target_quadrant=0, geometry=geometry_at((0.6, 0.2, 1.0)))
+    bench.robot = connected_robot()
     bench.step(5)
     bench["scanner_left"].protective_free = False
     bench.step(100)
@@ -263,7 +259,7 @@ def test_a_robot_that_confirms_standstill_raises_nothing() -> None:
 @pytest.mark.parametrize("kind", ["camera_dropout", "camera_frozen", "camera_nan", "camera_latency"])
 def test_camera_faults_cap_at_v_c_while_they_last_and_never_latch(kind: str) -> None:
     bench = Bench(cell("camera.enabled=true"))
-    bench.robot = RobotInputs(connected=True, target_quadrant=0, geometry=geometry_at((0.6, 0.2, 1.0)))
+    bench.robot = connected_robot()
     person = [(3.0, 0.2, 1.0)]
     bench.skeleton = skeleton_at(0, 0.0, person)
     for frame in range(1, 10):

@@ -49,17 +49,12 @@ class EmergencyStop(SafetyBlock):
     """SF_EmergencyStop: S_EStopIn FALSE = e-stop pressed; S_EStopOut TRUE = may run."""
 
     TYPE_NAME = "SF_EmergencyStop"
-    __slots__ = ("_last_reset",)
-
-    def __init__(self) -> None:
-        super().__init__()
-        self._last_reset = False
+    __slots__ = ()
 
     def __call__(
         self, activate: bool, safe_in: bool, start_reset: bool, auto_reset: bool, reset: bool
     ) -> bool:
-        edge = reset and not self._last_reset
-        self._last_reset = reset
+        edge = self._reset_edge(reset)
         state = self.state
         if not activate:
             self.state = IDLE

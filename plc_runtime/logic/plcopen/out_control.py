@@ -59,12 +59,11 @@ class OutControl(SafetyBlock):
     """SF_OutControl: S_OutControl TRUE = the actuator (the robot's motion) is enabled."""
 
     TYPE_NAME = "SF_OutControl"
-    __slots__ = ("_last_process", "_last_reset", "static_control")
+    __slots__ = ("_last_process", "static_control")
 
     def __init__(self, static_control: bool):
         super().__init__()
         self.static_control = static_control
-        self._last_reset = False
         self._last_process = False
 
     def __call__(
@@ -76,9 +75,8 @@ class OutControl(SafetyBlock):
         auto_reset: bool,
         reset: bool,
     ) -> bool:
-        reset_edge = reset and not self._last_reset
+        reset_edge = self._reset_edge(reset)
         process_edge = process_control and not self._last_process
-        self._last_reset = reset
         self._last_process = process_control
         state = self.state
         if not activate:

@@ -32,10 +32,17 @@ class SafetyBlock:
     """Base of the PLCopen blocks: ``state`` is the DiagCode (an int, for speed in the scan)."""
 
     TYPE_NAME = "SF_?"
-    __slots__ = ("state",)
+    __slots__ = ("_last_reset", "state")
 
     def __init__(self) -> None:
         self.state = IDLE
+        self._last_reset = False
+
+    def _reset_edge(self, reset: bool) -> bool:
+        """R_TRIG on Reset, evaluated first in every call (PLCopen: Reset acts on its rising edge)."""
+        edge = reset and not self._last_reset
+        self._last_reset = reset
+        return edge
 
     @property
     def diag(self) -> int:

@@ -60,13 +60,12 @@ class SafetyRequest(SafetyBlock):
     """SF_SafetyRequest: ``output`` is S_SafetyActive (safe state confirmed)."""
 
     TYPE_NAME = "SF_SafetyRequest"
-    __slots__ = ("_last_reset", "monitoring_s", "waited_s")
+    __slots__ = ("monitoring_s", "waited_s")
 
     def __init__(self, monitoring_s: float):
         super().__init__()
         self.monitoring_s = monitoring_s
         self.waited_s = 0.0
-        self._last_reset = False
 
     @property
     def safety_request(self) -> bool:
@@ -83,8 +82,7 @@ class SafetyRequest(SafetyBlock):
     def __call__(
         self, activate: bool, op_mode: bool, acknowledge: bool, start_reset: bool, reset: bool, dt_s: float
     ) -> bool:
-        edge = reset and not self._last_reset
-        self._last_reset = reset
+        edge = self._reset_edge(reset)
         state = self.state
         if not activate:
             self.state = IDLE
