@@ -306,20 +306,18 @@ def main() -> None:
             floor_p99,
         )
     )
+    paced_floor_p99 = floor_p99
     if args.paced_scans > 0:
-        rows.append(
-            row(
-                "floor, one call per 2 ms (executor clock)",
-                time_calls(floor_scan, inputs[: args.paced_scans], paced=True),
-                floor_p99,
-            )
-        )
+        paced_floor = time_calls(floor_scan, inputs[: args.paced_scans], paced=True)
+        paced_floor_p99 = float(np.percentile(paced_floor[0] / 1e3, 99))
+        rows.append(row("floor, one call per 2 ms (executor clock)", paced_floor, None))
         paced = CellProgram(load_cell(cell, CAMERA_ON))
+        paced_calls = time_calls(paced.scan, inputs[: args.paced_scans], paced=True)
         rows.append(
             row(
                 "full program, one call per 2 ms (executor clock), no other thread",
-                time_calls(paced.scan, inputs[: args.paced_scans], paced=True),
-                floor_p99,
+                paced_calls,
+                paced_floor_p99,
             )
         )
     if args.duration > 0:
@@ -328,7 +326,7 @@ def main() -> None:
             row(
                 "full program inside the running daemon (+ ur_rtde client)",
                 in_daemon(cfg, args.duration, args.host),
-                floor_p99,
+                paced_floor_p99,
             )
         )
     print(f"machine: {machine()}")
@@ -347,7 +345,7 @@ def main() -> None:
                 "max us",
                 "cpu p50 us",
                 "cpu p99 us",
-                "p99 / floor p99",
+                "p99 / floor p99 (same pacing)",
                 "p99 of the 2 ms scan",
             ],
             rows,
