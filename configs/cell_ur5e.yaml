@@ -69,8 +69,8 @@ safety:
   restart: automatic          # a zone stop restarts when the field clears (SF_ESPE S_AutoReset)
   start_reset: true           # S_StartReset: the cell comes up running when clear
   discrepancy_s: 0.1          # OSSD pair (SF_Equivalent DiscrepancyTime)
-  test_pulse_timeout_s: 0.1   # the OSSDs test themselves every 40 ms
-  max_frame_age_s: 0.1        # older scanner frames count as an occupied field
+  test_pulse_timeout_s: 0.15  # the OSSDs test themselves every 40 ms; frames come every ~30 ms
+  max_frame_age_s: 0.15       # older scanner frames count as an occupied field
   field_set_timeout_s: 0.12
   estop_present: true
   estop_discrepancy_s: 0.2

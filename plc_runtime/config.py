@@ -201,10 +201,10 @@ class SafetyConfig:
         default=0.1, metadata=rule(gt=0, doc="SF_Equivalent DiscrepancyTime of each OSSD pair")
     )
     test_pulse_timeout_s: float = field(
-        default=0.1, metadata=rule(gt=0, doc="An OSSD channel high this long without a test pulse is a fault")
+        default=0.15, metadata=rule(gt=0, doc="An OSSD channel high this long without a test pulse is a fault")
     )
     max_frame_age_s: float = field(
-        default=0.1, metadata=rule(gt=0, doc="A scanner frame older than this is stale (= field occupied)")
+        default=0.15, metadata=rule(gt=0, doc="A scanner frame older than this is stale (= field occupied)")
     )
     field_set_timeout_s: float = field(
         default=0.12, metadata=rule(gt=0, doc="Longest a scanner may report another field set than commanded")

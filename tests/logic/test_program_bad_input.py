@@ -100,7 +100,7 @@ def test_any_image_gives_a_well_formed_output_and_a_bad_scanner_frame_stops(
         assert len(out.diag) == 8 and out.field_sets == (0, 0)
         assert not math.isnan(out.k_s)
         ages = [image.t_s - frame.capture_t_s for frame in image.scanners[:2]]  # the cell has two
-        if len(image.scanners) < 2 or not all(-0.002 <= age <= 0.1 for age in ages):
+        if len(image.scanners) < 2 or not all(-0.002 <= age <= cfg.safety.max_frame_age_s for age in ages):
             assert out.safe_fraction == 0.0 and "scanner_stale" in out.active_faults
 
 

@@ -86,7 +86,7 @@ def test_ossd_stuck_high_without_test_pulses_is_test_pulse_missing(channel: str)
         state.channel_b, state.pulses_b_frozen = True, frozen.pulses_b
     count, out = scans_until(bench, "test_pulse_missing")
     # the last pulse came at most one pulse period before the freeze; the bound counts from it
-    assert count * SCAN <= 0.1 + SCAN + 1e-9
+    assert count * SCAN <= bench.cfg.safety.test_pulse_timeout_s + SCAN + 1e-9
     assert_latched_stop(out, "test_pulse_missing")
     assert dict(out.fault_causes)["test_pulse_missing"] == f"scanner_left.ossd1.channel_{channel}"
 
@@ -124,7 +124,8 @@ def test_a_frozen_or_silent_scanner_is_danger_at_once_when_too_old_and_latches(k
         if "scanner_stale" in out.active_faults:
             break
     age = out.t_s - frame.capture_t_s
-    assert 0.1 < age <= 0.1 + SCAN + 1e-9  # danger and the fault in the scan the frame got too old
+    limit = bench.cfg.safety.max_frame_age_s
+    assert limit < age <= limit + SCAN + 1e-9  # danger and the fault in the scan the frame got too old
     assert out.zones[0] is Zone.DANGER and out.zone_causes[0] == "scanner_left.stale"
     assert all(o.safe_fraction == 1.0 for o in outputs[:-1])
     assert_latched_stop(out, "scanner_stale")
