@@ -175,17 +175,17 @@ class CameraConfig:
     )
     min_valid_joints: int = field(
         default=8,
-        metadata=rule(ge=1, le=32, doc="A frame with some valid joints but fewer than this is invalid (0 = nobody)"),
+        metadata=rule(ge=1, le=32, doc="Some but fewer valid joints than this: invalid (none = nobody)"),
     )
     human_speed_mps: float = field(
         default=1.6, metadata=rule(gt=0, doc="v_h of the ISO/TS 15066 bound when the speed is not measured")
     )
     position_uncertainty_m: float = field(
-        default=0.05, metadata=rule(ge=0, doc="Z_d of the ISO/TS 15066 bound: the camera's joint position tolerance")
+        default=0.05, metadata=rule(ge=0, doc="Z_d of the TS 15066 bound: camera joint position tolerance")
     )
     stopping_model: Literal["braking", "constant_speed"] = field(
         default="braking",
-        metadata=rule(doc="S_s of the ISO/TS 15066 bound: constant deceleration, or full speed for all of T_s"),
+        metadata=rule(doc="S_s of the TS 15066 bound: constant deceleration, or full speed for all of T_s"),
     )
 
 
@@ -201,7 +201,7 @@ class SafetyConfig:
         default=0.1, metadata=rule(gt=0, doc="SF_Equivalent DiscrepancyTime of each OSSD pair")
     )
     test_pulse_timeout_s: float = field(
-        default=0.15, metadata=rule(gt=0, doc="An OSSD channel high this long without a test pulse is a fault")
+        default=0.15, metadata=rule(gt=0, doc="An OSSD channel high this long without test pulses is a fault")
     )
     max_frame_age_s: float = field(
         default=0.15, metadata=rule(gt=0, doc="A scanner frame older than this is stale (= field occupied)")
@@ -209,21 +209,23 @@ class SafetyConfig:
     field_set_timeout_s: float = field(
         default=0.12, metadata=rule(gt=0, doc="Longest a scanner may report another field set than commanded")
     )
-    estop_present: bool = field(default=True, metadata=rule(doc="The cell has a dual-channel e-stop (Activate)"))
+    estop_present: bool = field(
+        default=True, metadata=rule(doc="The cell has a dual-channel e-stop (Activate)")
+    )
     estop_discrepancy_s: float = field(
         default=0.2, metadata=rule(gt=0, doc="SF_Equivalent DiscrepancyTime of the e-stop's two contacts")
     )
     robot_link_timeout_s: float = field(
-        default=0.2, metadata=rule(gt=0, doc="Heartbeat older than this = robot link lost (armed by the first one)")
+        default=0.2, metadata=rule(gt=0, doc="Heartbeat older than this: robot link lost (after the first)")
     )
     stop_monitoring_s: float = field(
-        default=1.0, metadata=rule(gt=0, doc="SF_SafetyRequest MonitoringTime: commanded stop to robot standstill")
+        default=1.0, metadata=rule(gt=0, doc="SF_SafetyRequest MonitoringTime: commanded stop to standstill")
     )
     supplement_general_m: float = field(
-        default=0.1, metadata=rule(ge=0, doc="ISO 13855 supplement Z: scanner measurement tolerance (Z_T / Z_G)")
+        default=0.1, metadata=rule(ge=0, doc="ISO 13855 supplement Z: scanner tolerance (Z_T / Z_G)")
     )
     supplement_reflection_m: float = field(
-        default=0.0, metadata=rule(ge=0, doc="ISO 13855 supplement Z for reflective surfaces near the field (Z_R)")
+        default=0.0, metadata=rule(ge=0, doc="ISO 13855 supplement Z: reflective surfaces nearby (Z_R)")
     )
     robot_position_uncertainty_m: float = field(
         default=0.01, metadata=rule(ge=0, doc="Z_r of ISO/TS 15066: uncertainty of the robot's position")
@@ -306,7 +308,8 @@ def _safety_cross_checks(cfg: CellConfig, source: str) -> list[str]:
         newest_s = camera.latency_s + 1.0 / camera.rate_hz
         if camera.max_frame_age_s <= newest_s:
             problems.append(
-                f"{source}: camera.max_frame_age_s: must be larger than camera.latency_s + 1 / camera.rate_hz "
+                f"{source}: camera.max_frame_age_s: must be larger than "
+                f"camera.latency_s + 1 / camera.rate_hz "
                 f"({newest_s:g}: the age of the newest frame), got {camera.max_frame_age_s:g}"
             )
     period_s = cfg.scan.period_s
