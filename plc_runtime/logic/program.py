@@ -233,6 +233,13 @@ class CellProgram:
             for name, block in self._reset_blocks:
                 if block.state in STATIC_RESET_ERRORS:
                     present.setdefault("reset_static", name)
+        if reset and not reset_edge and self._active:
+            # the fault latches wait for a Reset edge like the blocks do: a Reset held TRUE while a
+            # latched fault's cause is gone is the same static-Reset error
+            for name in self._active:
+                if name not in present and name != "reset_static":
+                    present.setdefault("reset_static", f"fault.{name}")
+                    break
 
         active = self._latch(present, reset_edge)
 

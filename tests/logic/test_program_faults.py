@@ -193,6 +193,28 @@ def test_a_static_reset_never_resets_a_latched_fault() -> None:
     assert bench.step(3).safe_fraction == 1.0
 
 
+def test_reset_held_while_a_latched_fault_waits_for_its_edge_is_a_static_reset() -> None:
+    bench = running()
+    bench.robot = connected_robot()
+    bench.step(5)
+    bench.reset = True  # held from before the fault
+    bench.step()
+    bench.heartbeat_alive = False
+    scans_until(bench, "robot_link_lost")
+    out = bench.step(10)
+    assert "reset_static" not in out.active_faults  # the cause is still there: nothing waits yet
+    bench.heartbeat_alive = True
+    out = bench.step(5)
+    assert {"robot_link_lost", "reset_static"} <= set(out.active_faults)
+    assert dict(out.fault_causes)["reset_static"] == "fault.robot_link_lost"
+    assert bench.step(200).safe_fraction == 0.0  # held TRUE: never resets
+    bench.reset = False
+    assert bench.step(5).safe_fraction == 0.0  # released: both latched, their causes gone
+    bench.press_reset()
+    out = bench.step(3)
+    assert out.active_faults == () and out.safe_fraction == 1.0
+
+
 def test_robot_link_lost_after_the_timeout_latches() -> None:
     bench = running()
     bench.robot = connected_robot()
