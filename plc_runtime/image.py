@@ -72,12 +72,16 @@ class ScannerFrame:
 
 @dataclass(frozen=True, slots=True)
 class SkeletonFrame:
-    """One depth-camera frame: 32 joints in the cell frame, with a validity flag each."""
+    """One depth-camera frame: 32 joints in the cell frame, with a validity flag each.
+
+    ``other_bodies``: the joints and flags of every further person tracked in the same frame.
+    """
 
     frame: int
     capture_t_s: float
     joints_m: FloatArray
     valid: BoolArray
+    other_bodies: tuple[tuple[FloatArray, BoolArray], ...] = ()
 
 
 @dataclass(frozen=True, slots=True)

@@ -44,6 +44,19 @@ class CameraResult:
     human_speed_mps: float
 
 
+def _checked_body(joints: object, valid: object) -> tuple[FloatArray, np.ndarray] | None:
+    """(joints, valid mask) of one tracked body if well formed and its valid joints plausible."""
+    if not isinstance(joints, np.ndarray) or not isinstance(valid, np.ndarray):
+        return None
+    if joints.shape != (JOINTS, 3) or valid.shape != (JOINTS,):
+        return None
+    mask = valid.astype(bool)
+    used = joints[mask]
+    if used.size and not float(np.abs(used).max()) < PLAUSIBLE_M:  # NaN, infinite or absurd
+        return None
+    return joints, mask
+
+
 def robot_points_of(geometry: RobotGeometry | None) -> FloatArray | None:
     """The (3, 3) robot points if they are usable, else None (then the reach envelope is used)."""
     if geometry is None:
@@ -127,34 +140,39 @@ class CameraStage:
 
     @staticmethod
     def valid_joints(frame: SkeletonFrame) -> tuple[FloatArray, np.ndarray] | None:
-        """(joints, valid) if the frame is well formed and its valid joints finite, else None."""
-        joints, valid = frame.joints_m, frame.valid
-        if not isinstance(joints, np.ndarray) or not isinstance(valid, np.ndarray):
-            return None
-        if joints.shape != (JOINTS, 3) or valid.shape != (JOINTS,):
-            return None
-        mask = valid.astype(bool)
-        used = joints[mask]
-        if used.size and not float(np.abs(used).max()) < PLAUSIBLE_M:  # NaN, infinite or absurd
-            return None
-        return joints, mask
+        """(joints, valid) of the frame's first body if well formed and its valid joints plausible."""
+        return _checked_body(frame.joints_m, frame.valid)
 
     def _take(self, skeleton: SkeletonFrame, points: FloatArray | None) -> None:
-        """A frame object not seen before: check it once (frames come at 30 Hz, scans at 500 Hz)."""
+        """A frame object not seen before: check it once (frames come at 30 Hz, scans at 500 Hz).
+
+        Every tracked body counts for the distance; one malformed body, or one with some but
+        too few valid joints, makes the whole frame invalid. The approach speed is measured on
+        frames with one person only (which body is which from frame to frame is not known)."""
         newer = self._frame is None or skeleton.capture_t_s > self._frame.capture_t_s
         previous = (self._frame, self._mask, self._clean)
         self._frame = skeleton
-        checked = self.valid_joints(skeleton)
-        if checked is None:
+        first = self.valid_joints(skeleton)
+        bodies = [first]
+        others = skeleton.other_bodies if isinstance(skeleton.other_bodies, tuple) else (None,)
+        bodies += [
+            _checked_body(*body) if isinstance(body, tuple) and len(body) == 2 else None for body in others
+        ]
+        counts = [-1 if body is None else int(body[1].sum()) for body in bodies]
+        if first is None or any(count < 0 or 0 < count < self.min_joints for count in counts):
             self._mask = self._clean = self._usable = None
             self._count = -1
-        else:
-            joints, mask = checked
-            self._mask = mask
-            self._clean = np.where(mask[:, None], joints, 0.0)  # invalid joints zeroed: no NaN arithmetic
-            self._usable = np.ascontiguousarray(joints[mask])
-            self._count = int(mask.sum())
-        if newer and self.measured:
+            return
+        joints, mask = first
+        self._mask = mask
+        self._clean = np.where(mask[:, None], joints, 0.0)  # invalid joints zeroed: no NaN arithmetic
+        parts = [body[0][body[1]] for body in bodies if body is not None]
+        self._usable = np.ascontiguousarray(np.concatenate(parts)) if len(parts) > 1 else parts[0]
+        self._count = sum(counts)
+        if sum(count > 0 for count in counts) > 1:
+            self._measured_mps = None  # several people: use the default speed
+            self._mask = None  # and do not pair this frame with the next one
+        elif newer and self.measured:
             # measured in the next scan: spreads a new frame's work over two scans (2 ms on 33 ms)
             self._pending_speed = previous
 

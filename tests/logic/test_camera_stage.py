@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -182,3 +183,40 @@ def test_a_stale_frame_never_raises_the_bound_of_the_last_fresh_frame() -> None:
     assert held.view is CameraView.STALE and held.fraction_bound < 0.2  # not back up to V_c = 0.5
     camera(1.6, skeleton_at(2, 1.6, None), points_at(TCP))  # a fresh frame, nobody
     assert camera(2.0, None, points_at(TCP)).fraction_bound == 0.5
+
+
+def body(distance_m: float, valid_count: int = 32) -> tuple[np.ndarray, np.ndarray]:
+    frame = skeleton_at(0, 0.0, [(TCP[0] + distance_m, TCP[1], TCP[2])], valid_count=valid_count)
+    return frame.joints_m, frame.valid
+
+
+def test_every_tracked_body_counts_for_the_distance() -> None:
+    first = skeleton_at(1, 1.0, [(TCP[0] + 2.0, TCP[1], TCP[2])])
+    frame = replace(first, other_bodies=(body(0.75), body(1.5)))
+    result = stage()(1.0, frame, points_at(TCP))  # type: ignore[arg-type]
+    assert result.view is CameraView.PERSON and result.closest_m == pytest.approx(0.75)
+
+
+@pytest.mark.parametrize(
+    "other", [body(1.0, valid_count=3), (np.zeros((5, 3)), np.ones(5, dtype=bool)), "junk"]
+)
+def test_one_bad_body_makes_the_frame_invalid(other: object) -> None:
+    first = skeleton_at(1, 1.0, [(TCP[0] + 2.0, TCP[1], TCP[2])])
+    frame = replace(first, other_bodies=(other,))  # type: ignore[arg-type]
+    assert stage()(1.0, frame, points_at(TCP)).view is CameraView.INVALID  # type: ignore[arg-type]
+
+
+def test_a_body_without_valid_joints_is_nobody() -> None:
+    frame = replace(skeleton_at(1, 1.0, [(TCP[0] + 2.0, TCP[1], TCP[2])]), other_bodies=(body(0.5, 0),))
+    assert stage()(1.0, frame, points_at(TCP)).closest_m == pytest.approx(2.0)  # type: ignore[arg-type]
+
+
+def test_with_several_people_the_approach_speed_is_the_default() -> None:
+    camera = stage("camera.measured_human_speed=true")
+    points = points_at(TCP)
+    camera(1.0, person_at(1.0, frame=1, t_s=1.0), points)  # type: ignore[arg-type]
+    camera(1.1, person_at(1.0, frame=2, t_s=1.1), points)  # type: ignore[arg-type]
+    assert camera(1.102, None, points).human_speed_mps == pytest.approx(0.3)  # type: ignore[arg-type]
+    two = replace(person_at(1.0, frame=3, t_s=1.2), other_bodies=(body(2.0),))  # type: ignore[type-var]
+    camera(1.2, two, points)  # type: ignore[arg-type]
+    assert camera(1.202, None, points).human_speed_mps == 1.6  # type: ignore[arg-type]

@@ -53,6 +53,9 @@ skeletons = st.one_of(
         capture_t_s=any_float,
         joints_m=joint_arrays,
         valid=arrays(np.bool_, st.sampled_from([(32,), (5,)])),
+        other_bodies=st.lists(
+            st.one_of(st.tuples(joint_arrays, arrays(np.bool_, (32,))), st.just("junk")), max_size=2
+        ).map(tuple),
     ),
 )
 geometries = st.one_of(
