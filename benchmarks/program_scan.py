@@ -51,10 +51,10 @@ from plc_runtime.image import (  # noqa: E402
     Zone,
 )
 from plc_runtime.io.devices import DeviceFrames, DeviceSet  # noqa: E402
-from plc_runtime.io.scanner import TEST_PULSE_PERIOD_S  # noqa: E402
 from plc_runtime.logic.program import CellProgram  # noqa: E402
 
 PERIOD_S = 0.002
+TEST_PULSE_PERIOD_S = 0.040  # the scanners' OSSD self-test pulses, channel b half a period after a
 CAMERA_ON = ["camera.enabled=true", "camera.measured_human_speed=true"]
 
 

@@ -22,11 +22,11 @@ from plc_runtime.image import (
     ScannerFrame,
     SkeletonFrame,
 )
-from plc_runtime.io.scanner import TEST_PULSE_PERIOD_S
 from plc_runtime.logic.program import CellProgram
 from tests.conftest import CONFIGS
 
 FRAME_PERIOD_S = 0.030
+TEST_PULSE_PERIOD_S = 0.040  # each OSSD tests itself this often, channel b half a period after a
 
 
 def cell(*overrides: str, name: str = "cell.yaml") -> CellConfig:
