@@ -30,7 +30,9 @@ TEST_PULSE_PERIOD_S = 0.040  # each OSSD tests itself this often, channel b half
 
 
 def cell(*overrides: str, name: str = "cell.yaml") -> CellConfig:
-    return load_cell(CONFIGS / name, overrides)
+    """A shipped cell; its camera is off unless an override turns it on (the bench plays the
+    camera only when a test gives it skeleton frames)."""
+    return load_cell(CONFIGS / name, ("camera.enabled=false", *overrides))
 
 
 def connected_robot(
