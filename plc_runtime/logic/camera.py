@@ -30,7 +30,8 @@ class CameraView(Enum):
     DISABLED = "disabled"  # no camera in the cell: no bound
     NOBODY = "nobody"  # a fresh, valid frame with no valid joint: no bound
     PERSON = "person"  # a fresh, valid frame with a person: d, k_s and the bounds apply
-    STALE = "stale"  # no frame yet, or the newest is too old
+    STARTING = "starting"  # power-up: no frame yet, and none can be due yet
+    STALE = "stale"  # no frame for longer than the age limit, or the newest is too old
     INVALID = "invalid"  # NaN coordinates, too few joints, a malformed frame
 
 
@@ -108,6 +109,7 @@ class CameraStage:
         self._count = -1  # valid joints in _frame (-1: malformed)
         self._pending_speed: tuple[SkeletonFrame | None, np.ndarray | None, FloatArray | None] | None = None
         self._closest_of: tuple[FloatArray | None, FloatArray | None, float] = (None, None, math.inf)
+        self._start_t_s: float | None = None
         # The bound of the last fresh, valid frame: a stale or invalid frame caps at V_c but never
         # above it (DESIGN 4.1: stale input never raises the fraction).
         self._held_bound = 1.0
@@ -210,7 +212,12 @@ class CameraStage:
         if self.measured and self._measured_mps is not None:
             human_mps = max(self.speed_floor_mps, self._measured_mps)
         frame = self._frame
+        if self._start_t_s is None:
+            self._start_t_s = t_s
         if frame is None:
+            if t_s - self._start_t_s <= self.max_age_s:
+                # power-up: no frame can be due yet (a frame's age counts from the program's start)
+                return CameraResult(CameraView.STARTING, 1.0, "", math.inf, 1.0, human_mps)
             return self._unusable(CameraView.STALE, human_mps)
         age_s = t_s - frame.capture_t_s
         if not -self.future_tolerance_s <= age_s <= self.max_age_s:  # also False for NaN

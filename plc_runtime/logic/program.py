@@ -53,6 +53,7 @@ _STATUS_STANDSTILL = 1 << 1
 _Block = TypeVar("_Block")
 _LATCHED_FAULTS = tuple(name for name in FAULT_BITS if name != "scan_stalled")
 _NORMAL, _WARNING, _DANGER = Zone.NORMAL, Zone.WARNING, Zone.DANGER
+_POWER_UP_PASSES = 4  # Idle -> Init -> enabled takes up to three (SF_OutControl: 8401, 8006, 8000)
 _ERROR_CODES = 0xC000  # DiagCodes 16#C000 and above are errors (safety_block.is_error, inlined)
 _ESTOP_LATCHED = frozenset({EStopDiag.DEMAND, EStopDiag.WAIT_FOR_RESET_2, EStopDiag.STATIC_RESET_2})
 _ESTOP_STARTING = frozenset({EStopDiag.IDLE, EStopDiag.INIT})
@@ -194,6 +195,7 @@ class CellProgram:
         self._geometry_seen: RobotGeometry | None = None
         self._points_seen: FloatArray | None = None
         self._last_stop = False
+        self._powering_up = True
 
     def _instance(self, name: str, kind: type[_Block]) -> _Block:
         block = self.instances[name]
@@ -203,11 +205,25 @@ class CellProgram:
 
     # -- one scan ---------------------------------------------------------------------------
     def scan(self, image: InputImage) -> OutputImage:
-        """One scan, in the diagram's order: scanners, e-stop, robot monitors, fault latches, the
-        robot's quadrants and SF_OutControl, the speed law, then the outputs."""
+        """One scan. The first one is the power-up: as a PLC does before its first outputs, the
+        program scans the first image again (no time passing) until every block has settled, so
+        that a cell that is clear comes up running in its first published image."""
         dt = image.dt_s
         if not dt >= 0.0 or dt == math.inf:  # NaN, negative or infinite: count one period
             dt = self._period_s
+        out = self._scan(image, dt)
+        if self._powering_up:
+            self._powering_up = False
+            for _ in range(_POWER_UP_PASSES):
+                states = [block.state for block in self._safety_objects]
+                out = self._scan(image, 0.0)
+                if [block.state for block in self._safety_objects] == states:
+                    break
+        return out
+
+    def _scan(self, image: InputImage, dt: float) -> OutputImage:
+        """One pass, in the diagram's order: scanners, e-stop, robot monitors, fault latches, the
+        robot's quadrants and SF_OutControl, the speed law, then the outputs."""
         t_s = image.t_s
         reset = image.commands.reset or image.estop.reset_button
         reset_edge = self._reset_edge(reset)

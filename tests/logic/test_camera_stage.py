@@ -38,13 +38,19 @@ def test_a_disabled_camera_puts_no_bound() -> None:
     assert result.view is CameraView.DISABLED and result.fraction_bound == 1.0
 
 
-def test_no_frame_yet_is_stale_and_caps_at_the_collaborative_speed() -> None:
-    result = stage()(0.0, None, None)
+def test_no_frame_yet_is_stale_once_a_frame_was_due() -> None:
+    camera = stage()
+    starting = camera(0.0, None, None)
+    assert starting.view is CameraView.STARTING and starting.fraction_bound == 1.0  # power-up
+    assert camera(0.15, None, None).view is CameraView.STARTING  # camera.max_frame_age_s after start
+    result = camera(0.152, None, None)
     assert result.view is CameraView.STALE and result.fraction_bound == 0.5 and result.cause == "camera.stale"
 
 
 def test_stale_action_stop_stops_instead_of_capping() -> None:
-    assert stage("camera.stale_action=stop")(0.0, None, None).fraction_bound == 0.0
+    camera = stage("camera.stale_action=stop")
+    camera(0.0, None, None)
+    assert camera(1.0, None, None).fraction_bound == 0.0
 
 
 def test_a_fresh_frame_with_nobody_in_view_puts_no_bound() -> None:

@@ -26,12 +26,19 @@ def running(bench: Bench) -> Bench:
 # -- start-up --------------------------------------------------------------------------------
 
 
-def test_the_shipped_cell_comes_up_running_within_three_scans() -> None:
+def test_the_shipped_cell_comes_up_running_in_its_first_image() -> None:
     bench = Bench()
-    outputs = [bench.step() for _ in range(3)]
-    assert [o.safe_fraction for o in outputs] == [0.0, 0.0, 1.0]
-    assert outputs[0].mode_cause == "start_up" and outputs[0].active_faults == ()
-    assert outputs[2].robot_enable and not outputs[2].stop and outputs[2].stop_category == -1
+    first = bench.step()
+    assert first.safe_fraction == 1.0 and first.safety_mode is SafetyMode.NORMAL and first.active_faults == ()
+    assert first.robot_enable and not first.stop and first.stop_category == -1
+    assert all(code == 0x8000 for name, code in first.diag if name != "robot_stop")  # settled at power-up
+
+
+def test_power_up_settles_without_passing_time() -> None:
+    bench = Bench(cell("safety.start_reset=false"))
+    first = bench.step()
+    assert first.safe_fraction == 0.0 and first.mode_cause == "start_up_inhibit"
+    assert dict(first.diag)["estop"] == 0x8402  # Init -> start inhibit -> waiting for Reset, in one image
 
 
 def test_without_start_reset_the_cell_waits_for_a_reset_edge() -> None:
@@ -238,7 +245,8 @@ def camera_bench(*overrides: str) -> Bench:
 
 def test_a_camera_that_never_delivered_caps_at_v_c_and_raises_no_fault() -> None:
     bench = camera_bench()
-    out = bench.step(5)
+    assert bench.step().safe_fraction == 1.0  # power-up: no frame can be due yet
+    out = bench.step(100)  # 0.2 s: longer than camera.max_frame_age_s
     assert out.safe_fraction == 0.5 and out.mode_cause == "camera.stale" and out.active_faults == ()
     bench.skeleton = skeleton_at(1, bench.t_s, None)
     assert bench.step(3).safe_fraction == 1.0  # no latch: a fresh frame with nobody lifts the cap
@@ -265,7 +273,7 @@ def test_required_separation_is_s_p_at_the_commanded_fraction() -> None:
 
 def test_traditional_mode_has_no_camera_loop() -> None:
     bench = camera_bench("cell.mode=traditional")
-    assert bench.step(3).safe_fraction == 1.0
+    assert bench.step(100).safe_fraction == 1.0  # a camera that never delivered does not matter
 
 
 def test_autonomous_mode_stops_when_the_camera_sees_someone_near() -> None:

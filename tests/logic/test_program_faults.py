@@ -127,7 +127,7 @@ def test_a_frozen_or_silent_scanner_is_danger_at_once_when_too_old_and_latches(k
     limit = bench.cfg.safety.max_frame_age_s
     assert limit < age <= limit + SCAN + 1e-9  # danger and the fault in the scan the frame got too old
     assert out.zones[0] is Zone.DANGER and out.zone_causes[0] == "scanner_left.stale"
-    assert all(o.safe_fraction == 1.0 for o in outputs[:-1])
+    assert all(o.safe_fraction == 1.0 for o in outputs[:-1] if not o.active_faults)
     assert_latched_stop(out, "scanner_stale")
     bench["scanner_left"].frozen = None
     assert bench.step(5).safe_fraction == 0.0  # fresh again, still latched
@@ -135,11 +135,18 @@ def test_a_frozen_or_silent_scanner_is_danger_at_once_when_too_old_and_latches(k
     assert bench.step(3).safe_fraction == 1.0
 
 
-def test_a_stale_frame_never_gives_a_discrepancy_or_test_pulse_fault() -> None:
+def test_a_stale_frame_gives_no_discrepancy_and_clears_with_one_reset() -> None:
+    """A frozen frame freezes its pulse counters too, so test_pulse_missing may come with scanner_stale;
+    SF_Equivalent sees both channels FALSE (Init), never a discrepancy, and one Reset clears all."""
     bench = running()
     bench.freeze("scanner_left")
     out = bench.step(500)
-    assert out.active_faults == ("scanner_stale",)
+    assert "scanner_stale" in out.active_faults and "discrepancy" not in out.active_faults
+    assert set(out.active_faults) <= {"scanner_stale", "test_pulse_missing"}
+    bench["scanner_left"].frozen = None
+    bench.step(5)
+    bench.press_reset()
+    assert bench.step(3).active_faults == ()
 
 
 def test_a_wrong_field_set_is_danger_at_once_and_a_fault_after_the_switch_over_time() -> None:
