@@ -9,7 +9,8 @@
 #   T = 0.062 scanner + 2 x 0.002 scan + 0.008 RTDE + 0.05 robot reaction + 0.35 robot stop = 0.474 s
 #   S = 1600 mm/s x T + C (1200 - 0.4 x 400 = 1040 mm) + Z (100 mm) = 1898 mm beyond the hazard
 #   zone's boundary, which lies 0.85 m reach + 0.15 m tool = 1.0 m from the base: 2.90 m.
-#   The protective fields reach 3.0 m.
+#   The protective fields reach 3.0 m: `plc-runtime check` PASS by 102 mm (the seed's own MSD
+#   rule, with the robot's 10 mm position uncertainty added: 92 mm). docs/safety.md has the details.
 cell:
   name: seed_cell
   mode: proposed
@@ -92,8 +93,19 @@ scanners:
     warning_field: {depth_m: 4.0}
 
 safety:
-  restart: automatic
-  start_reset: true
+  restart: automatic          # a zone stop restarts when the field clears (SF_ESPE S_AutoReset)
+  start_reset: true           # S_StartReset: the cell comes up running when clear
+  discrepancy_s: 0.1          # OSSD pair (SF_Equivalent DiscrepancyTime)
+  test_pulse_timeout_s: 0.15  # the OSSDs test themselves every 40 ms; frames come every ~30 ms
+  max_frame_age_s: 0.15       # older scanner frames count as an occupied field
+  field_set_timeout_s: 0.12
+  estop_present: true
+  estop_discrepancy_s: 0.2
+  robot_link_timeout_s: 0.2
+  stop_monitoring_s: 1.0      # SF_SafetyRequest: commanded stop -> robot standstill
+  supplement_general_m: 0.1   # ISO 13855 Z: PSENscan tolerance Z_T
+  supplement_reflection_m: 0.0  # no reflective surfaces within 3 m of the fields
+  robot_position_uncertainty_m: 0.01
 
 camera:
   # D435i-class depth camera with skeleton tracking, behind and above the robot looking along +x
@@ -106,6 +118,19 @@ camera:
   max_range_m: 6.0
   noise_m: 0.02               # per axis at 2 m, grows with distance squared
   dropout_probability: 0.0
+  # the secondary loop (DESIGN 5): the seed's warning 1.2 m, stop 0.3 m, cap 0.3
+  warning_distance_m: 1.2
+  stop_distance_m: 0.3
+  cap: 0.3
+  intrusion_m: 0.1
+  measured_human_speed: false
+  human_speed_floor_mps: 0.3
+  human_speed_mps: 1.6
+  stale_action: cap
+  max_frame_age_s: 0.15
+  min_valid_joints: 8
+  position_uncertainty_m: 0.05
+  stopping_model: braking
 
 journal:
   path: out/journal.jsonl

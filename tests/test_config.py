@@ -72,8 +72,8 @@ def test_bad_config_gets_one_clear_message_and_exit_code_2(
 
 
 def test_set_overrides_a_key_on_every_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["check", str(CONFIGS / "cell.yaml"), "--set", "robot.stopping_time_s=0.5"]) == 0
-    assert "stopping 500 ms" in capsys.readouterr().out
+    assert main(["check", str(CONFIGS / "cell.yaml"), "--set", "robot.stopping_time_s=0.4"]) == 0
+    assert "stopping 400 ms" in capsys.readouterr().out
     cfg = load_cell(CONFIGS / "cell.yaml", ["scanners[1].warning_field.depth_m=4.4", "scanners.0.name=front"])
     assert cfg.scanners[1].warning_field.depth_m == 4.4
     assert cfg.scanners[0].name == "front"
@@ -100,3 +100,10 @@ def test_check_prints_quadrants_fields_speeds_and_period(capsys: pytest.CaptureF
     out = capsys.readouterr().out
     for text in ("scan period 2 ms", "left: scanner_left", "right: scanner_right", "protective 0..3 m", "warning 0.5"):
         assert text in out
+
+
+def test_a_key_given_twice_is_an_error_not_a_silent_overwrite(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = write_variant(tmp_path, "\njournal:", "\ncamera:\n  cap: 0.2\n\njournal:")
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}:" in err and "key 'camera' given twice in one mapping (first at line" in err

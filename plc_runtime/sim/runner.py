@@ -22,7 +22,7 @@ from pathlib import Path
 from plc_runtime.clock import VirtualClock
 from plc_runtime.config import CellConfig
 from plc_runtime.cycle import CellCycle
-from plc_runtime.image import OutputImage
+from plc_runtime.image import InputImage, OutputImage
 from plc_runtime.io.devices import DeviceSet
 from plc_runtime.io.scenario import ScenarioConfig
 from plc_runtime.journal import JournalWriter
@@ -74,7 +74,12 @@ def kinematic_cycle(parts: SimulationParts) -> StandInCycle:
 
 
 class SimulationCycle(CycleWrapper):
-    """The top of a simulated scan: inject, scan, trace."""
+    """The top of a simulated scan: inject, scan, trace.
+
+    A scan's trace row is written when the next scan starts (or at the end), so that it shows
+    what was finally published for that scan: the program's image, or the safe state the
+    executor forced after it when the scan took too long.
+    """
 
     def __init__(
         self, inner: SimCycle, injector: FaultInjector, devices: DeviceSet, trace: TraceWriter | None
@@ -83,18 +88,28 @@ class SimulationCycle(CycleWrapper):
         self.injector = injector
         self.devices = devices
         self.trace = trace
+        self._pending: tuple[InputImage, float, int, str] | None = None
 
     def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
+        self.flush()
         t_s = t_ns / 1e9
         self.injector.before_scan(scan, t_s)
         self.inner.run_scan(scan, t_ns, dt_ns, watchdog_tripped)
-        inputs, outputs = self.inner.latest_input, self.inner.latest
-        if self.trace is not None and inputs is not None and outputs is not None:
+        inputs = self.inner.latest_input
+        if self.trace is not None and inputs is not None:
             bodies = [joints for _, _, joints in self.devices.world.bodies(t_s)]
             geometry = inputs.robot.geometry
             distance = true_distance_m(bodies, geometry.points_m if geometry is not None else None)
-            self.trace.row(inputs, outputs, distance, len(bodies), self.injector.active(t_s))
+            self._pending = (inputs, distance, len(bodies), self.injector.active(t_s))
         self.injector.after_scan()
+
+    def flush(self) -> None:
+        """Write the last scan's trace row with the image finally published for it."""
+        outputs = self.inner.latest
+        if self._pending is not None and self.trace is not None and outputs is not None:
+            self.trace.row(self._pending[0], outputs, *self._pending[1:])
+        self._pending = None
+
 
 @dataclass
 class SimulationResult:
@@ -146,6 +161,7 @@ def simulate(
     started = time.perf_counter()
     try:
         stats = executor.run(until_t_s=scenario.length_s, should_stop=report)
+        cycle.flush()
     finally:
         journal.close()
         if trace is not None:

@@ -13,18 +13,24 @@ from tests.conftest import CONFIGS, poll  # noqa: E402
 
 REDUCED, SAFEGUARD_STOP, PROTECTIVE_STOP = 2, 5, 3
 
+# The operator waits in the left warning field; a stuck OSSD channel is a demand at once and a
+# latched discrepancy fault soon after; the operator walks through the protective field (both
+# channels inactive: PLCopen SF_Equivalent may leave its error), Reset; then a long scan.
 SCENARIO = """
 name: live_faults
-duration_s: 11
+duration_s: 12
 seed: 2
 persons:
   - name: operator
     waypoints:
       - {x_m: 4.6, y_m: 0.22, dwell_s: 1.0}
+      - {x_m: 3.6, y_m: 0.22, speed_mps: 1.0, dwell_s: 3.2}
+      - {x_m: 2.6, y_m: 0.22, speed_mps: 1.0}
       - {x_m: 3.6, y_m: 0.22, speed_mps: 1.0}
 faults:
-  - {kind: ossd_stuck_low, start_s: 3.5, duration_s: 1.5, device: scanner_left, channel: a}
-  - {kind: scan_overrun, start_s: 6.5, overrun_s: 0.5}
+  - {kind: ossd_stuck_low, start_s: 3.0, duration_s: 1.5, device: scanner_left, channel: a}
+  - {kind: reset_edge, start_s: 7.5}
+  - {kind: scan_overrun, start_s: 9.0, overrun_s: 0.5}
 """
 
 
@@ -51,9 +57,10 @@ def test_a_scenario_runs_live_with_its_faults_journalled_and_seen_over_rtde(
     try:
         for scaling, mode, after_s, what in (
             (0.5, REDUCED, 0.0, "warning field: 0.5 / REDUCED"),
-            (0.0, SAFEGUARD_STOP, 3.5, "stuck OSSD channel: a demand, 0 / SAFEGUARD_STOP"),
-            (0.5, REDUCED, 5.0, "channel back: REDUCED again"),
-            (0.0, PROTECTIVE_STOP, 6.6, "overrun: the watchdog's latched stop"),
+            (0.0, SAFEGUARD_STOP, 3.0, "stuck OSSD channel: a demand, 0 / SAFEGUARD_STOP"),
+            (0.0, PROTECTIVE_STOP, 3.0, "discrepancy: a latched fault, 0 / PROTECTIVE_STOP"),
+            (0.5, REDUCED, 7.5, "field walked through, Reset: REDUCED again"),
+            (0.0, PROTECTIVE_STOP, 9.0, "overrun: the watchdog's latched stop"),
         ):
             def at(s: float = scaling, m: int = mode, a: float = after_s) -> bool:
                 return reached(s, m, a)
@@ -69,6 +76,8 @@ def test_a_scenario_runs_live_with_its_faults_journalled_and_seen_over_rtde(
     assert injected == [
         ("ossd_stuck_low", "start"),
         ("ossd_stuck_low", "end"),
+        ("reset_edge", "start"),
+        ("reset_edge", "end"),
         ("scan_overrun", "start"),
         ("scan_overrun", "end"),
     ]

@@ -1,8 +1,4 @@
 """Closed loop in lockstep: the scan, the RTDE bytes and the robot client under the virtual clock.
-
-Tests marked ``needs_logic`` wait for issue 4's program (quadrant interlock, robot link lost and
-Lyapunov faults, V mirrored to output double register 40); they are strict xfails until the
-lead merges it, so that the merge shows at once which ones now pass.
 """
 
 from __future__ import annotations
@@ -29,7 +25,6 @@ from tests.conftest import CONFIGS
 
 CELL = load_cell(CONFIGS / "cell.yaml")
 TCP_SPEED_TOLERANCE_MPS = 0.03  # path-error feedback and joint tracking above the commanded speed
-needs_logic = pytest.mark.xfail(strict=True, reason="waits for issue 4's program (merge of feature/logic)")
 
 
 def person(*waypoints: tuple[float, float, float, float]) -> PersonConfig:
@@ -93,7 +88,6 @@ def test_with_the_person_in_the_other_quadrant_the_task_continues_on_its_side() 
     assert sum(r.tcp_speed_mps > 0.05 for r in occupied) > 0.3 * len(occupied)
 
 
-@needs_logic
 def test_the_quadrant_interlock_keeps_the_tcp_out_of_an_occupied_quadrant() -> None:
     # The task would go right after one short unit; the person holds the right danger zone.
     task = dataclasses.replace(CELL.task, avoid_occupied_quadrants=False, parts=(CELL.task.parts[0],))
@@ -142,18 +136,28 @@ def test_a_lyapunov_violation_reaches_the_daemon_in_the_status_register() -> Non
     assert any(r.violation for r in rows)
 
 
-@needs_logic
 def test_the_daemon_journals_a_lyapunov_violation_and_mirrors_v(tmp_path: Path) -> None:
+    cfg = shaky_cell()
     journal = JournalWriter(tmp_path / "journal.jsonl", threaded=False)
-    cycle = run(shaky_cell(), [], 3.0, journal)
+    cell = CellCycle(CellProgram(cfg), DeviceSet(cfg, ()), ControllerState(), journal)
+    cycle = LockstepCycle(cfg, cell)
+    executor = ScanExecutor(VirtualClock(), cycle, cfg.scan.period_s, cfg.scan.watchdog_s, 3)
+    register = cell.controller.getters([reg.OUT_LYAPUNOV_V])[0]
+    mirrored: list[tuple[float, float]] = []
+    while executor.stats.scans < 1500:  # 3 s
+        executor.run(max_scans=executor.stats.scans + 1)
+        latest, scanned = cell.latest, cell.latest_input
+        assert latest is not None and scanned is not None
+        mirrored.append((register(CycleView(latest, 0.0, RobotSample())), scanned.robot.lyapunov_v))
+        if "lyapunov_violation" in latest.active_faults:
+            break
     journal.close()
-    text = (tmp_path / "journal.jsonl").read_text()
-    assert "lyapunov" in text
-    latest = cycle.cycle.latest
-    assert latest is not None
-    v = cycle.cycle.controller.scan_inputs.lyapunov_v
-    register = cycle.cycle.controller.getters([reg.OUT_LYAPUNOV_V])[0]
-    assert v > 0.0 and register(CycleView(latest, 0.0, RobotSample())) == v
+    assert '"what": "fault:lyapunov_violation", "old": "clear", "new": "active"' in (
+        tmp_path / "journal.jsonl"
+    ).read_text()
+    assert latest.stop  # the violation latches a stop
+    # output double register 40 carries the V the client had written when the scan started
+    assert all(out == v for out, v in mirrored) and max(v for _, v in mirrored) > 0.0
 
 
 class DeadClient(LockstepCycle):
@@ -166,7 +170,6 @@ class DeadClient(LockstepCycle):
             super()._robot_cycle(rtde_cycle)
 
 
-@needs_logic
 def test_the_daemon_flags_robot_link_lost_when_the_heartbeat_stops() -> None:
     cell = CellCycle(CellProgram(CELL), DeviceSet(CELL, ()), ControllerState(), None)
     cycle = DeadClient(CELL, cell, record=True)

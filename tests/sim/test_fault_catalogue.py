@@ -3,11 +3,6 @@
 One simulation of the catalogue (module fixture), then per kind: the journal names the injected
 fault at the scans where it starts and ends, and the program reacts as the table agreed with
 the safety-logic issue says (/work/briefs/faults.md, docs/scenarios.md), within its bound.
-
-The reaction tests need the safety logic's detections (issue 4: discrepancy, missing test
-pulses, stale frames, field-set mismatch, e-stop, static Reset, robot link, the camera stage and
-the Reset button). Until that logic is merged they are expected to fail (strict xfail): the
-marker lifts by itself once ``SafetyConfig`` has the bound keys the table names.
 """
 
 from __future__ import annotations
@@ -23,20 +18,13 @@ from typing import Any
 
 import pytest
 
-from plc_runtime.config import CellConfig, SafetyConfig
+from plc_runtime.config import CellConfig
 from plc_runtime.io.faults import FAULT_KINDS, FaultPlan, FaultWindow
 from plc_runtime.io.scenario import ScenarioConfig, load_with_cell
 from plc_runtime.sim.runner import simulate
 from tests.conftest import CONFIGS
 
 CATALOGUE = CONFIGS / "scenarios" / "fault_catalogue.yaml"
-BOUND_KEYS = ("discrepancy_s", "test_pulse_timeout_s", "max_frame_age_s", "robot_link_timeout_s")
-LOGIC_MERGED = all(key in {f.name for f in dataclasses.fields(SafetyConfig)} for key in BOUND_KEYS)
-waits_for_logic = pytest.mark.xfail(
-    not LOGIC_MERGED,
-    strict=True,
-    reason="needs the safety logic's detections (issue 4, not merged on this branch)",
-)
 CAMERA_STALE_BOUND_S = 1.0  # the table gives the camera's max age no number; our outer bound
 
 
@@ -168,7 +156,6 @@ def check_latched(run: Run, w: FaultWindow, expected: Latched) -> float:
     return detected
 
 
-@waits_for_logic
 @pytest.mark.parametrize("kind", sorted(LATCHED))
 def test_a_latched_fault_stops_within_its_bound_until_a_reset_edge(run: Run, kind: str) -> None:
     for w in windows(run, kind):
@@ -182,7 +169,6 @@ def test_ossd_stuck_low_is_a_demand_at_once(run: Run) -> None:
         assert row[f"zone_{quadrant}"] == "danger" and stopped(row)
 
 
-@waits_for_logic
 def test_estop_is_a_category_1_emergency_stop_at_once(run: Run) -> None:
     for w in windows(run, "estop"):
         row = run.rows[run.index_at(w.start_s)]
@@ -191,7 +177,6 @@ def test_estop_is_a_category_1_emergency_stop_at_once(run: Run) -> None:
         assert stopped(released)  # released is not enough: it waits for the Reset edge
 
 
-@waits_for_logic
 @pytest.mark.parametrize("kind", ["camera_dropout", "camera_frozen", "camera_nan", "camera_latency"])
 def test_a_camera_fault_caps_the_fraction_while_stale_and_latches_nothing(run: Run, kind: str) -> None:
     cap = 0.0 if run.cfg.camera.stale_action == "stop" else run.cfg.speeds.warning_fraction
@@ -206,7 +191,6 @@ def test_a_camera_fault_caps_the_fraction_while_stale_and_latches_nothing(run: R
         assert float(recovered["safe_fraction"]) == 1.0 and recovered["faults"] == ""
 
 
-@waits_for_logic
 def test_a_static_reset_never_resets_a_latched_fault(run: Run) -> None:
     (hold,) = windows(run, "reset_static")
     (link,) = [w for w in windows(run, "robot_link_loss") if hold.start_s < w.start_s < hold.end_s]
@@ -218,7 +202,6 @@ def test_a_static_reset_never_resets_a_latched_fault(run: Run) -> None:
     assert flagged is not None and flagged < hold.end_s
 
 
-@waits_for_logic
 def test_a_reset_edge_clears_latched_faults_whose_cause_is_gone(run: Run) -> None:
     for w in windows(run, "reset_edge"):
         before = run.rows[run.index_at(w.start_s) - 1]

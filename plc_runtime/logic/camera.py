@@ -1,0 +1,266 @@
+"""The secondary speed loop (DESIGN 5): from the depth camera's skeleton to a bound on the fraction.
+
+Owns the camera's distance d (robot points TCP, wrist, elbow to the closest valid joint), its
+freshness and validity (DESIGN 4.1), k_s(d), the cap, the ISO/TS 15066 speed bound with the
+camera's own intrusion distance, and the measured approach speed of the person. The camera is
+the non-safety channel: its bound can only lower the fraction, never raise it.
+
+Reaction time of this loop (the T_r of its S_p): a person moves just after a capture, so the
+next frame shows it one frame period later, delivered ``latency_s`` after that; the scan sees it
+within 2 periods, RTDE within 1 period, then the robot reacts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from plc_runtime.config import CellConfig
+from plc_runtime.image import FloatArray, RobotGeometry, SkeletonFrame
+from plc_runtime.logic.distances import SeparationModel
+
+JOINTS = 32
+PLAUSIBLE_M = 1000.0  # a joint or robot point farther than this from the cell origin is a bad value
+
+
+class CameraView(Enum):
+    DISABLED = "disabled"  # no camera in the cell: no bound
+    NOBODY = "nobody"  # a fresh, valid frame with no valid joint: no bound
+    PERSON = "person"  # a fresh, valid frame with a person: d, k_s and the bounds apply
+    STARTING = "starting"  # power-up: no frame yet, and none can be due yet
+    STALE = "stale"  # no frame for longer than the age limit, or the newest is too old
+    INVALID = "invalid"  # NaN coordinates, too few joints, a malformed frame
+
+
+@dataclass(frozen=True, slots=True)
+class CameraResult:
+    view: CameraView
+    fraction_bound: float  # 1.0 = no bound
+    cause: str  # what sets the bound ("" if none)
+    closest_m: float  # inf when unknown or nobody
+    k_s: float
+    human_speed_mps: float
+
+
+def _checked_body(joints: object, valid: object) -> tuple[FloatArray, np.ndarray] | None:
+    """(joints, valid mask) of one tracked body if well formed and its valid joints plausible."""
+    if not isinstance(joints, np.ndarray) or not isinstance(valid, np.ndarray):
+        return None
+    if joints.shape != (JOINTS, 3) or valid.shape != (JOINTS,):
+        return None
+    mask = valid.astype(bool)
+    used = joints[mask]
+    if used.size and not float(np.abs(used).max()) < PLAUSIBLE_M:  # NaN, infinite or absurd
+        return None
+    return joints, mask
+
+
+def robot_points_of(geometry: RobotGeometry | None) -> FloatArray | None:
+    """The (3, 3) robot points if they are usable, else None (then the reach envelope is used)."""
+    if geometry is None:
+        return None
+    points = geometry.points_m
+    if not isinstance(points, np.ndarray) or points.shape != (3, 3):
+        return None
+    if not float(np.abs(points).max()) < PLAUSIBLE_M:  # also False for NaN
+        return None
+    return points
+
+
+class CameraStage:
+    """Per-scan camera bound; keeps the last frame and the last measured approach speed."""
+
+    def __init__(self, cfg: CellConfig):
+        camera = cfg.camera
+        self.enabled = camera.enabled
+        self.warning_m = camera.warning_distance_m
+        self.stop_m = camera.stop_distance_m
+        self.cap = camera.cap
+        self.collaborative = cfg.speeds.warning_fraction
+        self.full_mps = cfg.speeds.full_tcp_mps
+        self.max_age_s = camera.max_frame_age_s
+        self.future_tolerance_s = cfg.scan.period_s
+        self.min_joints = camera.min_valid_joints
+        self.measured = camera.measured_human_speed
+        self.human_speed_mps = camera.human_speed_mps
+        self.speed_floor_mps = camera.human_speed_floor_mps
+        self.stale_bound = self.collaborative if camera.stale_action == "cap" else 0.0
+        # mode autonomous (DESIGN 5): nobody belongs in the cell, any detection stops the robot
+        self.stop_on_detection = cfg.cell.mode == "autonomous"
+        self.separation = SeparationModel(
+            t_r_s=reaction_time_s(cfg),
+            full_speed_mps=self.full_mps,
+            full_stopping_s=cfg.robot.stopping_time_s,
+            c_m=camera.intrusion_m,  # the camera's own intrusion distance, not the scanner's 1.04 m
+            z_m=camera.position_uncertainty_m + cfg.safety.robot_position_uncertainty_m,
+            model=camera.stopping_model,
+        )
+        base = cfg.robot.base
+        self.base_xy = np.array([base.x_m, base.y_m])
+        self.envelope_m = cfg.robot.reach_m + cfg.robot.tool_length_m
+        self._frame: SkeletonFrame | None = None
+        self._mask: np.ndarray | None = None  # valid joints of _frame (None: malformed or NaN)
+        self._clean: FloatArray | None = None  # its joints with the invalid ones zeroed
+        self._measured_mps: float | None = None
+        self._usable: FloatArray | None = None  # the valid joints of _frame, None if it is invalid
+        self._count = -1  # valid joints in _frame (-1: malformed)
+        self._pending_speed: tuple[SkeletonFrame | None, np.ndarray | None, FloatArray | None] | None = None
+        self._closest_of: tuple[FloatArray | None, FloatArray | None, float] = (None, None, math.inf)
+        self._start_t_s: float | None = None
+        # The bound of the last fresh, valid frame: a stale or invalid frame caps at V_c but never
+        # above it (DESIGN 4.1: stale input never raises the fraction).
+        self._held_bound = 1.0
+
+    def separation_m(self, fraction: float, human_speed_mps: float) -> float:
+        """S_p the camera loop requires at this fraction of full speed."""
+        return self.separation.separation_m(fraction * self.full_mps, human_speed_mps)
+
+    def joint_distances_m(self, joints: FloatArray, points: FloatArray | None) -> FloatArray:
+        """Distance of each joint to the nearest robot point, or to the reach envelope when the
+        robot's points are unknown: max(0, horizontal distance to the base axis - (reach + tool))."""
+        if points is not None:
+            offsets = joints[:, None, :] - points[None, :, :]
+            distances: FloatArray = np.sqrt(np.einsum("jpk,jpk->jp", offsets, offsets)).min(axis=1)
+            return distances
+        horizontal = joints[:, :2] - self.base_xy
+        radial: FloatArray = np.sqrt(np.einsum("jk,jk->j", horizontal, horizontal))
+        return np.maximum(0.0, radial - self.envelope_m)
+
+    def closest_m(self, joints: FloatArray, points: FloatArray | None) -> float:
+        """The smallest of ``joint_distances_m``, with one square root (the scan's hot path: plain
+        ufunc reductions, no per-joint square roots)."""
+        if points is not None:
+            offsets = joints[:, None, :] - points
+            squared = np.add.reduce(offsets * offsets, 2)
+            return math.sqrt(float(np.minimum.reduce(squared, None)))
+        horizontal = joints[:, :2] - self.base_xy
+        squared = np.add.reduce(horizontal * horizontal, 1)
+        return max(0.0, math.sqrt(float(np.minimum.reduce(squared, None))) - self.envelope_m)
+
+    @staticmethod
+    def valid_joints(frame: SkeletonFrame) -> tuple[FloatArray, np.ndarray] | None:
+        """(joints, valid) of the frame's first body if well formed and its valid joints plausible."""
+        return _checked_body(frame.joints_m, frame.valid)
+
+    def _take(self, skeleton: SkeletonFrame, points: FloatArray | None) -> None:
+        """A frame object not seen before: check it once (frames come at 30 Hz, scans at 500 Hz).
+
+        Every tracked body counts for the distance; one malformed body, or one with some but
+        too few valid joints, makes the whole frame invalid. The approach speed is measured on
+        frames with one person only (which body is which from frame to frame is not known)."""
+        newer = self._frame is None or skeleton.capture_t_s > self._frame.capture_t_s
+        previous = (self._frame, self._mask, self._clean)
+        self._frame = skeleton
+        first = self.valid_joints(skeleton)
+        bodies = [first]
+        others = skeleton.other_bodies if isinstance(skeleton.other_bodies, tuple) else (None,)
+        bodies += [
+            _checked_body(*body) if isinstance(body, tuple) and len(body) == 2 else None for body in others
+        ]
+        counts = [-1 if body is None else int(body[1].sum()) for body in bodies]
+        if first is None or any(count < 0 or 0 < count < self.min_joints for count in counts):
+            self._mask = self._clean = self._usable = None
+            self._count = -1
+            return
+        joints, mask = first
+        self._mask = mask
+        self._clean = np.where(mask[:, None], joints, 0.0)  # invalid joints zeroed: no NaN arithmetic
+        parts = [body[0][body[1]] for body in bodies if body is not None]
+        self._usable = np.ascontiguousarray(np.concatenate(parts)) if len(parts) > 1 else parts[0]
+        self._count = sum(counts)
+        if sum(count > 0 for count in counts) > 1:
+            self._measured_mps = None  # several people: use the default speed
+            self._mask = None  # and do not pair this frame with the next one
+        elif newer and self.measured:
+            # measured in the next scan: spreads a new frame's work over two scans (2 ms on 33 ms)
+            self._pending_speed = previous
+
+    def _update_speed(
+        self,
+        previous: tuple[SkeletonFrame | None, np.ndarray | None, FloatArray | None],
+        points: FloatArray | None,
+    ) -> None:
+        """Approach speed of the person towards the robot from the last two frames: the largest
+        decrease of distance among the joints valid in both and inside the warning distance, both
+        frames measured against today's robot points so that only the person's motion counts."""
+        frame_before, mask_before, clean_before = previous
+        if frame_before is None or mask_before is None or clean_before is None:
+            return
+        if self._frame is None or self._mask is None or self._clean is None:
+            return
+        dt_s = self._frame.capture_t_s - frame_before.capture_t_s
+        if not dt_s > 0.0:
+            return
+        distances = self.joint_distances_m(np.concatenate((self._clean, clean_before)), points)
+        d_now, d_before = distances[:JOINTS], distances[JOINTS:]
+        near = self._mask & mask_before & (d_now < self.warning_m)
+        self._measured_mps = float((d_before - d_now)[near].max() / dt_s) if near.any() else 0.0
+
+    def __call__(self, t_s: float, skeleton: SkeletonFrame | None, points: FloatArray | None) -> CameraResult:
+        """The camera's bound this scan; ``points`` are the robot's (3, 3) points or None (unknown)."""
+        if not self.enabled:
+            return CameraResult(CameraView.DISABLED, 1.0, "", math.inf, 1.0, self.human_speed_mps)
+        if self._pending_speed is not None:
+            self._update_speed(self._pending_speed, points)
+            self._pending_speed = None
+        if skeleton is not None and skeleton is not self._frame:
+            self._take(skeleton, points)
+        human_mps = self.human_speed_mps
+        if self.measured and self._measured_mps is not None:
+            human_mps = max(self.speed_floor_mps, self._measured_mps)
+        frame = self._frame
+        if self._start_t_s is None:
+            self._start_t_s = t_s
+        if frame is None:
+            if t_s - self._start_t_s <= self.max_age_s:
+                # power-up: no frame can be due yet (a frame's age counts from the program's start)
+                return CameraResult(CameraView.STARTING, 1.0, "", math.inf, 1.0, human_mps)
+            return self._unusable(CameraView.STALE, human_mps)
+        age_s = t_s - frame.capture_t_s
+        if not -self.future_tolerance_s <= age_s <= self.max_age_s:  # also False for NaN
+            return self._unusable(CameraView.STALE, human_mps)
+        count = self._count
+        if count == 0:
+            self._held_bound = 1.0
+            return CameraResult(CameraView.NOBODY, 1.0, "", math.inf, 1.0, human_mps)
+        if self._usable is None or count < self.min_joints:
+            return self._unusable(CameraView.INVALID, human_mps)
+        if self._usable is not self._closest_of[0] or points is not self._closest_of[1]:
+            self._closest_of = (self._usable, points, self.closest_m(self._usable, points))
+        result = self._bound(self._closest_of[2], human_mps)
+        self._held_bound = result.fraction_bound
+        return result
+
+    def _unusable(self, view: CameraView, human_mps: float) -> CameraResult:
+        """A stale or invalid frame: at most V_c (or 0), and never more than the last fresh bound."""
+        cause = "camera.stale" if view is CameraView.STALE else "camera.invalid"
+        return CameraResult(view, min(self.stale_bound, self._held_bound), cause, math.inf, 1.0, human_mps)
+
+    def _bound(self, closest_m: float, human_mps: float) -> CameraResult:
+        k_s = min(1.0, max(0.0, (closest_m - self.stop_m) / (self.warning_m - self.stop_m)))
+        bound, cause = 1.0, ""
+        if closest_m < self.warning_m and self.stop_on_detection:
+            return CameraResult(CameraView.PERSON, 0.0, "camera.detection", closest_m, k_s, human_mps)
+        if closest_m < self.warning_m:
+            bound, cause = self.collaborative * k_s, "camera.k_s"
+            if self.cap < bound:
+                bound, cause = self.cap, "camera.cap"
+        safe_mps = self.separation.largest_safe_speed_mps(closest_m, human_mps)
+        separation_bound = min(1.0, safe_mps / self.full_mps)
+        if separation_bound < bound:
+            bound, cause = separation_bound, "camera.separation"
+        return CameraResult(CameraView.PERSON, bound, cause, closest_m, k_s, human_mps)
+
+
+def reaction_time_s(cfg: CellConfig) -> float:
+    """T_r of the camera loop: frame period + latency + 2 scans + 1 RTDE period + robot reaction."""
+    return (
+        1.0 / cfg.camera.rate_hz
+        + cfg.camera.latency_s
+        + 2.0 * cfg.scan.period_s
+        + 1.0 / cfg.rtde.base_rate_hz
+        + cfg.robot.reaction_time_s
+    )
