@@ -29,6 +29,12 @@ def register(commands: Any) -> None:
         metavar="KEY=VALUE",
         help="override a key of the cell config; repeatable",
     )
+    parser.add_argument(
+        "--robot",
+        choices=("client", "standin"),
+        default="client",
+        help="client: the real UR5 client in lockstep (default); standin: a TCP on the scenario's task path",
+    )
     parser.add_argument("--no-trace", action="store_true", help="write the journal only")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     parser.set_defaults(handler=run)
@@ -37,12 +43,14 @@ def register(commands: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from plc_runtime.io.scenario import load_with_cell
     from plc_runtime.sim.progress import Progress
-    from plc_runtime.sim.runner import simulate
+    from plc_runtime.sim.runner import ROBOTS, simulate
 
     scenario, cfg = load_with_cell(args.scenario, args.overrides, args.cell, args.cell_overrides)
     out = Path(args.out) if args.out else Path("out") / scenario.name
     progress = Progress(scenario.length_s, sys.stderr, enabled=not args.no_progress)
-    result = simulate(scenario, cfg, out, progress=progress, write_trace=not args.no_trace)
+    result = simulate(
+        scenario, cfg, out, factory=ROBOTS[args.robot], progress=progress, write_trace=not args.no_trace
+    )
     final = result.final
     print(
         f"scenario {scenario.name!r}: {result.scans} scans, {result.simulated_s:g} s simulated in "
@@ -58,5 +66,7 @@ def run(args: argparse.Namespace) -> int:
             f"final: {final.safety_mode.name}, fraction {final.safe_fraction:g}"
             + (f", faults {','.join(final.active_faults)}" if final.active_faults else "")
         )
+    if result.units_done is not None:
+        print(f"robot: units done {result.units_done}, parts sorted {result.parts_sorted}")
     print(f"wrote {result.journal_path}" + (f" and {result.trace_path}" if result.trace_path else ""))
     return EXIT_OK

@@ -26,6 +26,7 @@ import numpy as np
 
 from plc_runtime.config import CellConfig
 from plc_runtime.cycle import CellCycle
+from plc_runtime.image import InputImage, OutputImage
 from plc_runtime.robot.mirror import RobotMirror
 from plc_runtime.robot.step import INPUT_NAMES, OUTPUT_NAMES, RobotStep
 from plc_runtime.rtde import protocol
@@ -125,6 +126,7 @@ class LockstepCycle:
         robot: RobotStep | None = None,
         mirror: RobotMirror | None = None,
         record: bool = False,
+        link_lost: Callable[[float], bool] | None = None,
     ):
         self.cfg = cfg
         self.cycle = cycle
@@ -140,13 +142,24 @@ class LockstepCycle:
         self.link.start()
         self.rtde_cycle = -1
         self.trace: list[TraceRow] | None = [] if record else None
+        self.link_lost = link_lost
+
+    @property
+    def latest(self) -> OutputImage | None:
+        return self.cycle.latest
+
+    @property
+    def latest_input(self) -> InputImage | None:
+        return self.cycle.latest_input
 
     def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
         self.cycle.run_scan(scan, t_ns, dt_ns, watchdog_tripped)
         rtde_cycle = int(t_ns * self.rate_hz // 1_000_000_000)
         if rtde_cycle != self.rtde_cycle:
             self.rtde_cycle = rtde_cycle
-            self._robot_cycle(rtde_cycle)
+            # A lost link (fault plan robot_link_loss): no packages either way, the arm holds.
+            if self.link_lost is None or not self.link_lost(t_ns / 1e9):
+                self._robot_cycle(rtde_cycle)
 
     def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
         self.cycle.force_safe(scan, t_ns, cause)
@@ -190,10 +203,12 @@ class LockstepCycle:
         )
 
 
-def lockstep(cfg: CellConfig, record: bool = False) -> Callable[[CellCycle], LockstepCycle]:
+def lockstep(
+    cfg: CellConfig, record: bool = False, link_lost: Callable[[float], bool] | None = None
+) -> Callable[[CellCycle], LockstepCycle]:
     """A factory for a runner: wraps each ``CellCycle`` it builds in a ``LockstepCycle``."""
 
     def wrap(cycle: CellCycle) -> LockstepCycle:
-        return LockstepCycle(cfg, cycle, record=record)
+        return LockstepCycle(cfg, cycle, record=record, link_lost=link_lost)
 
     return wrap

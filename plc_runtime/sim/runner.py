@@ -30,6 +30,7 @@ from plc_runtime.logic.program import CellProgram
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.scan import ScanExecutor, ScanStats
 from plc_runtime.sim.injection import CycleWrapper, FaultInjector, SimCycle
+from plc_runtime.sim.lockstep import LockstepCycle, lockstep
 from plc_runtime.sim.progress import Progress
 from plc_runtime.sim.standin import KinematicRobot
 from plc_runtime.sim.trace import TraceWriter, true_distance_m
@@ -67,10 +68,20 @@ class StandInCycle(CycleWrapper):
 
 
 def kinematic_cycle(parts: SimulationParts) -> StandInCycle:
-    """The default factory: the cell's scan with the robot following the task's waypoints."""
+    """The stand-in factory: the cell's scan with a TCP that follows the scenario's ``task`` waypoints."""
     robot = KinematicRobot(parts.cfg, parts.scenario.task, parts.controller, parts.injector.link_lost)
     cell = CellCycle(parts.program, parts.devices, parts.controller, parts.journal, geometry=robot.geometry)
     return StandInCycle(cell, robot)
+
+
+def robot_cycle(parts: SimulationParts) -> LockstepCycle:
+    """The default factory: the cell's scan and the real robot client (pin model, the velocity
+    laws, the sorting task of the cell's ``task``) in lockstep over in-memory RTDE bytes."""
+    cell = CellCycle(parts.program, parts.devices, parts.controller, parts.journal)
+    return lockstep(parts.cfg, link_lost=parts.injector.link_lost)(cell)
+
+
+ROBOTS: dict[str, CycleFactory] = {"client": robot_cycle, "standin": kinematic_cycle}
 
 
 class SimulationCycle(CycleWrapper):
@@ -122,6 +133,8 @@ class SimulationResult:
     transitions: Counter[str] = field(default_factory=Counter)
     injected: Counter[str] = field(default_factory=Counter)
     final: OutputImage | None = None
+    parts_sorted: int | None = None  # None: no robot client in the run (the stand-in)
+    units_done: int | None = None
 
     @property
     def speed_x(self) -> float:
@@ -132,7 +145,7 @@ def simulate(
     scenario: ScenarioConfig,
     cfg: CellConfig,
     out_dir: str | Path,
-    factory: CycleFactory = kinematic_cycle,
+    factory: CycleFactory = robot_cycle,
     progress: Progress | None = None,
     write_trace: bool = True,
 ) -> SimulationResult:
@@ -169,6 +182,8 @@ def simulate(
     wall_s = time.perf_counter() - started
     if progress is not None:
         progress.close(scenario.length_s)
+    inner = cycle.inner
+    robot = inner.robot if isinstance(inner, LockstepCycle) else None
     result = SimulationResult(
         scans=stats.scans,
         simulated_s=scenario.length_s,
@@ -177,6 +192,8 @@ def simulate(
         trace_path=trace.path if trace is not None else None,
         stats=stats,
         final=cycle.latest,
+        parts_sorted=robot.task.progress.parts_sorted if robot is not None else None,
+        units_done=robot.task.progress.units_done if robot is not None else None,
     )
     for line in journal.path.read_text(encoding="utf-8").splitlines():
         event = json.loads(line)

@@ -13,7 +13,7 @@ import pytest
 
 from plc_runtime.cli import main
 from plc_runtime.io.scenario import load_with_cell
-from plc_runtime.sim.runner import simulate
+from plc_runtime.sim.runner import kinematic_cycle, simulate
 from plc_runtime.sim.trace import COLUMNS
 from tests.conftest import CONFIGS, ROOT
 
@@ -72,7 +72,8 @@ def test_progress_bar_goes_to_stderr_only(tmp_path: Path) -> None:
 
 def test_the_trace_has_one_row_per_scan_with_the_documented_columns(tmp_path: Path) -> None:
     scenario, cfg = load_with_cell(INTRUSION)
-    result = simulate(scenario, cfg, tmp_path)
+    # the stand-in follows the scenario's own task path, which the reach is drawn against
+    result = simulate(scenario, cfg, tmp_path, factory=kinematic_cycle)
     with (tmp_path / "trace.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert tuple(rows[0]) == COLUMNS
@@ -167,3 +168,16 @@ def test_shift_units_make_a_longer_shift(tmp_path: Path) -> None:
         "right",
         "left",
     ]
+
+
+def test_simulate_runs_the_real_robot_client_and_ends_with_units_and_parts_done(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from plc_runtime.cli import main
+
+    code = main(["simulate", str(CONFIGS / "scenarios" / "assembly_shift.yaml"), "--out", str(tmp_path), "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 0
+    done = next(line for line in out.splitlines() if line.startswith("robot: units done"))
+    units, parts = (int(word.strip(",")) for word in done.split() if word.strip(",").isdigit())
+    assert units >= 1 and parts >= 6  # a whole kit (6 parts) sorted and handed over
