@@ -12,11 +12,11 @@ import sys
 from collections.abc import Sequence
 
 from plc_runtime import log
-from plc_runtime.commands import check, operator, robot, run, simulate
+from plc_runtime.commands import check, kpi, operator, robot, run, simulate
 from plc_runtime.commands.common import EXIT_INVALID, EXIT_OK
 from plc_runtime.schema import ConfigError
 
-COMMANDS = (run, check, operator, simulate, robot)
+COMMANDS = (run, check, operator, simulate, kpi, robot)
 
 
 def parser() -> argparse.ArgumentParser:

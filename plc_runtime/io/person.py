@@ -6,7 +6,9 @@ looks at the person is a pure function of time too and a run is reproducible.
 
 Scripts: a ``timeline`` of steps (``walk`` to a point, ``stand``, ``work`` at a station reaching
 over the table every n seconds, ``reach`` once, ``leave``), or the walking skeleton's
-``waypoints`` (walk to each point at its speed, stand ``dwell_s`` there). Behaviours after
+``waypoints`` (walk to each point at its speed, stand ``dwell_s`` there). An event-driven person
+(the KPI workflow's operator) is replanned during the run (``Person.replan``): only times nobody
+has asked about yet change, so the devices stay pure functions of time. Behaviours after
 ARIAC's human operator (NIST ARIAC 2023): ``indifferent`` keeps to its script; ``antagonistic``
 now and then walks towards the robot, lingers and walks back; ``helpful`` keeps its distance
 from the robot (points of its script that come closer are pulled back) and now and then stops
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -360,8 +363,13 @@ def _script(cfg: PersonConfig, robot_xy: tuple[float, float]) -> tuple[list[Segm
         start.heading_rad if start.heading_rad is not None else _heading(start.x_m, start.y_m, *robot_xy, 0.0)
     )
     b = _Builder(cfg.appear_s, start.x_m, start.y_m, heading)
+    return b.segments, _compile(b, cfg.timeline)
+
+
+def _compile(b: _Builder, steps: Sequence[StepConfig]) -> float:
+    """Append the segments of ``steps`` to ``b``; the time the person leaves the scene (inf = never)."""
     gone = math.inf
-    for step in cfg.timeline:
+    for step in steps:
         if step.walk is not None:
             b.walk(step.walk.x_m, step.walk.y_m, step.walk.speed_mps)
         elif step.stand is not None:
@@ -373,7 +381,7 @@ def _script(cfg: PersonConfig, robot_xy: tuple[float, float]) -> tuple[list[Segm
         elif step.leave is not None:
             b.walk(step.leave.x_m, step.leave.y_m, step.leave.speed_mps, Posture.LEAVING)
             gone = b.t
-    return b.segments, gone
+    return gone
 
 
 def _position(segment: Segment, t: float) -> tuple[float, float]:
@@ -494,6 +502,21 @@ def _helpful(
     return kept
 
 
+def _behave(
+    segments: list[Segment],
+    end_s: float,
+    cfg: BehaviourConfig,
+    rng: np.random.Generator,
+    robot_xy: tuple[float, float],
+) -> list[Segment]:
+    """The segments as the behaviour changes them up to ``end_s`` (indifferent: unchanged)."""
+    if cfg.kind == "antagonistic":
+        _antagonistic(segments, end_s, cfg, rng, robot_xy)
+    elif cfg.kind == "helpful":
+        segments = _helpful(segments, end_s, cfg, rng, robot_xy)
+    return segments
+
+
 def _step_length_m(height_m: float, speed_mps: float) -> float:
     """Step length grows with speed; about 0.4 H at a brisk 1.4 m/s."""
     return 0.4 * height_m * math.sqrt(min(speed_mps, 2.0) / 1.4)
@@ -530,6 +553,7 @@ class Person:
                 x, y = (cfg.start.x_m, cfg.start.y_m) if cfg.start is not None else (0.0, 0.0)
             segments = [Segment(cfg.appear_s, cfg.appear_s, x, y, x, y, 0.0, Posture.STANDING)]
         behaviour = cfg.behaviour
+        self.robot_xy = robot_xy
         if behaviour.kind != "indifferent":
             rng = np.random.default_rng([seed, 200 + index])
             script_end_s = segments[-1].t1
@@ -539,26 +563,74 @@ class Person:
                 walked = last.distance0_m + math.hypot(last.x1 - last.x0, last.y1 - last.y0)
                 segments.append(Segment(script_end_s, horizon_s, last.x1, last.y1, last.x1, last.y1,
                                         last.heading_rad, Posture.STANDING, walked))
-            end_s = min(horizon_s, self.gone_s)
-            if behaviour.kind == "antagonistic":
-                _antagonistic(segments, end_s, behaviour, rng, robot_xy)
-            else:
-                segments = _helpful(segments, end_s, behaviour, rng, robot_xy)
+            segments = _behave(segments, min(horizon_s, self.gone_s), behaviour, rng, robot_xy)
             if self.gone_s != math.inf:  # leaving happens as late as the behaviour delayed the script
                 self.gone_s += segments[-1].t1 - script_end_s
         self.segments = segments
         self._starts = [s.t0 for s in segments]
+        self.queried_until_s = -math.inf  # the latest time anyone asked where this person is
 
     @property
     def end_s(self) -> float:
         """The end of the script (the person then stands where they are, or has left)."""
         return self.segments[-1].t1
 
+    def replan(
+        self,
+        t_s: float,
+        steps: Sequence[StepConfig],
+        behaviour: BehaviourConfig | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> float:
+        """From ``t_s`` on, the person follows ``steps`` instead of the rest of the script; returns
+        the time the new steps end.
+
+        For an event-driven person (a decision taken during the run): only the future changes, so
+        every device that already looked at this person keeps its answer and the run stays a pure
+        function of time. ``t_s`` must therefore lie after every time anyone has asked about
+        (``queried_until_s``). A walk or a stand in progress is cut at ``t_s``; a reach in progress
+        is finished first. ``behaviour`` (with ``rng``) perturbs the new steps as it would a script.
+        """
+        if t_s <= self.queried_until_s:
+            raise ValueError(
+                f"{self.name}: a replan at {t_s:.6f} s would change what was seen at "
+                f"{self.queried_until_s:.6f} s"
+            )
+        if t_s < self.appear_s or t_s >= self.gone_s:
+            raise ValueError(f"{self.name}: not in the scene at {t_s:.6f} s")
+        segments = list(self.segments)
+        kept = segments[: _split(segments, t_s)]
+        x, y, heading, walked = _where(segments, len(kept), t_s)
+        b = _Builder(max(t_s, kept[-1].t1) if kept else t_s, x, y, heading)
+        b.distance = walked
+        gone = _compile(b, steps)
+        fresh = b.segments
+        if fresh and behaviour is not None and rng is not None and behaviour.kind != "indifferent":
+            end = fresh[-1].t1
+            fresh = _behave(fresh, end, behaviour, rng, self.robot_xy)
+            if gone != math.inf:
+                gone += fresh[-1].t1 - end
+        self.segments = kept + fresh
+        self._starts = [s.t0 for s in self.segments]
+        self.gone_s = gone
+        return self.segments[-1].t1
+
     def segment(self, t_s: float) -> Segment | None:
+        if t_s > self.queried_until_s:
+            self.queried_until_s = t_s
+        return self._segment_at(t_s)
+
+    def _segment_at(self, t_s: float) -> Segment | None:
         if t_s < self.appear_s or t_s >= self.gone_s:
             return None
         i = max(0, bisect.bisect_right(self._starts, t_s) - 1)
         return self.segments[i]
+
+    def planned_position(self, t_s: float) -> tuple[float, float] | None:
+        """Where the current plan puts the person at ``t_s``, for a decision about it: unlike
+        ``position`` this is not a look at the person, so a replan at ``t_s`` stays allowed."""
+        s = self._segment_at(t_s)
+        return None if s is None else _position(s, t_s)
 
     def position(self, t_s: float) -> tuple[float, float] | None:
         s = self.segment(t_s)

@@ -10,7 +10,7 @@ docs/scenarios.md describes the format and every fault kind.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from plc_runtime.config import CellConfig, Quadrant, load_cell, scanner_field_sets
@@ -81,6 +81,70 @@ class ShiftConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class WorkflowConfig:
+    """The shared, event-driven workflow of ``plc-runtime kpi`` (``sim/workflow.py``): one station
+    per quadrant holding one kit; the robot fills empty stations, the operator assembles ready ones
+    the robot has left, waiting outside the fields in between. Every mode runs the same workflow;
+    in ``autonomous`` the robot assembles and there is no operator."""
+
+    units: int = field(
+        default=3, metadata=rule(ge=1, doc="Units to produce; the run ends when the last is done")
+    )
+    assembly_s: float = field(
+        default=40.0, metadata=rule(gt=0, doc="The operator's assembly time per unit (mean)")
+    )
+    assembly_cv: float = field(
+        default=0.0,
+        metadata=rule(
+            ge=0, le=1, doc="Its spread: coefficient of variation of a lognormal (0 = always assembly_s)"
+        ),
+    )
+    reach_every_s: float = field(
+        default=8.0, metadata=rule(gt=0, doc="While assembling, a reach over the table every this many s")
+    )
+    reach_s: float = field(default=2.5, metadata=rule(gt=0, doc="One reach (out, hold, back)"))
+    operator_present: bool = field(
+        default=True,
+        metadata=rule(doc="false: nobody takes the kits (the robot fills both stations, then waits)"),
+    )
+    operator: str = field(default="operator", metadata=rule(doc="The operator's name"))
+    height_m: float = field(default=1.75, metadata=rule(ge=1.0, le=2.2, doc="The operator's height"))
+    walk_speed_mps: float = field(
+        default=1.0, metadata=rule(gt=0, le=1.6, doc="The operator's walking speed")
+    )
+    wait_x_m: float = field(
+        default=4.6, metadata=rule(doc="Between kits the operator waits here (x), outside the fields")
+    )
+    wait_y_m: float = field(default=0.0, metadata=rule(doc="... and here (y)"))
+    station_x_m: float = field(default=1.25, metadata=rule(doc="Where the operator stands to assemble (x)"))
+    station_offset_m: float = field(
+        default=0.22, metadata=rule(gt=0, doc="Station distance from the quadrant split line (y)")
+    )
+    reach_x_m: float = field(default=0.7, metadata=rule(doc="The point over the table the hand goes to (x)"))
+    reach_offset_m: float = field(
+        default=0.15, metadata=rule(ge=0, doc="Its distance from the split line (y)")
+    )
+    reach_z_m: float = field(default=0.95, metadata=rule(ge=0, doc="Its height"))
+    behaviour: BehaviourConfig = field(default_factory=BehaviourConfig)
+    reject_probability: float = field(
+        default=0.0,
+        metadata=rule(ge=0, le=1, doc="Chance that a finished unit is a reject (seeded; quality)"),
+    )
+    ideal_ct_s: float | None = field(
+        default=None,
+        metadata=rule(
+            gt=0, doc="OEE's ideal cycle time; null = the robot's planned work per unit at full speed"
+        ),
+    )
+    max_unit_s: float = field(
+        default=600.0,
+        metadata=rule(
+            gt=0, doc="Without duration_s the run ends after units x this at the latest (a deadlock guard)"
+        ),
+    )
+
+
+@dataclass(frozen=True, slots=True)
 class ScenarioConfig:
     name: str = field(metadata=rule(doc="Name of the scenario (output folder out/NAME/)"))
     duration_s: float | None = field(
@@ -98,6 +162,9 @@ class ScenarioConfig:
     shift: ShiftConfig | None = field(default=None, metadata=rule(doc="An assembly shift, expanded on load"))
     cell_overrides: tuple[str, ...] = field(
         default=(), metadata=rule(doc="KEY=VALUE overrides of the cell config, as --set gives them")
+    )
+    workflow: WorkflowConfig | None = field(
+        default=None, metadata=rule(doc="The KPI study's event-driven workflow (docs/kpi.md)")
     )
 
     @property
@@ -126,8 +193,12 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> ScenarioCo
     problems: list[str] = []
     if scenario.shift is not None and scenario.task is not None:
         problems.append(f"{source}: task: a shift makes its own task; give either shift or task")
-    if scenario.duration_s is None and scenario.shift is None:
-        problems.append(f"{source}: duration_s: missing key (or give a shift)")
+    if scenario.workflow is not None and (scenario.shift is not None or scenario.task is not None):
+        problems.append(
+            f"{source}: workflow: a workflow makes its own task and operator; give no shift or task with it"
+        )
+    if scenario.duration_s is None and scenario.shift is None and scenario.workflow is None:
+        problems.append(f"{source}: duration_s: missing key (or give a shift or a workflow)")
     for i, person in enumerate(scenario.persons):
         problems += person_problems(person, f"{source}: persons[{i}]")
     problems += plan_problems(scenario.faults, source)
@@ -140,6 +211,9 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> ScenarioCo
         raise ConfigError(problems)
     if scenario.shift is not None:
         scenario = expand_shift(scenario, scenario.shift)
+    workflow = scenario.workflow
+    if workflow is not None and scenario.duration_s is None:
+        scenario = replace(scenario, duration_s=workflow.units * workflow.max_unit_s)
     names = [p.name for p in scenario.persons]
     for i, name in enumerate(names):
         if names.count(name) > 1:
@@ -155,6 +229,13 @@ def check_against_cell(scenario: ScenarioConfig, cfg: CellConfig) -> None:
         s.name: max(len(fs.protective_fields) for fs in scanner_field_sets(s, cfg.area)) for s in cfg.scanners
     }
     problems = plan_problems(scenario.faults, scenario.source, pairs)
+    workflow = scenario.workflow
+    if workflow is not None:
+        names = [p.name for p in scenario.persons]
+        if workflow.operator_present and workflow.operator in names:
+            problems.append(
+                f"{scenario.source}: workflow.operator: {workflow.operator!r} is also the name of a person"
+            )
     if scenario.shift is not None and scenario.shift.split_y_m != cfg.area.centre_y_m:
         problems.append(
             f"{scenario.source}: shift.split_y_m: must equal the cell's area.centre_y_m "

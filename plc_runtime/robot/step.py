@@ -28,7 +28,7 @@ from plc_runtime.robot.control import (
     cross,
     damped_inverse,
 )
-from plc_runtime.robot.task import Placement, SortingTask
+from plc_runtime.robot.task import Placement, SortingTask, StationPolicy
 from plc_runtime.robot.ur5 import ARMS, ArmModel
 from plc_runtime.rtde import registers as reg
 from plc_runtime.schema import ConfigError
@@ -132,7 +132,7 @@ def unreachable_points(cfg: CellConfig, model: ArmModel, tolerance_m: float = 1e
 class RobotStep:
     """The robot client: its arm, its task, its heartbeat; ``step(values)`` once per data package."""
 
-    def __init__(self, cfg: CellConfig, check_reach: bool = True):
+    def __init__(self, cfg: CellConfig, check_reach: bool = True, stations: StationPolicy | None = None):
         self.cfg = cfg
         robot, control = cfg.robot, cfg.control
         self.model = arm_model(cfg)
@@ -165,7 +165,7 @@ class RobotStep:
         home = np.array(robot.home_q_rad)
         self.arm = ArmController(self.model, gains, ramp, home, monitor)
         start = self.model.tcp(home)
-        self.task = SortingTask(cfg, self.placement.to_cell(start.translation), start.rotation)
+        self.task = SortingTask(cfg, self.placement.to_cell(start.translation), start.rotation, stations)
         self.heartbeat = 0
         self.steps = 0
         self.t_s = 0.0

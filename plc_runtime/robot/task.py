@@ -13,6 +13,12 @@ hand-over, the other one), unless the other quadrant's zone is calmer (normal < 
 danger), so the robot works where the person is not. Before each motion ``target_quadrant``
 names the quadrant the motion goes to, for the scan's quadrant interlock.
 
+An optional ``StationPolicy`` coordinates the robot with someone who takes the kits (the KPI
+workflow of ``sim/workflow.py``): the robot then fills only the stations the policy allows and,
+with none allowed, waits above a feeder (the pick point of a quadrant whose kit nobody is to
+take), clear of the operator's hand-over point. Without one (the daemon's robot client) every
+station may always be filled, as before.
+
 Positions here are in the cell frame; ``Placement`` converts to the UR base frame.
 """
 
@@ -21,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -107,6 +114,21 @@ class Operation:
     completes_unit: bool = False
 
 
+WAIT_POLL_S = 0.1  # with no station to fill, the robot looks again this often (while not stopped)
+
+
+class StationPolicy(Protocol):
+    """Which stations (one per quadrant: 0 left, 1 right) the robot may fill, where it may wait
+    when it has none to fill (not at a kit someone is to take), and the news that a kit is done:
+    handed over, or in autonomous mode also assembled by the robot."""
+
+    def may_fill(self, quadrant: int) -> bool: ...
+
+    def may_wait(self, quadrant: int) -> bool: ...
+
+    def handed_over(self, quadrant: int) -> None: ...
+
+
 @dataclass
 class TaskProgress:
     """What the task has done, for status lines, summaries and KPIs."""
@@ -121,8 +143,15 @@ class TaskProgress:
 class SortingTask:
     """The task as a sequence of operations, generated one job at a time."""
 
-    def __init__(self, cfg: CellConfig, start_cell_m: FloatArray, tool_rotation_base: FloatArray):
+    def __init__(
+        self,
+        cfg: CellConfig,
+        start_cell_m: FloatArray,
+        tool_rotation_base: FloatArray,
+        stations: StationPolicy | None = None,
+    ):
         self.cfg = cfg
+        self.stations = stations
         self.task = cfg.task
         self.placement = Placement.of(cfg.robot.base)
         self.tool_rotation = tool_rotation_base
@@ -184,20 +213,32 @@ class SortingTask:
         if operation.completes_unit:
             progress.units_done += 1
             progress.kits[operation.quadrant] = 0
+            if self.stations is not None:
+                self.stations.handed_over(operation.quadrant)
             if self.task.units and progress.units_done >= self.task.units:
                 progress.done = True
                 progress.job = "done"
 
     # -- jobs -----------------------------------------------------------------------------------
-    def _choose_quadrant(self, zones: Sequence[int]) -> int:
-        preferred = self._preferred
+    def _choose_quadrant(self, zones: Sequence[int], allowed: Sequence[int]) -> int:
+        preferred = self._preferred if self._preferred in allowed else allowed[0]
         other = 1 - preferred
-        if self.task.avoid_occupied_quadrants and len(zones) == 2 and zones[other] < zones[preferred]:
+        if (
+            self.task.avoid_occupied_quadrants
+            and other in allowed
+            and len(zones) == 2
+            and zones[other] < zones[preferred]
+        ):
             return other
         return preferred
 
     def _next_job(self, zones: Sequence[int]) -> None:
-        quadrant = self._choose_quadrant(zones)
+        stations = self.stations
+        allowed = [q for q in (0, 1) if stations is None or stations.may_fill(q)]
+        if not allowed:
+            self._wait()
+            return
+        quadrant = self._choose_quadrant(zones, allowed)
         work: QuadrantTask = getattr(self.task, QUADRANTS[quadrant])
         placed = self.progress.kits[quadrant]
         if placed >= len(self.parts):
@@ -238,6 +279,22 @@ class SortingTask:
                 Trapezoid.between(at, above, task.approach_speed_mps, task.acceleration_mps2),
             ),
         ]
+
+    def _wait(self) -> None:
+        """No station to fill: go above the feeder of this quadrant, or of the other one if this
+        quadrant's kit waits to be taken, and look again shortly."""
+        quadrant = self.quadrant
+        stations = self.stations
+        if stations is not None and not stations.may_wait(quadrant) and stations.may_wait(1 - quadrant):
+            quadrant = 1 - quadrant
+        work: QuadrantTask = getattr(self.task, QUADRANTS[quadrant])
+        above = self._point(work.pick, above=True)
+        start = self._last_end()
+        if float(np.linalg.norm(above - start)) > 1e-9:
+            motion = Trapezoid.between(start, above, self.task.nominal_speed_mps, self.task.acceleration_mps2)
+            self._operations.append(Operation("wait:transfer", quadrant, motion))
+        self._operations.append(Operation("wait:dwell", quadrant, dwell_s=WAIT_POLL_S))
+        self.progress.job = "wait"
 
     def _last_end(self) -> FloatArray:
         for operation in reversed(self._operations):

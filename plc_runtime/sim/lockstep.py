@@ -114,6 +114,7 @@ class TraceRow:
     lyapunov_v: float
     lyapunov_v_seed: float
     violation: bool
+    job: str = ""  # the task's job at this cycle ("sort gear", "hand over", "wait", ...)
 
 
 class LockstepCycle:
@@ -200,6 +201,7 @@ class LockstepCycle:
             lyapunov_v=report.lyapunov_v,
             lyapunov_v_seed=report.lyapunov_v_seed,
             violation=report.violation,
+            job=progress.job,
         )
 
 

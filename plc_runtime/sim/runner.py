@@ -4,10 +4,13 @@ The runner owns the composition of a simulated run: the devices of the scenario,
 the journal, the fault injector, the trace and the progress bar, all driven by the real
 ``ScanExecutor`` on a ``VirtualClock`` (every scan runs; none is skipped or merged). The scan
 cycle itself comes from a factory (``CycleFactory``): ``kinematic_cycle`` wraps ``CellCycle`` with
-the kinematic robot stand-in; the robot issue's ``LockstepCycle`` plugs in the same way.
+the kinematic robot stand-in; the robot issue's ``LockstepCycle`` plugs in the same way. A
+scenario with a ``workflow`` (the KPI study's, ``sim/workflow.py``) runs the robot client with
+the workflow's stations and operator, and ends when its last unit is done.
 
-Outputs in the folder: ``journal.jsonl`` and ``trace.csv``; neither holds a path or a wall-clock
-value, so the same scenario and seed give the same bytes wherever they are written.
+Outputs in the folder: ``journal.jsonl`` and ``trace.csv`` (and with a workflow the files of
+``sim/recording.py``); none holds a path or a wall-clock value, so the same scenario and seed
+give the same bytes wherever they are written.
 """
 
 from __future__ import annotations
@@ -18,22 +21,26 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from plc_runtime.clock import VirtualClock
-from plc_runtime.config import CellConfig
+from plc_runtime.config import QUADRANTS, CellConfig
 from plc_runtime.cycle import CellCycle
 from plc_runtime.image import InputImage, OutputImage
 from plc_runtime.io.devices import DeviceSet
 from plc_runtime.io.scenario import ScenarioConfig
 from plc_runtime.journal import JournalWriter
 from plc_runtime.logic.program import CellProgram
+from plc_runtime.robot.step import RobotStep
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.scan import ScanExecutor, ScanStats
 from plc_runtime.sim.injection import CycleWrapper, FaultInjector, SimCycle
 from plc_runtime.sim.lockstep import LockstepCycle, lockstep
 from plc_runtime.sim.progress import Progress
+from plc_runtime.sim.recording import RunInfo, RunRecord, ScannerWiring, WorkflowCycle, write_run
 from plc_runtime.sim.standin import KinematicRobot
 from plc_runtime.sim.trace import TraceWriter, true_distance_m
+from plc_runtime.sim.workflow import Workflow, planned_unit_s
 
 
 @dataclass
@@ -74,11 +81,33 @@ def kinematic_cycle(parts: SimulationParts) -> StandInCycle:
     return StandInCycle(cell, robot)
 
 
-def robot_cycle(parts: SimulationParts) -> LockstepCycle:
+def robot_cycle(parts: SimulationParts) -> LockstepCycle | WorkflowCycle:
     """The default factory: the cell's scan and the real robot client (pin model, the velocity
-    laws, the sorting task of the cell's ``task``) in lockstep over in-memory RTDE bytes."""
+    laws, the sorting task of the cell's ``task``) in lockstep over in-memory RTDE bytes; with the
+    scenario's workflow when it has one."""
+    if parts.scenario.workflow is not None:
+        return workflow_cycle(parts)
     cell = CellCycle(parts.program, parts.devices, parts.controller, parts.journal)
     return lockstep(parts.cfg, link_lost=parts.injector.link_lost)(cell)
+
+
+def workflow_cycle(parts: SimulationParts) -> WorkflowCycle:
+    """The robot client filling the workflow's stations, its operator among the scenario's persons."""
+    scenario, cfg, devices = parts.scenario, parts.cfg, parts.devices
+    assert scenario.workflow is not None
+    workflow = Workflow(cfg, scenario.workflow, scenario.seed)
+    persons = devices.world.persons
+    if workflow.operator is not None:
+        persons.append(workflow.operator.person)  # the devices see everyone in this list
+    tracked = workflow.operator.person if workflow.operator is not None else (persons[0] if persons else None)
+    cell = CellCycle(parts.program, devices, parts.controller, parts.journal)
+    robot = RobotStep(cfg, stations=workflow.board)
+    cycle = LockstepCycle(cfg, cell, robot=robot, record=True, link_lost=parts.injector.link_lost)
+    wiring = [
+        ScannerWiring(QUADRANTS.index(s.quadrant), device.output_delay_s)
+        for s, device in zip(cfg.scanners, devices.scanners, strict=True)
+    ]
+    return WorkflowCycle(cycle, workflow, wiring, tracked)
 
 
 ROBOTS: dict[str, CycleFactory] = {"client": robot_cycle, "standin": kinematic_cycle}
@@ -99,7 +128,7 @@ class SimulationCycle(CycleWrapper):
         self.injector = injector
         self.devices = devices
         self.trace = trace
-        self._pending: tuple[InputImage, float, int, str] | None = None
+        self._pending: tuple[InputImage, float, int, list[str]] | None = None
 
     def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
         self.flush()
@@ -135,6 +164,7 @@ class SimulationResult:
     final: OutputImage | None = None
     parts_sorted: int | None = None  # None: no robot client in the run (the stand-in)
     units_done: int | None = None
+    record: RunRecord | None = None  # a workflow run: what sim/recording.py wrote
 
     @property
     def speed_x(self) -> float:
@@ -165,11 +195,12 @@ def simulate(
         clock, cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity
     )
     period_s = cfg.scan.period_s
+    workflow = cycle.inner.workflow if isinstance(cycle.inner, WorkflowCycle) else None
 
     def report() -> bool:
         if progress is not None:
             progress.update(executor.tick * period_s)
-        return False
+        return workflow is not None and workflow.done
 
     started = time.perf_counter()
     try:
@@ -180,13 +211,16 @@ def simulate(
         if trace is not None:
             trace.close()
     wall_s = time.perf_counter() - started
+    simulated_s = executor.tick * period_s if workflow is not None else scenario.length_s
     if progress is not None:
-        progress.close(scenario.length_s)
+        progress.close(simulated_s)
     inner = cycle.inner
+    if isinstance(inner, WorkflowCycle):
+        inner = inner.lockstep
     robot = inner.robot if isinstance(inner, LockstepCycle) else None
     result = SimulationResult(
         scans=stats.scans,
-        simulated_s=scenario.length_s,
+        simulated_s=simulated_s,
         wall_s=wall_s,
         journal_path=journal.path,
         trace_path=trace.path if trace is not None else None,
@@ -195,10 +229,40 @@ def simulate(
         parts_sorted=robot.task.progress.parts_sorted if robot is not None else None,
         units_done=robot.task.progress.units_done if robot is not None else None,
     )
-    for line in journal.path.read_text(encoding="utf-8").splitlines():
-        event = json.loads(line)
+    lines = [json.loads(line) for line in journal.path.read_text(encoding="utf-8").splitlines()]
+    for event in lines:
         if event["event"] == "transition":
             result.transitions[event["what"]] += 1
         elif event["event"] == "fault" and event["phase"] == "start":
             result.injected[event["kind"]] += 1
+    if isinstance(cycle.inner, WorkflowCycle):
+        result.record = _record(cycle.inner, scenario, cfg, simulated_s, lines)
+        write_run(out, result.record)
     return result
+
+
+def _record(
+    cycle: WorkflowCycle,
+    scenario: ScenarioConfig,
+    cfg: CellConfig,
+    simulated_s: float,
+    journal: list[dict[str, Any]],
+) -> RunRecord:
+    workflow = cycle.workflow
+    config = workflow.config
+    done = [e.t_s for e in workflow.events if e.event == "unit_done"]
+    info = RunInfo(
+        mode=cfg.cell.mode,
+        seed=scenario.seed,
+        units=config.units,
+        end_s=done[-1] if workflow.done else simulated_s,
+        ideal_ct_s=config.ideal_ct_s if config.ideal_ct_s is not None else planned_unit_s(cfg),
+        rt_sensor_s=max((s.response_time_s for s in cfg.scanners), default=0.0),
+        rtde_period_s=1.0 / cfg.rtde.base_rate_hz,
+        scan_period_s=cfg.scan.period_s,
+        robot_assembles=workflow.operator is None and cfg.cell.mode == "autonomous",
+        operator=workflow.operator.person.name if workflow.operator is not None else "",
+    )
+    return RunRecord(
+        info, list(workflow.events), journal, list(cycle.rows), list(cycle.person_xy), cycle.edges.edges
+    )

@@ -137,7 +137,7 @@ def test_a_journal_line_is_json_with_the_keys_in_the_fixed_order(tmp_path: Path)
             "name: s\nduration_s: 2\nfaults:\n  - {kind: scan_overrun, start_s: 1, duration_s: 1}\n",
             "faults[0]: scan_overrun lasts one scan; give overrun_s, not duration_s or until_reset",
         ),
-        ("name: s\nfaults: []\n", "duration_s: missing key (or give a shift)"),
+        ("name: s\nfaults: []\n", "duration_s: missing key (or give a shift or a workflow)"),
         (
             "name: s\nduration_s: 2\ncell_overrides: ['scan.period_s=-1']\n",
             "scan.period_s: must be > 0, got -1",

@@ -1,0 +1,335 @@
+"""What a workflow run records, the files it leaves in its folder, and reading them back.
+
+``WorkflowCycle`` wraps the lockstep cycle (scan + the real robot client on in-memory RTDE bytes):
+before each scan it lets the workflow decide (``sim/workflow.py``), after it it notes the robot's
+row of that RTDE cycle (``LockstepCycle`` records them), where the operator is, and every scanner
+output edge with the scan that published the new speed (``EdgeRecorder``). ``write_run`` puts it
+in the run's folder next to the journal that ``simulate`` writes:
+
+- ``workflow.jsonl``: the workflow's events (kit ready, walks, assembly start, unit done);
+- ``robot.csv.gz``: one row per RTDE cycle, as the robot client saw and did it, plus the tracked
+  person's floor position (gzip without a time stamp, so the same run gives the same bytes);
+- ``edges.csv``: each OSSD or warning-output edge the program reacted to (a new speed, or a new
+  zone of the scanner's quadrant), with the scan that published the reaction;
+- ``run.json``: the run's mode, seed, units, end and the config figures the KPIs need.
+
+``read_run`` gives back the same ``RunRecord``; the KPIs (``sim/kpi.py``) are computed from it.
+"""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import io
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from plc_runtime.image import InputImage, OutputImage, ScannerFrame
+from plc_runtime.io.person import Person
+from plc_runtime.sim.injection import CycleWrapper
+from plc_runtime.sim.lockstep import LockstepCycle, TraceRow
+from plc_runtime.sim.workflow import Workflow, WorkflowEvent
+
+EDGE_WINDOW_SCANS = 5  # a speed change this many scans after an edge still counts as its reaction
+
+ROBOT_COLUMNS = (
+    "t_s", "speed_scaling", "safety_mode", "stop_category", "zone_left", "zone_right", "applied_fraction",
+    "tcp_x_m", "tcp_y_m", "tcp_z_m", "tcp_speed_mps", "max_joint_speed_rad_s", "standstill",
+    "target_quadrant", "parts_sorted", "units_done", "lyapunov_v", "lyapunov_v_seed", "violation", "job",
+    "person_x_m", "person_y_m",
+)  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
+class ReactionEdge:
+    """A scanner output edge and the scan that published the program's reaction to it.
+
+    ``t_edge_s`` is when the scanner put the new level on its wires (the frame's capture time plus
+    its output delay: the sensor part ends here); ``t_publish_s`` the scan whose image carried the
+    reaction: a new safe fraction or, where the speed stays (the other quadrant in ``proposed``, a
+    field while already stopped), a new zone of the scanner's quadrant.
+    """
+
+    t_edge_s: float
+    t_publish_s: float
+    scanner: str
+    quadrant: int
+    output: str  # protective | warning
+    entering: bool
+    fraction_before: float
+    fraction_after: float
+    zone_after: int
+
+    @property
+    def speed_changed(self) -> bool:
+        return self.fraction_after != self.fraction_before
+
+
+@dataclass
+class RunInfo:
+    """run.json: what the run was and the figures of its config the KPIs use."""
+
+    mode: str
+    seed: int
+    units: int
+    end_s: float  # the run's end: the last unit's completion, or the time limit
+    ideal_ct_s: float
+    rt_sensor_s: float  # the scanners' response time (the sensor part of the reaction time)
+    rtde_period_s: float
+    scan_period_s: float
+    robot_assembles: bool
+    operator: str = ""
+
+
+@dataclass
+class RunRecord:
+    info: RunInfo
+    events: list[WorkflowEvent] = field(default_factory=list)
+    journal: list[dict[str, Any]] = field(default_factory=list)
+    rows: list[TraceRow] = field(default_factory=list)
+    person_xy: list[tuple[float, float]] = field(default_factory=list)  # per row; nan: nobody
+    edges: list[ReactionEdge] = field(default_factory=list)
+
+
+@dataclass(frozen=True, slots=True)
+class ScannerWiring:
+    """What the edge recorder needs of a scanner: its quadrant and its output delay after capture."""
+
+    quadrant: int
+    output_delay_s: float
+
+
+@dataclass(slots=True)
+class _Pending:
+    t_edge_s: float
+    scanner: str
+    quadrant: int
+    output: str
+    entering: bool
+    fraction_before: float
+    zone_before: int
+    scans: int = 0
+
+
+class EdgeRecorder:
+    """Finds the scanners' output edges in the scans' inputs and the scan that published the
+    program's reaction (a new speed, else a new zone of the scanner's quadrant).
+
+    An edge with no reaction within ``EDGE_WINDOW_SCANS`` (one the zone already showed, from a
+    second field) is dropped; a newer edge replaces a pending one.
+    """
+
+    def __init__(self, wiring: list[ScannerWiring]):
+        self.wiring = wiring
+        self.edges: list[ReactionEdge] = []
+        self._frames: tuple[ScannerFrame, ...] | None = None
+        self._levels: list[tuple[bool, tuple[bool, ...]]] | None = None
+        self._last: OutputImage | None = None
+        self._pending: _Pending | None = None
+
+    def after_scan(self, inputs: InputImage | None, outputs: OutputImage | None) -> None:
+        if inputs is None or outputs is None:
+            return
+        frames = inputs.scanners
+        last = self._last
+        if frames is not self._frames:  # the devices hand out the same frames while nothing changes
+            levels = [(all(p.level_a and p.level_b for p in f.ossd), f.warning_free) for f in frames]
+            if self._levels is not None and last is not None:
+                for i, (old, new) in enumerate(zip(self._levels, levels, strict=False)):
+                    if old == new or i >= len(self.wiring):
+                        continue
+                    protective = old[0] != new[0]
+                    quadrant = self.wiring[i].quadrant
+                    self._pending = _Pending(
+                        frames[i].capture_t_s + self.wiring[i].output_delay_s,
+                        frames[i].name,
+                        quadrant,
+                        "protective" if protective else "warning",
+                        not new[0] if protective else sum(new[1]) < sum(old[1]),
+                        last.safe_fraction,
+                        int(last.zones[quadrant]),
+                    )
+            self._frames, self._levels = frames, levels
+        pending = self._pending
+        if pending is not None:
+            fraction, zone = outputs.safe_fraction, int(outputs.zones[pending.quadrant])
+            if fraction != pending.fraction_before or zone != pending.zone_before:
+                self.edges.append(
+                    ReactionEdge(
+                        pending.t_edge_s,
+                        outputs.t_s,
+                        pending.scanner,
+                        pending.quadrant,
+                        pending.output,
+                        pending.entering,
+                        pending.fraction_before,
+                        fraction,
+                        zone,
+                    )
+                )
+                self._pending = None
+            else:
+                pending.scans += 1
+                if pending.scans > EDGE_WINDOW_SCANS:
+                    self._pending = None
+        self._last = outputs
+
+
+def robot_quadrants(cycle: LockstepCycle) -> set[int]:
+    """The quadrants the robot is in: its TCP's and its current motion's (0 left, 1 right)."""
+    robot = cycle.robot
+    tcp = 0 if robot.tcp_cell_m[1] >= cycle.cfg.area.centre_y_m else 1
+    return {tcp, robot.task.target_quadrant}
+
+
+class WorkflowCycle(CycleWrapper):
+    """The lockstep cycle with the workflow deciding before each scan and the run recorded after it."""
+
+    def __init__(
+        self,
+        lockstep: LockstepCycle,
+        workflow: Workflow,
+        wiring: list[ScannerWiring],
+        tracked: Person | None,
+    ):
+        super().__init__(lockstep)
+        self.lockstep = lockstep
+        self.workflow = workflow
+        self.edges = EdgeRecorder(wiring)
+        self.tracked = tracked
+        self.person_xy: list[tuple[float, float]] = []
+        self._rows_seen = 0
+
+    @property
+    def rows(self) -> list[TraceRow]:
+        assert self.lockstep.trace is not None, "the lockstep cycle records its rows"
+        return self.lockstep.trace
+
+    def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
+        t_s = t_ns / 1e9
+        self.workflow.before_scan(scan, t_s, robot_quadrants(self.lockstep))
+        self.inner.run_scan(scan, t_ns, dt_ns, watchdog_tripped)
+        rows = self.rows
+        if len(rows) != self._rows_seen:  # the robot client stepped in this scan
+            self._rows_seen = len(rows)
+            self.workflow.after_robot_step(self.lockstep.robot.task.progress.kits)
+            where = self.tracked.position(t_s) if self.tracked is not None else None
+            self.person_xy.append(where if where is not None else (math.nan, math.nan))
+        self.edges.after_scan(self.inner.latest_input, self.inner.latest)
+
+
+# -- files ----------------------------------------------------------------------------------------
+
+
+def _number(value: float, digits: int) -> str:
+    return f"{value:.{digits}f}" if math.isfinite(value) else repr(value)
+
+
+def _robot_line(row: TraceRow, person: tuple[float, float]) -> str:
+    x, y, z = row.tcp_cell_m
+    job = row.job.replace(",", ";")
+    return (
+        f"{row.t_s:.6f},{row.speed_scaling:.6f},{row.safety_mode},{row.stop_category},{row.zones[0]},"
+        f"{row.zones[1]},{row.applied_fraction:.6f},{x:.4f},{y:.4f},{z:.4f},{row.tcp_speed_mps:.4f},"
+        f"{row.max_joint_speed_rad_s:.4f},{int(row.standstill)},{row.target_quadrant},{row.parts_sorted},"
+        f"{row.units_done},{row.lyapunov_v:.6g},{row.lyapunov_v_seed:.6g},{int(row.violation)},{job},"
+        f"{_number(person[0], 4)},{_number(person[1], 4)}\n"
+    )
+
+
+def write_run(folder: Path, record: RunRecord) -> None:
+    """workflow.jsonl, robot.csv.gz, edges.csv and run.json (the journal is already there)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "workflow.jsonl").write_text("".join(e.line() + "\n" for e in record.events), encoding="utf-8")
+    text = io.StringIO()
+    text.write(",".join(ROBOT_COLUMNS) + "\n")
+    for row, person in zip(record.rows, record.person_xy, strict=True):
+        text.write(_robot_line(row, person))
+    with (
+        (folder / "robot.csv.gz").open("wb") as raw,
+        gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0, compresslevel=6) as packed,
+    ):
+        packed.write(text.getvalue().encode("utf-8"))
+    with (folder / "edges.csv").open("w", encoding="utf-8", newline="") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow([x.name for x in fields(ReactionEdge)])
+        for edge in record.edges:
+            writer.writerow(
+                [
+                    f"{edge.t_edge_s:.6f}",
+                    f"{edge.t_publish_s:.6f}",
+                    edge.scanner,
+                    edge.quadrant,
+                    edge.output,
+                    int(edge.entering),
+                    f"{edge.fraction_before:.6f}",
+                    f"{edge.fraction_after:.6f}",
+                    edge.zone_after,
+                ]
+            )
+    (folder / "run.json").write_text(json.dumps(asdict(record.info), indent=1) + "\n", encoding="utf-8")
+
+
+def _row(values: dict[str, str]) -> tuple[TraceRow, tuple[float, float]]:
+    number = float
+    row = TraceRow(
+        t_s=number(values["t_s"]),
+        speed_scaling=number(values["speed_scaling"]),
+        safety_mode=int(values["safety_mode"]),
+        stop_category=int(values["stop_category"]),
+        zones=(int(values["zone_left"]), int(values["zone_right"])),
+        applied_fraction=number(values["applied_fraction"]),
+        tcp_cell_m=(number(values["tcp_x_m"]), number(values["tcp_y_m"]), number(values["tcp_z_m"])),
+        tcp_speed_mps=number(values["tcp_speed_mps"]),
+        max_joint_speed_rad_s=number(values["max_joint_speed_rad_s"]),
+        standstill=values["standstill"] == "1",
+        target_quadrant=int(values["target_quadrant"]),
+        parts_sorted=int(values["parts_sorted"]),
+        units_done=int(values["units_done"]),
+        lyapunov_v=number(values["lyapunov_v"]),
+        lyapunov_v_seed=number(values["lyapunov_v_seed"]),
+        violation=values["violation"] == "1",
+        job=values["job"],
+    )
+    return row, (number(values["person_x_m"]), number(values["person_y_m"]))
+
+
+def read_run(folder: Path) -> RunRecord:
+    """The record of a run folder that ``write_run`` (and ``simulate``'s journal) filled."""
+    info = RunInfo(**json.loads((folder / "run.json").read_text(encoding="utf-8")))
+    events = [
+        WorkflowEvent.parse(line)
+        for line in (folder / "workflow.jsonl").read_text(encoding="utf-8").splitlines()
+        if line
+    ]
+    journal = [
+        json.loads(line)
+        for line in (folder / "journal.jsonl").read_text(encoding="utf-8").splitlines()
+        if line
+    ]
+    rows, person = [], []
+    with gzip.open(folder / "robot.csv.gz", "rt", encoding="utf-8", newline="") as f:
+        for values in csv.DictReader(f):
+            row, xy = _row(values)
+            rows.append(row)
+            person.append(xy)
+    edges = []
+    with (folder / "edges.csv").open(encoding="utf-8", newline="") as f:
+        for values in csv.DictReader(f):
+            edges.append(
+                ReactionEdge(
+                    float(values["t_edge_s"]),
+                    float(values["t_publish_s"]),
+                    values["scanner"],
+                    int(values["quadrant"]),
+                    values["output"],
+                    values["entering"] == "1",
+                    float(values["fraction_before"]),
+                    float(values["fraction_after"]),
+                    int(values["zone_after"]),
+                )
+            )
+    return RunRecord(info, events, journal, rows, person, edges)
