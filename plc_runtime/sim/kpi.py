@@ -320,7 +320,9 @@ def aggregate(runs: Sequence[RunKpi]) -> ModeKpi:
     planned = sum(run.end_s for run in runs)
     stopped = sum(run.stopped_s for run in runs)
     units = sum(run.units_done for run in runs)
-    pooled = oee(planned, stopped, runs[0].ideal_ct_s, units, sum(run.good for run in runs))
+    # the ideal work of all runs over their run time (one ideal CT per mode, but need not be)
+    ideal = sum(run.ideal_ct_s * run.units_done for run in runs) / units if units else runs[0].ideal_ct_s
+    pooled = oee(planned, stopped, ideal, units, sum(run.good for run in runs))
     person = sum(run.person_s for run in runs)
     all_reactions = [r for run in runs for r in run.reactions]
     totals = [r.total_ms for r in all_reactions]
@@ -338,7 +340,7 @@ def aggregate(runs: Sequence[RunKpi]) -> ModeKpi:
         ct_std_s=_std(cts),
         ct_first_s=_mean([run.cycle_times_s[0] for run in runs if run.cycle_times_s]),
         makespan_s=_mean([run.end_s for run in runs]),
-        ideal_ct_s=runs[0].ideal_ct_s,
+        ideal_ct_s=ideal,
         oee=pooled,
         fr=sum(run.person_moving_s for run in runs) / person if person > 0 else math.nan,
         rt_sensor_ms=runs[0].rt_sensor_ms,
