@@ -18,8 +18,12 @@ $(STAMP): $(INSTALLED)
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# The daemon, the UR5 client and the scripted person together for 30 s. The robot keeps to the
+# kit it started in the left quadrant (no switch to the calmer quadrant), so the person's path
+# through the left warning and protective fields shows all three speed levels: 1.0, 0.5, 0.0.
 demo: $(INSTALLED)
-	$(BIN)/plc-runtime run configs/cell.yaml --scenario configs/scenarios/walk_through.yaml --log console
+	$(BIN)/plc-runtime run configs/cell.yaml --scenario configs/scenarios/walk_through.yaml --robot \
+		--set task.avoid_occupied_quadrants=false --log console
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

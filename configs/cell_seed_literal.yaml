@@ -10,7 +10,7 @@ cell:
 scan:
   period_s: 0.002
   watchdog_s: 0.050
-  watchdog_sensitivity: 3
+  watchdog_sensitivity: 10        # overruns in a row; see docs/architecture.md "Watchdog"
 
 rtde:
   host: 127.0.0.1

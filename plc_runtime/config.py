@@ -41,7 +41,7 @@ class ScanConfig:
         default=0.050, metadata=rule(gt=0, doc="A scan executing longer than this trips the watchdog")
     )
     watchdog_sensitivity: int = field(
-        default=3, metadata=rule(ge=1, doc="This many consecutive overruns trip the watchdog")
+        default=10, metadata=rule(ge=1, doc="This many consecutive overruns trip the watchdog")
     )
     spin_s: float = field(
         default=0.0003, metadata=rule(ge=0, doc="Real-time mode: busy-wait this long before each deadline")

@@ -17,6 +17,7 @@ from plc_runtime.io.devices import DeviceSet
 from plc_runtime.journal import JournalWriter, diff
 from plc_runtime.logic.program import CellProgram
 from plc_runtime.rtde.controller import ControllerState, RtdeInputs
+from plc_runtime.status import speed_level
 
 # Where the robot is at scan time t, from the latest RTDE inputs (FK) or a stand-in; None = unknown.
 GeometrySource = Callable[[RtdeInputs, float], RobotGeometry | None]
@@ -44,6 +45,8 @@ class CellCycle:
         self.latest_input: InputImage | None = None
         self.published_ns = 0
         self.transitions: Counter[str] = Counter()
+        self.time_at_level_s: dict[str, float] = {}
+        self._normal_fraction = program.cfg.speeds.normal_fraction
         self._reset_edges_seen = 0
         self._heartbeat_changes_seen = 0
         self._heartbeat_t_s = 0.0
@@ -89,6 +92,8 @@ class CellCycle:
         )
         output = self.program.scan(image)
         self._publish(image, output)
+        level = speed_level(output.safe_fraction, self._normal_fraction)
+        self.time_at_level_s[level] = self.time_at_level_s.get(level, 0.0) + image.dt_s
 
     def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
         if self.latest is None or self.latest_input is None:

@@ -30,6 +30,7 @@ from plc_runtime.io.scenario import ScenarioConfig
 from plc_runtime.journal import JournalWriter
 from plc_runtime.logic.program import CellProgram
 from plc_runtime.robot.mirror import RobotMirror
+from plc_runtime.robot_process import RobotProcess
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.rtde.server import LoopThread, RtdeServer
 from plc_runtime.scan import ScanCycle, ScanExecutor, ScanStats
@@ -58,6 +59,7 @@ class Daemon:
         out: TextIO | None = None,
         status_interval_s: float = 0.25,
         executor_class: type[ScanExecutor] = ScanExecutor,
+        robot: RobotProcess | None = None,
     ):
         self.cfg = cfg
         self.scenario = scenario
@@ -66,6 +68,7 @@ class Daemon:
         self.out = out if out is not None else sys.stdout
         self.status_interval_s = status_interval_s
         self.executor_class = executor_class
+        self.robot = robot  # started once the daemon serves, stopped before RTDE closes
         # with a scenario, robot_link_loss freezes the heartbeat the scan reads (sim/injection.py)
         self.controller: ControllerState = LinkLossController() if scenario else ControllerState()
         self.devices = DeviceSet.for_scenario(cfg, scenario) if scenario is not None else DeviceSet(cfg)
@@ -103,7 +106,10 @@ class Daemon:
         while True:
             await asyncio.sleep(self.status_interval_s)
             assert self.cycle is not None and self.executor is not None
-            line = status_line(self.cycle.latest, self.executor.stats.scans)
+            line = status_line(
+                self.cycle.latest, self.executor.stats.scans, self.cycle.latest_input,
+                self.controller.inputs.speed_slider,
+            )
             if tty:
                 self.out.write("\r\033[K" + line)
                 self.out.flush()
@@ -145,6 +151,8 @@ class Daemon:
         self.serving.set()
         if on_serving is not None:
             on_serving(self.server.port)
+        if self.robot is not None:
+            self.robot.start(cfg.rtde.host, self.server.port)
         previous_handlers = {}
         if install_signals:
             for sig in (signal.SIGINT, signal.SIGTERM):
@@ -158,6 +166,8 @@ class Daemon:
             for sig, handler in previous_handlers.items():
                 signal.signal(sig, handler)
             status_task.cancel()
+            if self.robot is not None:
+                self.robot.stop()
             try:
                 loop_thread.run(self.server.close())
             finally:
@@ -166,7 +176,12 @@ class Daemon:
                 gc.unfreeze()
         if self.out.isatty():
             self.out.write("\n")
-        for line in summary_lines(self.executor.stats, self.cycle.transitions, cfg.scan.period_s):
+        lines = summary_lines(
+            self.executor.stats, self.cycle.transitions, cfg.scan.period_s, self.cycle.time_at_level_s
+        )
+        if self.robot is not None:
+            lines += [f"robot client: {line}" for line in self.robot.summary_lines()]
+        for line in lines:
             self.out.write(line + "\n")
         self.out.flush()
         return DaemonResult(self.executor.stats, dict(self.cycle.transitions), self.journal_path)

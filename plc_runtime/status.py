@@ -4,22 +4,42 @@ from __future__ import annotations
 
 from collections import Counter
 
-from plc_runtime.image import OutputImage
+from plc_runtime.config import QUADRANTS
+from plc_runtime.image import InputImage, OutputImage
 from plc_runtime.scan import ScanStats
 
+SPEED_LEVELS = ("full", "reduced", "stopped")
 
-def status_line(image: OutputImage | None, scans: int) -> str:
+
+def speed_level(fraction: float, normal_fraction: float) -> str:
+    """full (the normal zone's fraction), reduced (slower, not stopped) or stopped."""
+    if fraction <= 0.0:
+        return "stopped"
+    return "full" if fraction >= normal_fraction else "reduced"
+
+
+def status_line(image: OutputImage | None, scans: int, inputs: InputImage | None = None, slider: float = 1.0) -> str:
+    """One line: scan count, zones, fraction, mode; and the robot when a client reports one."""
     if image is None:
         return f"scan {scans:>8}  starting"
     left, right = (z.name.lower() for z in image.zones)
     faults = f"  faults {','.join(image.active_faults)}" if image.active_faults else ""
+    robot = ""
+    if inputs is not None and inputs.robot.connected and inputs.robot.geometry is not None:
+        x, y, z = (float(v) for v in inputs.robot.geometry.points_m[0])
+        quadrant = QUADRANTS[image.robot_quadrant] if 0 <= image.robot_quadrant < 2 else "?"
+        robot = (
+            f"  tcp ({x:5.2f}, {y:5.2f}, {z:4.2f}) m {quadrant:<5}  applied {image.safe_fraction * slider:4.2f}"
+        )
     return (
         f"scan {scans:>8}  t {image.t_s:7.2f} s  left {left:<7}  right {right:<7}  "
-        f"fraction {image.safe_fraction:4.2f}  mode {image.safety_mode.name}{faults}"
+        f"fraction {image.safe_fraction:4.2f}  mode {image.safety_mode.name}{robot}{faults}"
     )
 
 
-def summary_lines(stats: ScanStats, transitions: Counter[str], period_s: float) -> list[str]:
+def summary_lines(
+    stats: ScanStats, transitions: Counter[str], period_s: float, time_at_level_s: dict[str, float] | None = None
+) -> list[str]:
     s = stats.summary()
     lines = [
         f"scans {stats.scans} at {period_s * 1e3:g} ms, overruns {stats.overruns}, "
@@ -32,4 +52,7 @@ def summary_lines(stats: ScanStats, transitions: Counter[str], period_s: float) 
     total = sum(transitions.values())
     detail = ", ".join(f"{what} {count}" for what, count in sorted(transitions.items()))
     lines.append(f"transitions {total}" + (f": {detail}" if detail else ""))
+    if time_at_level_s is not None:
+        levels = ", ".join(f"{name} {time_at_level_s.get(name, 0.0):.1f} s" for name in SPEED_LEVELS)
+        lines.append(f"time at each speed level (safe fraction): {levels}")
     return lines

@@ -16,6 +16,11 @@ def register(commands: Any) -> None:
     parser.add_argument("--scenario", help="scenario file: the people in the cell (and its faults), run live")
     parser.add_argument("--journal", help="journal path (default: journal.path of the config)")
     parser.add_argument("--duration", type=float, help="stop after this many seconds (default: the scenario's, else never)")
+    parser.add_argument(
+        "--robot",
+        action="store_true",
+        help="also run the UR5 kinematic client (plc-runtime robot) against this daemon, as a child process",
+    )
     parser.add_argument("--log", choices=("json", "console"), default="json", help="log format on stderr")
     parser.set_defaults(handler=run)
 
@@ -31,7 +36,12 @@ def run(args: argparse.Namespace) -> int:
     if scenario is not None:
         check_against_cell(scenario, cfg)
     log.configure(args.log)
-    daemon = Daemon(cfg, scenario, journal_path=args.journal, duration_s=args.duration)
+    robot = None
+    if args.robot:
+        from plc_runtime.robot_process import RobotProcess
+
+        robot = RobotProcess(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
+    daemon = Daemon(cfg, scenario, journal_path=args.journal, duration_s=args.duration, robot=robot)
     try:
         daemon.run()
     except DaemonError as exc:
