@@ -8,6 +8,7 @@ a message naming the file and key, never a traceback; 3 the robot client lost it
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -40,6 +41,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(problem, file=sys.stderr)
         return EXIT_INVALID
     except KeyboardInterrupt:
+        return EXIT_OK
+    except BrokenPipeError:
+        # the reader went away (`plc-runtime robot | head`): stop quietly, as Unix tools do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
         return EXIT_OK
 
 
