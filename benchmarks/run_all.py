@@ -16,7 +16,9 @@ ORDER = ["scan_lateness.py"]
 
 def main() -> int:
     failed = 0
-    scripts = ORDER + sorted(p.name for p in HERE.glob("*.py") if p.name not in ORDER + ["run_all.py", "common.py", "__init__.py"])
+    scripts = ORDER + sorted(
+        p.name for p in HERE.glob("*.py") if p.name not in [*ORDER, "run_all.py", "common.py", "__init__.py"]
+    )
     for name in scripts:
         print(f"\n## {name}\n", flush=True)
         result = subprocess.run([sys.executable, str(HERE / name), *sys.argv[1:]], cwd=HERE.parent)

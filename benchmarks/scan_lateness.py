@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import argparse
 import io
-import sys
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -97,7 +97,9 @@ receive.disconnect()
 
 def attach_client(host: str, duration_s: float) -> subprocess.Popen[str]:
     """ur_rtde in a process of its own: its constructor holds the GIL while it waits for data."""
-    return subprocess.Popen([sys.executable, "-c", CLIENT, host, str(duration_s)], stdout=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-c", CLIENT, host, str(duration_s)], stdout=subprocess.PIPE, text=True
+    )
 
 
 def bare_loop(duration_s: float) -> tuple[ScanStats, list[int]]:
@@ -127,8 +129,13 @@ def measure(
     def on_serving(port: int) -> None:
         clients.append(attach_client(host, duration_s - 2.0))
 
-    daemon = Daemon(cfg, journal_path=str(ROOT / "out" / "bench_journal.jsonl"), duration_s=duration_s,
-                    out=io.StringIO(), executor_class=executor_class)
+    daemon = Daemon(
+        cfg,
+        journal_path=str(ROOT / "out" / "bench_journal.jsonl"),
+        duration_s=duration_s,
+        out=io.StringIO(),
+        executor_class=executor_class,
+    )
     result = daemon.run(install_signals=False, on_serving=on_serving)
     out, _ = clients[0].communicate(timeout=30)
     packages = int(out.split()[0]) if out.strip() else 0
@@ -147,36 +154,91 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=60.0)
     parser.add_argument("--host", default="127.0.0.2")
-    parser.add_argument("--realtime-priority", type=int, default=0, help="also measure with SCHED_FIFO at this priority")
+    parser.add_argument(
+        "--realtime-priority", type=int, default=0, help="also measure with SCHED_FIFO at this priority"
+    )
     args, _ = parser.parse_known_args()
     rows = []
     stats, starts = bare_loop(min(args.duration, 30.0))
     s = stats.summary()
-    rows.append(["floor: bare deadline loop, no work, no threads", stats.scans, s["lateness_p50_us"],
-                 s["lateness_p99_us"], s["lateness_p99_9_us"], s["lateness_max_us"], stats.overruns,
-                 s["execution_p50_us"], s["execution_p99_us"], *period_error_us(starts, 2_000_000), 0.0])
+    rows.append(
+        [
+            "floor: bare deadline loop, no work, no threads",
+            stats.scans,
+            s["lateness_p50_us"],
+            s["lateness_p99_us"],
+            s["lateness_p99_9_us"],
+            s["lateness_max_us"],
+            stats.overruns,
+            s["execution_p50_us"],
+            s["execution_p99_us"],
+            *period_error_us(starts, 2_000_000),
+            0.0,
+        ]
+    )
     variants: list[tuple[str, type[ScanExecutor], list[str]]] = [
         ("ScanExecutor (deadline, sleep+spin)", RecordingExecutor, []),
         ("naive time.sleep(period) loop", NaiveSleepExecutor, []),
     ]
     if args.realtime_priority:
-        variants.insert(1, (f"ScanExecutor + SCHED_FIFO {args.realtime_priority}", RecordingExecutor,
-                            [f"scan.realtime_priority={args.realtime_priority}"]))
+        variants.insert(
+            1,
+            (
+                f"ScanExecutor + SCHED_FIFO {args.realtime_priority}",
+                RecordingExecutor,
+                [f"scan.realtime_priority={args.realtime_priority}"],
+            ),
+        )
     for name, cls, overrides in variants:
         stats, starts, rate = measure(cls, args.duration, args.host, overrides)
         s = stats.summary()
         p99_err, max_err = period_error_us(starts, 2_000_000)
-        rows.append([name, stats.scans, s["lateness_p50_us"], s["lateness_p99_us"], s["lateness_p99_9_us"],
-                     s["lateness_max_us"], stats.overruns, s["execution_p50_us"], s["execution_p99_us"],
-                     p99_err, max_err, rate])
+        rows.append(
+            [
+                name,
+                stats.scans,
+                s["lateness_p50_us"],
+                s["lateness_p99_us"],
+                s["lateness_p99_9_us"],
+                s["lateness_max_us"],
+                stats.overruns,
+                s["execution_p50_us"],
+                s["execution_p99_us"],
+                p99_err,
+                max_err,
+                rate,
+            ]
+        )
     print(f"machine: {machine()}")
-    print(f"2 ms scan, configs/cell_ur5e.yaml, one ur_rtde RTDEReceiveInterface at 500 Hz, {args.duration:g} s each")
-    print(table(["loop", "scans", "late p50 us", "late p99 us", "late p99.9 us", "late max us", "overruns",
-                 "exec p50 us", "exec p99 us", "period err p99 us", "period err max us", "client pkg/s"], rows))
+    print(
+        "2 ms scan, configs/cell_ur5e.yaml, one ur_rtde RTDEReceiveInterface at 500 Hz, "
+        f"{args.duration:g} s each"
+    )
+    print(
+        table(
+            [
+                "loop",
+                "scans",
+                "late p50 us",
+                "late p99 us",
+                "late p99.9 us",
+                "late max us",
+                "overruns",
+                "exec p50 us",
+                "exec p99 us",
+                "period err p99 us",
+                "period err max us",
+                "client pkg/s",
+            ],
+            rows,
+        )
+    )
     ours, base = rows[1], rows[-1]
     if ours[3] > 0:
-        print(f"lateness p99: naive loop / ScanExecutor = {base[3] / ours[3]:.0f}x "
-              "(the naive loop drifts: its lateness grows without bound; histogram bins end at 200 ms)")
+        print(
+            f"lateness p99: naive loop / ScanExecutor = {base[3] / ours[3]:.0f}x "
+            "(the naive loop drifts: its lateness grows without bound; histogram bins end at 200 ms)"
+        )
     print(f"period error p99: naive loop / ScanExecutor = {base[9] / max(ours[9], 1e-9):.1f}x")
 
 

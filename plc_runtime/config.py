@@ -31,7 +31,9 @@ Mode = Literal["proposed", "traditional", "autonomous"]
 @dataclass(frozen=True, slots=True)
 class CellInfo:
     name: str = field(default="cell", metadata=rule(doc="A name for reports"))
-    mode: Mode = field(default="proposed", metadata=rule(doc="proposed | traditional | autonomous (DESIGN 5)"))
+    mode: Mode = field(
+        default="proposed", metadata=rule(doc="proposed | traditional | autonomous (DESIGN 5)")
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,7 +52,8 @@ class ScanConfig:
         default=0.0002, metadata=rule(gt=0, doc="sys.setswitchinterval for the daemon (GIL hand-over)")
     )
     realtime_priority: int = field(
-        default=0, metadata=rule(ge=0, le=99, doc="SCHED_FIFO priority of the scan thread, 0 = normal scheduling")
+        default=0,
+        metadata=rule(ge=0, le=99, doc="SCHED_FIFO priority of the scan thread, 0 = normal scheduling"),
     )
 
 
@@ -120,7 +123,9 @@ class RobotBase:
 class RobotConfig:
     model: Literal["ur5", "ur5e"] = field(default="ur5", metadata=rule(doc="Kinematic model"))
     reach_m: float = field(default=0.85, metadata=rule(gt=0, doc="Datasheet reach from the base axis"))
-    tool_length_m: float = field(default=0.15, metadata=rule(ge=0, doc="Tool (gripper) length beyond the flange"))
+    tool_length_m: float = field(
+        default=0.15, metadata=rule(ge=0, doc="Tool (gripper) length beyond the flange")
+    )
     base: RobotBase = field(default_factory=RobotBase)
     reaction_time_s: float = field(
         default=0.05, metadata=rule(ge=0, doc="Robot's own reaction to a stop signal (ISO 13855 T)")
@@ -159,10 +164,12 @@ class RobotConfig:
         default=2.0, metadata=rule(gt=0, doc="TCP acceleration when the applied fraction rises")
     )
     standstill_speed_rad_s: float = field(
-        default=0.01, metadata=rule(gt=0, doc="Every joint slower than this = arm at standstill (status bit 1)")
+        default=0.01,
+        metadata=rule(gt=0, doc="Every joint slower than this = arm at standstill (status bit 1)"),
     )
     client_watchdog_s: float = field(
-        default=0.0, metadata=rule(ge=0, doc="No data package for this long = link lost; 0 = max(3 RTDE periods, 0.1 s)")
+        default=0.0,
+        metadata=rule(ge=0, doc="No data package for this long = link lost; 0 = max(3 RTDE periods, 0.1 s)"),
     )
 
 
@@ -172,16 +179,21 @@ class ControlConfig:
 
     task_space: Literal["position_and_axis", "pose"] = field(
         default="position_and_axis",
-        metadata=rule(doc="pose = 6-D task; position_and_axis = 5-D, rotation about the tool axis left to the null space"),
+        metadata=rule(
+            doc="pose = 6-D task; position_and_axis = 5-D, the rotation about the tool axis left to the "
+            "null space"
+        ),
     )
     kp_per_s2: tuple[float, float, float, float, float, float] = field(
         default=(2500.0,) * 6, metadata=rule(doc="PD position gains K_p per joint")
     )
     kd_per_s: tuple[float, float, float, float, float, float] = field(
-        default=(100.0,) * 6, metadata=rule(doc="PD velocity gains K_d per joint (2 sqrt(K_p) = critically damped)")
+        default=(100.0,) * 6,
+        metadata=rule(doc="PD velocity gains K_d per joint (2 sqrt(K_p) = critically damped)"),
     )
     path_gain_per_s: float = field(
-        default=20.0, metadata=rule(ge=0, doc="Feedback of the Cartesian path error into eq. 5 (closed-loop IK)")
+        default=20.0,
+        metadata=rule(ge=0, doc="Feedback of the Cartesian path error into eq. 5 (closed-loop IK)"),
     )
     damping_max: float = field(default=0.05, metadata=rule(gt=0, doc="Damping lambda of J+ at a singularity"))
     manipulability_threshold: float = field(
@@ -190,10 +202,13 @@ class ControlConfig:
     null_space_gain: float = field(default=1.0, metadata=rule(ge=0, doc="k_0 of the null-space term"))
     null_space_objective: Literal["energy", "joint_limits"] = field(
         default="energy",
-        metadata=rule(doc="w(q): energy = gravity torques (motor currents); joint_limits = distance from the limits"),
+        metadata=rule(
+            doc="w(q): energy = gravity torques (motor currents); joint_limits = distance from the limits"
+        ),
     )
     lyapunov_tolerance: float = field(
-        default=1e-9, metadata=rule(ge=0, doc="Relative rise of V over one step that still counts as rounding")
+        default=1e-9,
+        metadata=rule(ge=0, doc="Relative rise of V over one step that still counts as rounding"),
     )
     violation_hold_s: float = field(
         default=0.1, metadata=rule(ge=0, doc="A Lyapunov violation stays reported (status bit 0) this long")
@@ -254,32 +269,56 @@ class TaskConfig:
 
     units: int = field(default=0, metadata=rule(ge=0, doc="Units to complete, then hold; 0 = keep cycling"))
     parts: tuple[PartConfig, ...] = field(
-        default=(PartConfig("gear", 2), PartConfig("pawl", 1), PartConfig("spring", 1), PartConfig("cover", 2)),
+        default=(
+            PartConfig("gear", 2),
+            PartConfig("pawl", 1),
+            PartConfig("spring", 1),
+            PartConfig("cover", 2),
+        ),
         metadata=rule(doc="Parts per unit (stent gun)"),
     )
     left: QuadrantTask = field(default_factory=lambda: _default_quadrant(1.0))
     right: QuadrantTask = field(default_factory=lambda: _default_quadrant(-1.0))
-    nominal_speed_mps: float = field(default=1.0, metadata=rule(gt=0, doc="Cruise TCP speed of transfer moves"))
-    approach_speed_mps: float = field(default=0.25, metadata=rule(gt=0, doc="Cruise TCP speed down to and up from a point"))
+    nominal_speed_mps: float = field(
+        default=1.0, metadata=rule(gt=0, doc="Cruise TCP speed of transfer moves")
+    )
+    approach_speed_mps: float = field(
+        default=0.25, metadata=rule(gt=0, doc="Cruise TCP speed down to and up from a point")
+    )
     acceleration_mps2: float = field(default=2.5, metadata=rule(gt=0, doc="Trapezoidal profile acceleration"))
-    approach_height_m: float = field(default=0.08, metadata=rule(gt=0, doc="Transfers run this high above the points"))
+    approach_height_m: float = field(
+        default=0.08, metadata=rule(gt=0, doc="Transfers run this high above the points")
+    )
     grasp_dwell_s: float = field(default=0.4, metadata=rule(ge=0, doc="Gripper closing time"))
     release_dwell_s: float = field(default=0.3, metadata=rule(ge=0, doc="Gripper opening time"))
     avoid_occupied_quadrants: bool = field(
-        default=True, metadata=rule(doc="At each job, work in the quadrant with the calmer zone (the seed's point)")
+        default=True,
+        metadata=rule(doc="At each job, work in the quadrant with the calmer zone (the seed's point)"),
     )
     assembly: tuple[AssemblyStep, ...] = field(
-        default=(AssemblyStep("gear_train", 20.0), AssemblyStep("pawls_and_springs", 25.0), AssemblyStep("covers", 15.0)),
+        default=(
+            AssemblyStep("gear_train", 20.0),
+            AssemblyStep("pawls_and_springs", 25.0),
+            AssemblyStep("covers", 15.0),
+        ),
         metadata=rule(doc="Autonomous mode: the robot assembles each unit at the hand-over point"),
     )
 
 
 @dataclass(frozen=True, slots=True)
 class SpeedsConfig:
-    full_tcp_mps: float = field(default=1.0, metadata=rule(gt=0, doc="Full TCP speed; every fraction is of it"))
-    normal_fraction: float = field(default=1.0, metadata=rule(ge=0, le=1, doc="U(d) in the normal zone (V_f)"))
-    warning_fraction: float = field(default=0.5, metadata=rule(ge=0, le=1, doc="U(d) in the warning zone (V_c)"))
-    danger_fraction: float = field(default=0.0, metadata=rule(ge=0, le=1, doc="U(d) in the danger zone (V_s)"))
+    full_tcp_mps: float = field(
+        default=1.0, metadata=rule(gt=0, doc="Full TCP speed; every fraction is of it")
+    )
+    normal_fraction: float = field(
+        default=1.0, metadata=rule(ge=0, le=1, doc="U(d) in the normal zone (V_f)")
+    )
+    warning_fraction: float = field(
+        default=0.5, metadata=rule(ge=0, le=1, doc="U(d) in the warning zone (V_c)")
+    )
+    danger_fraction: float = field(
+        default=0.0, metadata=rule(ge=0, le=1, doc="U(d) in the danger zone (V_s)")
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -383,8 +422,12 @@ class CameraConfig:
         default=1.2, metadata=rule(gt=0, doc="Inside this distance the fraction is at most V_c x k_s(d)")
     )
     stop_distance_m: float = field(default=0.3, metadata=rule(ge=0, doc="k_s(d) reaches 0 here"))
-    cap: float = field(default=0.3, metadata=rule(ge=0, le=1, doc="Inside the warning distance: at most this fraction"))
-    intrusion_m: float = field(default=0.1, metadata=rule(ge=0, doc="C of the ISO/TS 15066 bound for the camera"))
+    cap: float = field(
+        default=0.3, metadata=rule(ge=0, le=1, doc="Inside the warning distance: at most this fraction")
+    )
+    intrusion_m: float = field(
+        default=0.1, metadata=rule(ge=0, doc="C of the ISO/TS 15066 bound for the camera")
+    )
     measured_human_speed: bool = field(
         default=False, metadata=rule(doc="Use the measured approach speed of the closest joints, not 1.6 m/s")
     )
@@ -496,8 +539,11 @@ class CellConfig:
 def shorthand_rectangle(area: AreaConfig, quadrant: Quadrant, depth_m: float) -> tuple[geometry.Point, ...]:
     """The rectangle shorthand: the quadrant's half of the area, ``near_x_m`` to ``near_x_m + depth_m``."""
     half = area.width_m / 2.0
-    y_min, y_max = (area.centre_y_m, area.centre_y_m + half) if quadrant == "left" else (
-        area.centre_y_m - half, area.centre_y_m)
+    y_min, y_max = (
+        (area.centre_y_m, area.centre_y_m + half)
+        if quadrant == "left"
+        else (area.centre_y_m - half, area.centre_y_m)
+    )
     return geometry.rectangle(area.near_x_m, area.near_x_m + depth_m, y_min, y_max)
 
 
@@ -669,8 +715,8 @@ def _robot_checks(cfg: CellConfig, source: str) -> list[str]:
     offset = math.sqrt(sum(v * v for v in robot.tcp_offset_m))
     if offset > robot.tool_length_m + 1e-9:
         problems.append(
-            f"{source}: robot.tcp_offset_m: must lie within robot.tool_length_m ({robot.tool_length_m:g}) of the "
-            f"flange (the fields are sized for that tool), got {offset:g} m"
+            f"{source}: robot.tcp_offset_m: must lie within robot.tool_length_m ({robot.tool_length_m:g}) "
+            f"of the flange (the fields are sized for that tool), got {offset:g} m"
         )
     for key in ("category_1_deceleration_mps2", "category_2_deceleration_mps2"):
         needed = cfg.speeds.full_tcp_mps / robot.stopping_time_s if robot.stopping_time_s > 0 else math.inf
@@ -694,7 +740,9 @@ def _robot_checks(cfg: CellConfig, source: str) -> list[str]:
         problems.append(f"{source}: task.parts: must list at least one part")
     for i, name in enumerate(names):
         if names.count(name) > 1:
-            problems.append(f"{source}: task.parts[{i}].name: must be unique, {name!r} is used {names.count(name)} times")
+            problems.append(
+                f"{source}: task.parts[{i}].name: must be unique, {name!r} is used {names.count(name)} times"
+            )
     for quadrant in QUADRANTS:
         work: QuadrantTask = getattr(task, quadrant)
         binned = [b.part for b in work.bins]
@@ -730,8 +778,15 @@ def _safety_cross_checks(cfg: CellConfig, source: str) -> list[str]:
                 f"({newest_s:g}: the age of the newest frame), got {camera.max_frame_age_s:g}"
             )
     period_s = cfg.scan.period_s
-    for key in ("discrepancy_s", "test_pulse_timeout_s", "max_frame_age_s", "field_set_timeout_s",
-                "estop_discrepancy_s", "robot_link_timeout_s", "stop_monitoring_s"):
+    for key in (
+        "discrepancy_s",
+        "test_pulse_timeout_s",
+        "max_frame_age_s",
+        "field_set_timeout_s",
+        "estop_discrepancy_s",
+        "robot_link_timeout_s",
+        "stop_monitoring_s",
+    ):
         value = getattr(cfg.safety, key)
         if value <= period_s:
             problems.append(
@@ -798,6 +853,8 @@ def _fields_summary(scanner: ScannerConfig, area: AreaConfig) -> str:
             f"warning ..{area.near_x_m + scanner.warning_field.depth_m:g} m"
         )
     sets = scanner_field_sets(scanner, area)
-    described = (f"{i}: {len(fs.protective_fields)} protective, {len(fs.warning_fields)} warning"
-                 for i, fs in enumerate(sets))
+    described = (
+        f"{i}: {len(fs.protective_fields)} protective, {len(fs.warning_fields)} warning"
+        for i, fs in enumerate(sets)
+    )
     return f"{len(sets)} field sets (" + "; ".join(described) + ")"

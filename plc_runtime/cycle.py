@@ -12,7 +12,14 @@ import time
 from collections import Counter
 from collections.abc import Callable
 
-from plc_runtime.image import InputImage, OperatorCommands, OutputImage, RobotGeometry, RobotInputs, forced_safe
+from plc_runtime.image import (
+    InputImage,
+    OperatorCommands,
+    OutputImage,
+    RobotGeometry,
+    RobotInputs,
+    forced_safe,
+)
 from plc_runtime.io.devices import DeviceSet
 from plc_runtime.journal import JournalWriter, diff
 from plc_runtime.logic.program import CellProgram

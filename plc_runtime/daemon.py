@@ -107,7 +107,9 @@ class Daemon:
             await asyncio.sleep(self.status_interval_s)
             assert self.cycle is not None and self.executor is not None
             line = status_line(
-                self.cycle.latest, self.executor.stats.scans, self.cycle.latest_input,
+                self.cycle.latest,
+                self.executor.stats.scans,
+                self.cycle.latest_input,
                 self.controller.inputs.speed_slider,
             )
             if tty:
@@ -118,11 +120,15 @@ class Daemon:
                 self.out.write(line + "\n")
                 self.out.flush()
 
-    def run(self, install_signals: bool = True, on_serving: Callable[[int], None] | None = None) -> DaemonResult:
+    def run(
+        self, install_signals: bool = True, on_serving: Callable[[int], None] | None = None
+    ) -> DaemonResult:
         cfg = self.cfg
         sys.setswitchinterval(cfg.scan.switch_interval_s)
         self.journal = JournalWriter(self.journal_path, threaded=True)
-        self.cycle = CellCycle(self.program, self.devices, self.controller, self.journal, geometry=self.mirror.geometry)
+        self.cycle = CellCycle(
+            self.program, self.devices, self.controller, self.journal, geometry=self.mirror.geometry
+        )
         clock = MonotonicClock(spin_ns=round(cfg.scan.spin_s * 1e9))
         scan_cycle: ScanCycle = self.cycle
         if self.scenario is not None:
@@ -138,15 +144,18 @@ class Daemon:
 
         loop_thread = LoopThread("rtde")
         loop_thread.start()
-        self.server = RtdeServer(cfg.rtde, self.controller, self._latest, robot_mirror=self.mirror.sample, paced_by_scan=True)
+        self.server = RtdeServer(
+            cfg.rtde, self.controller, self._latest, robot_mirror=self.mirror.sample, paced_by_scan=True
+        )
         self.cycle.on_publish = self.server.notify_scan
-        status_task: asyncio.Future[None] | None = None
         try:
             loop_thread.run(self.server.start())
         except OSError as exc:
             loop_thread.stop()
             self.journal.close()
-            raise DaemonError(f"cannot serve RTDE on {cfg.rtde.host}:{cfg.rtde.port}: {exc.strerror or exc}") from None
+            raise DaemonError(
+                f"cannot serve RTDE on {cfg.rtde.host}:{cfg.rtde.port}: {exc.strerror or exc}"
+            ) from None
         status_task = asyncio.run_coroutine_threadsafe(self._status_loop(), loop_thread.loop)
         self.serving.set()
         if on_serving is not None:

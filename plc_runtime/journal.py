@@ -66,7 +66,11 @@ def diff(
             cause = current.zone_causes[index] or ("start" if previous is None else "clear")
             events.append(
                 transition(
-                    current, what, old_zone.name.lower() if old_zone is not None else None, new_zone.name.lower(), cause
+                    current,
+                    what,
+                    old_zone.name.lower() if old_zone is not None else None,
+                    new_zone.name.lower(),
+                    cause,
                 )
             )
     old_faults = set(previous.active_faults) if previous is not None else set()
@@ -81,7 +85,13 @@ def diff(
         if old_diag.get(instance) != code:
             old = old_diag.get(instance)
             events.append(
-                transition(current, f"fb:{instance}", None if old is None else f"16#{old:04X}", f"16#{code:04X}", "scan")
+                transition(
+                    current,
+                    f"fb:{instance}",
+                    None if old is None else f"16#{old:04X}",
+                    f"16#{code:04X}",
+                    "scan",
+                )
             )
     if previous is None or current.safety_mode != previous.safety_mode:
         cause = current.mode_cause or ("start" if previous is None else "clear")
@@ -95,7 +105,7 @@ def encode(event: Event) -> str:
 
 
 def is_safety_transition(event: Event) -> bool:
-    return event["event"] != "command"
+    return bool(event["event"] != "command")
 
 
 class JournalWriter:

@@ -23,7 +23,9 @@ class _CurrentStderr:
         sys.stderr.flush()
 
 
-def configure(style: Literal["json", "console"] = "console", level: str = "info", stream: object = None) -> None:
+def configure(
+    style: Literal["json", "console"] = "console", level: str = "info", stream: object = None
+) -> None:
     """Route structlog to ``stream`` (stderr by default) in the given style."""
     renderer: structlog.types.Processor
     if style == "json":

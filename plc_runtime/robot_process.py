@@ -26,7 +26,17 @@ class RobotProcess:
         self._reader: threading.Thread | None = None
 
     def start(self, host: str, port: int) -> None:
-        command = [sys.executable, "-m", "plc_runtime.cli", "robot", self.cell, "--host", host, "--port", str(port)]
+        command = [
+            sys.executable,
+            "-m",
+            "plc_runtime.cli",
+            "robot",
+            self.cell,
+            "--host",
+            host,
+            "--port",
+            str(port),
+        ]
         for item in self.overrides:
             command += ["--set", item]
         self._proc = subprocess.Popen(command, stdout=subprocess.PIPE, text=True, bufsize=1)
@@ -61,5 +71,7 @@ class RobotProcess:
     def summary_lines(self) -> list[str]:
         """The client's own summary (parts sorted, time at each speed level, Lyapunov), as printed."""
         start = next((i for i, line in enumerate(self.lines) if line.startswith("robot steps")), None)
-        tail = self.lines[start:] if start is not None else [line for line in self.lines if "link lost" in line]
+        tail = (
+            self.lines[start:] if start is not None else [line for line in self.lines if "link lost" in line]
+        )
         return tail

@@ -106,8 +106,11 @@ def _convert(tp: Any, value: Any, path: str, out: _Collector) -> Any:
         if len(value) != len(args):
             out.add(path, f"must be a list of {len(args)} items, got {len(value)}")
             return ()
-        return tuple(_convert(a, item, join_path(path, i), out) for i, (a, item) in enumerate(zip(args, value)))
-    if dataclasses.is_dataclass(tp):
+        return tuple(
+            _convert(a, item, join_path(path, i), out)
+            for i, (a, item) in enumerate(zip(args, value, strict=True))
+        )
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         if not isinstance(value, Mapping):
             out.add(path, f"must be a mapping, got {value!r}")
             return None
@@ -168,7 +171,7 @@ def _build(cls: type[T], raw: Mapping[str, Any], path: str, out: _Collector) -> 
     try:
         return cls(**values)
     except TypeError:  # a missing key already reported; fill the rest so checks can continue
-        for name, f in fields.items():
+        for name in fields:
             values.setdefault(name, None)
         return cls(**values)
 
@@ -192,7 +195,7 @@ class _UniqueKeyLoader(yaml.SafeLoader):
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: dict[Any, yaml.Node] = {}
         for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)  # type: ignore[no-untyped-call]
+            key = self.construct_object(key_node, deep=deep)
             if key in seen:
                 first = seen[key].start_mark
                 raise yaml.constructor.ConstructorError(
@@ -212,7 +215,7 @@ def read_yaml(path: Path) -> Any:
     except OSError as exc:
         raise ConfigError([f"{path}: cannot read file: {exc.strerror}"]) from None
     try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+        return yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark
         where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
@@ -324,8 +327,11 @@ def describe(cls: type[Any], prefix: str = "", instance: Any = None) -> list[tup
             default = repr(f.default_factory())
         else:
             default = "required"
-        bounds = [f"{sign} {f.metadata[key]:g}" for key, sign in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
-                  if f.metadata.get(key) is not None]
+        bounds = [
+            f"{sign} {f.metadata[key]:g}"
+            for key, sign in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
+            if f.metadata.get(key) is not None
+        ]
         type_text = _type_name(tp) + (f" ({', '.join(bounds)})" if bounds else "")
         rows.append((path, type_text, default, f.metadata.get("doc", "")))
     return rows

@@ -18,7 +18,9 @@ def speed_level(fraction: float, normal_fraction: float) -> str:
     return "full" if fraction >= normal_fraction else "reduced"
 
 
-def status_line(image: OutputImage | None, scans: int, inputs: InputImage | None = None, slider: float = 1.0) -> str:
+def status_line(
+    image: OutputImage | None, scans: int, inputs: InputImage | None = None, slider: float = 1.0
+) -> str:
     """One line: scan count, zones, fraction, mode; and the robot when a client reports one."""
     if image is None:
         return f"scan {scans:>8}  starting"
@@ -28,9 +30,8 @@ def status_line(image: OutputImage | None, scans: int, inputs: InputImage | None
     if inputs is not None and inputs.robot.connected and inputs.robot.geometry is not None:
         x, y, z = (float(v) for v in inputs.robot.geometry.points_m[0])
         quadrant = QUADRANTS[image.robot_quadrant] if 0 <= image.robot_quadrant < 2 else "?"
-        robot = (
-            f"  tcp ({x:5.2f}, {y:5.2f}, {z:4.2f}) m {quadrant:<5}  applied {image.safe_fraction * slider:4.2f}"
-        )
+        applied = image.safe_fraction * slider
+        robot = f"  tcp ({x:5.2f}, {y:5.2f}, {z:4.2f}) m {quadrant:<5}  applied {applied:4.2f}"
     return (
         f"scan {scans:>8}  t {image.t_s:7.2f} s  left {left:<7}  right {right:<7}  "
         f"fraction {image.safe_fraction:4.2f}  mode {image.safety_mode.name}{robot}{faults}"
@@ -38,7 +39,10 @@ def status_line(image: OutputImage | None, scans: int, inputs: InputImage | None
 
 
 def summary_lines(
-    stats: ScanStats, transitions: Counter[str], period_s: float, time_at_level_s: dict[str, float] | None = None
+    stats: ScanStats,
+    transitions: Counter[str],
+    period_s: float,
+    time_at_level_s: dict[str, float] | None = None,
 ) -> list[str]:
     s = stats.summary()
     lines = [

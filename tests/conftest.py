@@ -64,10 +64,20 @@ class DaemonProcess:
         self.host = host or free_loopback_host()
         self.journal = tmp_path / "journal.jsonl"
         self.cmd = [
-            sys.executable, "-m", "plc_runtime.cli", "run", cell,
-            "--set", f"rtde.host={self.host}", "--journal", str(self.journal), *extra,
+            sys.executable,
+            "-m",
+            "plc_runtime.cli",
+            "run",
+            cell,
+            "--set",
+            f"rtde.host={self.host}",
+            "--journal",
+            str(self.journal),
+            *extra,
         ]
-        self.proc = subprocess.Popen(self.cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+        self.proc = subprocess.Popen(
+            self.cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path
+        )
         wait_for_port(self.host, 30004)
 
     def stop(self, sig: int = signal.SIGTERM, timeout_s: float = 15.0) -> tuple[int, str, str]:

@@ -35,9 +35,21 @@ def test_ur5e_config_reports_an_e_series_controller_at_500_hz() -> None:
 
 CASES = [
     ("yaml_syntax", "  period_s: 0.002", "  period_s: [0.002", "x.yaml:", "YAML syntax error"),
-    ("wrong_type", "  period_s: 0.002", "  period_s: fast", "scan.period_s: must be a number, got 'fast'", None),
+    (
+        "wrong_type",
+        "  period_s: 0.002",
+        "  period_s: fast",
+        "scan.period_s: must be a number, got 'fast'",
+        None,
+    ),
     ("missing_key", "    quadrant: right\n", "", "scanners[1].quadrant: missing key", None),
-    ("unknown_key", "  watchdog_s: 0.050", "  watchdog_s: 0.050\n  watchdgo_s: 1", "scan.watchdgo_s: unknown key", None),
+    (
+        "unknown_key",
+        "  watchdog_s: 0.050",
+        "  watchdog_s: 0.050\n  watchdgo_s: 1",
+        "scan.watchdgo_s: unknown key",
+        None,
+    ),
     (
         "negative_length",
         "    protective_field: {depth_m: 3.0}\n    warning_field: {depth_m: 4.0}\n\nsafety",
@@ -57,7 +69,13 @@ CASES = [
 
 @pytest.mark.parametrize(("case", "old", "new", "expected", "also"), CASES, ids=[c[0] for c in CASES])
 def test_bad_config_gets_one_clear_message_and_exit_code_2(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], case: str, old: str, new: str, expected: str, also: str | None
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    case: str,
+    old: str,
+    new: str,
+    expected: str,
+    also: str | None,
 ) -> None:
     path = write_variant(tmp_path, old, new)
     code = main(["check", str(path)])
@@ -98,11 +116,19 @@ def test_missing_file_is_a_clear_error(capsys: pytest.CaptureFixture[str]) -> No
 def test_check_prints_quadrants_fields_speeds_and_period(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["check", str(CONFIGS / "cell.yaml")]) == 0
     out = capsys.readouterr().out
-    for text in ("scan period 2 ms", "left: scanner_left", "right: scanner_right", "protective 0..3 m", "warning 0.5"):
+    for text in (
+        "scan period 2 ms",
+        "left: scanner_left",
+        "right: scanner_right",
+        "protective 0..3 m",
+        "warning 0.5",
+    ):
         assert text in out
 
 
-def test_a_key_given_twice_is_an_error_not_a_silent_overwrite(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_key_given_twice_is_an_error_not_a_silent_overwrite(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = write_variant(tmp_path, "\njournal:", "\ncamera:\n  cap: 0.2\n\njournal:")
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err

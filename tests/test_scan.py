@@ -119,7 +119,10 @@ def test_long_scan_trips_the_watchdog_which_latches_until_a_reset_edge(tmp_path:
     set_reset(controller, False)
     journal.close()
     lines = (tmp_path / "j.jsonl").read_text().splitlines()
-    assert any('"what": "fault:watchdog", "old": "clear", "new": "active", "cause": "watchdog_time"' in line for line in lines)
+    assert any(
+        '"what": "fault:watchdog", "old": "clear", "new": "active", "cause": "watchdog_time"' in line
+        for line in lines
+    )
     assert any('"event": "command", "name": "reset"' in line for line in lines)
 
 

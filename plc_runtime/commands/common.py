@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+
 from plc_runtime.config import CellConfig, load_cell
 
 # Exit codes: a contract for scripts.

@@ -46,7 +46,9 @@ def run(args: argparse.Namespace) -> int:
             asyncio.run(set_bit(args.host, args.port, registers.IN_RESET, pulse=True))
             print(f"reset sent to {args.host}:{args.port} ({registers.IN_RESET} rising edge)")
         else:
-            asyncio.run(set_bit(args.host, args.port, registers.IN_STOP_REQUEST, pulse=False, value=not args.release))
+            asyncio.run(
+                set_bit(args.host, args.port, registers.IN_STOP_REQUEST, pulse=False, value=not args.release)
+            )
             state = "released" if args.release else "requested"
             print(f"stop {state} at {args.host}:{args.port} ({registers.IN_STOP_REQUEST})")
     except RtdeError as exc:

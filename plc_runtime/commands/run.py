@@ -11,11 +11,15 @@ from plc_runtime.commands.common import EXIT_FAILED, EXIT_OK, add_cell_argument
 
 
 def register(commands: Any) -> None:
-    parser: argparse.ArgumentParser = commands.add_parser("run", help="run the real-time daemon until SIGINT/SIGTERM")
+    parser: argparse.ArgumentParser = commands.add_parser(
+        "run", help="run the real-time daemon until SIGINT/SIGTERM"
+    )
     add_cell_argument(parser)
     parser.add_argument("--scenario", help="scenario file: the people in the cell (and its faults), run live")
     parser.add_argument("--journal", help="journal path (default: journal.path of the config)")
-    parser.add_argument("--duration", type=float, help="stop after this many seconds (default: the scenario's, else never)")
+    parser.add_argument(
+        "--duration", type=float, help="stop after this many seconds (default: the scenario's, else never)"
+    )
     parser.add_argument(
         "--robot",
         action="store_true",
@@ -26,8 +30,8 @@ def register(commands: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from plc_runtime.daemon import Daemon, DaemonError
     from plc_runtime.config import load_cell
+    from plc_runtime.daemon import Daemon, DaemonError
     from plc_runtime.io.scenario import check_against_cell, load_scenario
 
     scenario = load_scenario(args.scenario) if args.scenario else None

@@ -8,9 +8,11 @@ Pure: a config in, results out; ``commands/check.py`` prints them.
 
 Geometry (cell frame of config.py): the hazard zone is the robot's envelope, a circle of radius
 reach + tool around the base axis; a scanner's protective field covers its quadrant's strip of
-the corridor from ``area.near_x_m`` to ``near_x_m + depth_m``. The distance checked is the
-shortest from the field's outer edge (where a person walking in is detected) to the envelope.
-The check assumes the corridor is the only access (the cell's other sides guarded).
+the corridor (the rectangle shorthand, from ``area.near_x_m`` to ``near_x_m + depth_m``, or the
+polygons of its field sets). The distance checked is the shortest from where a person walking in
+is first detected (the field's boundary inside the corridor, not on its guarded walls, its robot
+side or the split line) to the envelope. The check assumes the corridor's open end is the only
+access (the cell's other sides guarded); docs/safety.md says what that leaves out.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from plc_runtime.config import CellConfig, ScannerConfig
+from plc_runtime.config import CellConfig, ScannerConfig, scanner_field_sets
 from plc_runtime.logic.camera import reaction_time_s as camera_reaction_time_s
 from plc_runtime.logic.distances import (
     K_WALK_MM_S,
@@ -55,14 +57,58 @@ def stopping_parts(cfg: CellConfig, scanner: ScannerConfig) -> list[tuple[str, f
     ]
 
 
-def _strip_y(cfg: CellConfig, quadrant: str) -> tuple[float, float]:
-    half = cfg.area.width_m / 2.0
-    centre = cfg.area.centre_y_m
-    return (centre, centre + half) if quadrant == "left" else (centre - half, centre)
+_ON_EDGE_M = 0.01  # an edge whose ends are this close to the robot side, a wall or the split line
 
 
-def field_edge_x_m(cfg: CellConfig, scanner: ScannerConfig) -> float:
-    return cfg.area.near_x_m + scanner.protective_field.depth_m
+def entry_edges(
+    cfg: CellConfig, scanner: ScannerConfig
+) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """Where a person walking in from the corridor's open end first enters the protective field.
+
+    The edges of every protective polygon of every field set (cell frame), without those that
+    lie along the robot side of the corridor, along its guarded side walls or along the line
+    that splits the quadrants: for the rectangle shorthand, the field's outer edge across the strip.
+    """
+    area = cfg.area
+    half = area.width_m / 2.0
+
+    def along_excluded_line(a: tuple[float, float], b: tuple[float, float]) -> bool:
+        robot_side = all(p[0] <= area.near_x_m + _ON_EDGE_M for p in (a, b))
+        left_wall = all(p[1] >= area.centre_y_m + half - _ON_EDGE_M for p in (a, b))
+        right_wall = all(p[1] <= area.centre_y_m - half + _ON_EDGE_M for p in (a, b))
+        split = all(abs(p[1] - area.centre_y_m) <= _ON_EDGE_M for p in (a, b))
+        return robot_side or left_wall or right_wall or split
+
+    edges = []
+    for field_set in scanner_field_sets(scanner, area):
+        for polygon in field_set.protective_fields:
+            points = polygon.points_m
+            for i, a in enumerate(points):
+                b = points[(i + 1) % len(points)]
+                if not along_excluded_line(a, b):
+                    edges.append((a, b))
+    return edges
+
+
+def _nearest_on_segment(
+    a: tuple[float, float], b: tuple[float, float], x_m: float, y_m: float
+) -> tuple[float, float, float]:
+    (ax, ay), (bx, by) = a, b
+    dx, dy = bx - ax, by - ay
+    length2 = dx * dx + dy * dy
+    u = 0.0 if length2 == 0.0 else min(1.0, max(0.0, ((x_m - ax) * dx + (y_m - ay) * dy) / length2))
+    px, py = ax + u * dx, ay + u * dy
+    return (math.hypot(px - x_m, py - y_m), px, py)
+
+
+def nearest_entry(
+    cfg: CellConfig, scanner: ScannerConfig, x_m: float, y_m: float
+) -> tuple[float, float, float]:
+    """(distance, x, y) of the entry point nearest to the point (x_m, y_m)."""
+    edges = entry_edges(cfg, scanner)
+    if not edges:
+        return (0.0, x_m, y_m)  # a field with no entry edge inside the corridor protects nothing
+    return min(_nearest_on_segment(a, b, x_m, y_m) for a, b in edges)
 
 
 def envelope_m(cfg: CellConfig) -> float:
@@ -70,10 +116,13 @@ def envelope_m(cfg: CellConfig) -> float:
 
 
 def edge_to_point_m(cfg: CellConfig, scanner: ScannerConfig, x_m: float, y_m: float) -> float:
-    """Shortest distance from a point to the outer edge (a segment across the quadrant's strip)."""
-    low, high = _strip_y(cfg, scanner.quadrant)
-    nearest_y = min(high, max(low, y_m))
-    return math.hypot(field_edge_x_m(cfg, scanner) - x_m, nearest_y - y_m)
+    """Shortest distance from a point to where a person walking in enters the protective field."""
+    return nearest_entry(cfg, scanner, x_m, y_m)[0]
+
+
+def _entry_text(cfg: CellConfig, scanner: ScannerConfig, x_m: float, y_m: float) -> str:
+    _, x, y = nearest_entry(cfg, scanner, x_m, y_m)
+    return f"({x:.3f}, {y:.3f}) m"
 
 
 def available_distance_m(cfg: CellConfig, scanner: ScannerConfig) -> float:
@@ -129,7 +178,8 @@ def iso13855_check(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
         f"reflection = {z_mm:.0f} mm",
         f"S = K T + C + Z = {distance.k_mm_s * t_s:.0f} + {distance.c_mm:.0f} + {z_mm:.0f} = "
         f"{distance.s_mm:.0f} mm",
-        f"configured: protective field edge at x = {field_edge_x_m(cfg, scanner):.3f} m, "
+        f"configured: protective field entered at "
+        f"{_entry_text(cfg, scanner, cfg.robot.base.x_m, cfg.robot.base.y_m)} nearest the robot, "
         f"hazard zone boundary {envelope_m(cfg):.3f} m from the base axis "
         f"({cfg.robot.reach_m:g} m reach + {cfg.robot.tool_length_m:g} m "
         f"tool): {available_mm:.0f} mm",
@@ -166,8 +216,8 @@ def seed_rule_check(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
         f"+ {safety.robot_position_uncertainty_m * 1e3:.0f} mm robot = {delta_mm:.0f} mm",
         f"MSD = K T + C + delta = {distance.k_mm_s * t_s:.0f} + {distance.c_mm:.0f} + {delta_mm:.0f} = "
         f"{distance.s_mm:.0f} mm",
-        f"configured: extended TCP at x = {tcp_x:.3f} m, warning field inner edge at x = "
-        f"{field_edge_x_m(cfg, scanner):.3f} m: {available_mm:.0f} mm",
+        f"configured: extended TCP at x = {tcp_x:.3f} m, warning field inner edge at "
+        f"{_entry_text(cfg, scanner, tcp_x, base.y_m)}: {available_mm:.0f} mm",
     ]
     passed, verdict = _verdict(distance, available_mm, cfg.robot.stopping_time_s)
     return CheckResult(

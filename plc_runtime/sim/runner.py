@@ -99,7 +99,7 @@ class SimulationCycle(CycleWrapper):
         self.injector = injector
         self.devices = devices
         self.trace = trace
-        self._pending: tuple[InputImage, float, int, str] | None = None
+        self._pending: tuple[InputImage, float, int, list[str]] | None = None
 
     def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
         self.flush()

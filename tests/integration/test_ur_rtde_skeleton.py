@@ -66,7 +66,7 @@ def test_sigterm_closes_clients_in_order_and_exits_zero(daemon_factory) -> None:
     daemon = daemon_factory(str(CONFIGS / "cell_ur5e.yaml"))
     receive = rtde_receive.RTDEReceiveInterface(daemon.host)
     assert receive.isConnected()
-    code, out, _ = daemon.stop(signal.SIGTERM)
+    code, _, _ = daemon.stop(signal.SIGTERM)
     assert code == 0
     poll(lambda: not receive.isConnected(), 3.0, what="client sees the close")
     lines = daemon.journal.read_text().splitlines()
@@ -77,7 +77,9 @@ def test_reset_command_reaches_the_running_daemon(daemon_factory) -> None:  # ty
     daemon = daemon_factory(str(CONFIGS / "cell.yaml"))
     result = subprocess.run(
         [sys.executable, "-m", "plc_runtime.cli", "reset", "--host", daemon.host],
-        capture_output=True, text=True, timeout=20,
+        capture_output=True,
+        text=True,
+        timeout=20,
     )
     assert result.returncode == 0, result.stderr
     assert "input_bit_register_64" in result.stdout
@@ -90,7 +92,9 @@ def test_reset_command_reaches_the_running_daemon(daemon_factory) -> None:  # ty
 def test_reset_without_a_daemon_fails_with_a_message() -> None:
     result = subprocess.run(
         [sys.executable, "-m", "plc_runtime.cli", "reset", "--host", "127.0.0.1", "--port", "9"],
-        capture_output=True, text=True, timeout=20,
+        capture_output=True,
+        text=True,
+        timeout=20,
     )
     assert result.returncode == 1
     assert "cannot connect to 127.0.0.1:9" in result.stderr

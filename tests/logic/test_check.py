@@ -7,6 +7,7 @@ import re
 import pytest
 
 from plc_runtime.cli import main
+from plc_runtime.config import load_cell
 from plc_runtime.logic.check import available_distance_m, cell_checks
 from plc_runtime.logic.diagram import cell_diagram
 from tests.conftest import CONFIGS
@@ -128,3 +129,42 @@ def test_check_program_follows_the_config(capsys: pytest.CaptureFixture[str]) ->
     main(["check", "--program", str(CONFIGS / "cell.yaml"), "--set", "safety.restart=manual"])
     out = capsys.readouterr().out
     assert out.count("S_AutoReset := FALSE") == 3  # two SF_ESPE and the e-stop
+
+
+def _polygon_cell(*points: tuple[float, float]):  # type: ignore[no-untyped-def]
+    """configs/cell.yaml with scanner_left's fields given as a field set of polygons."""
+    import json
+
+    warning = [[0.0, 0.0], [4.0, 0.0], [4.0, 0.45], [0.0, 0.45]]
+    field_set = {
+        "protective_fields": [{"points_m": [list(p) for p in points]}],
+        "warning_fields": [{"points_m": warning}],
+    }
+    return load_cell(
+        CONFIGS / "cell.yaml",
+        [
+            "scanners[0].protective_field=null",
+            "scanners[0].warning_field=null",
+            f"scanners[0].field_sets={json.dumps([field_set])}",
+        ],
+    )
+
+
+def test_a_polygon_field_like_the_shorthand_gives_the_same_distance() -> None:
+    rectangle = _polygon_cell((0.0, 0.0), (3.0, 0.0), (3.0, 0.45), (0.0, 0.45))
+    shorthand = load_cell(CONFIGS / "cell.yaml")
+    assert available_distance_m(rectangle, rectangle.scanners[0]) == pytest.approx(
+        available_distance_m(shorthand, shorthand.scanners[0])
+    )
+
+
+def test_a_polygon_field_is_entered_at_its_boundary_nearest_the_robot() -> None:
+    # the far edge slants: its corner at the wall lies 1 m nearer than the rectangle's edge
+    slanted = _polygon_cell((0.0, 0.0), (3.0, 0.0), (2.0, 0.45), (0.0, 0.45))
+    distance = available_distance_m(slanted, slanted.scanners[0])
+    # nearest point of the edge (3, 0)-(2, 0.45) to the base axis, minus the 1.0 m envelope
+    ax, ay, bx, by = 3.0, 0.0, 2.0, 0.45
+    u = min(1.0, max(0.0, -(ax * (bx - ax) + ay * (by - ay)) / ((bx - ax) ** 2 + (by - ay) ** 2)))
+    expected = ((ax + u * (bx - ax)) ** 2 + (ay + u * (by - ay)) ** 2) ** 0.5 - 1.0
+    assert distance == pytest.approx(expected)
+    assert distance < 2.0

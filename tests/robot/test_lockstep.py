@@ -8,7 +8,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from plc_runtime.clock import VirtualClock
 from plc_runtime.config import CellConfig, load_cell

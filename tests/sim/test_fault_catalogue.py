@@ -8,7 +8,6 @@ the safety-logic issue says (/work/briefs/faults.md, docs/scenarios.md), within 
 from __future__ import annotations
 
 import csv
-import dataclasses
 import itertools
 import json
 from collections.abc import Callable

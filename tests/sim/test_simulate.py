@@ -175,7 +175,8 @@ def test_simulate_runs_the_real_robot_client_and_ends_with_units_and_parts_done(
 ) -> None:
     from plc_runtime.cli import main
 
-    code = main(["simulate", str(CONFIGS / "scenarios" / "assembly_shift.yaml"), "--out", str(tmp_path), "--no-progress"])
+    scenario = CONFIGS / "scenarios" / "assembly_shift.yaml"
+    code = main(["simulate", str(scenario), "--out", str(tmp_path), "--no-progress"])
     out = capsys.readouterr().out
     assert code == 0
     done = next(line for line in out.splitlines() if line.startswith("robot: units done"))
