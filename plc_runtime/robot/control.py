@@ -276,6 +276,7 @@ class ArmController:
         self.q_ref = self.q.copy()
         self.qd_ref = np.zeros(6)
         self.applied_fraction = 0.0
+        self._reference_speed_mps = 0.0  # fraction x the task's path speed, the last step
         self.braked = False
         self._task_jacobian = np.zeros((5, 6))
         self._task_velocity = np.zeros(5)
@@ -323,6 +324,20 @@ class ArmController:
         fraction = self.applied_fraction = self.ramp.next_fraction(
             self.applied_fraction, commanded, stop_category, dt_s
         )
+        path_speed = float(np.linalg.norm(setpoint.velocity_mps)) if setpoint.moving else 0.0
+        if stopping:
+            # In a stop the TCP's reference speed only falls, by the category's deceleration: a
+            # stop at a dwell or at the start of a segment holds at once, and a motion that
+            # would speed up along its profile (a segment just begun) is not let to.
+            deceleration = (
+                self.ramp.category_1_deceleration_mps2
+                if stop_category == 1
+                else self.ramp.category_2_deceleration_mps2
+            )
+            allowed_mps = max(0.0, self._reference_speed_mps - deceleration * dt_s)
+            fraction = min(fraction, allowed_mps / path_speed) if path_speed > 1e-9 else 0.0
+            self.applied_fraction = fraction
+        self._reference_speed_mps = fraction * path_speed
         if self.braked and not stopping:
             self.braked = False  # brakes released; the reference starts from where the arm is
         limit_scale = 1.0

@@ -186,3 +186,48 @@ def test_without_a_daemon_the_client_reports_link_lost_and_exits_3(
 ) -> None:
     assert main(["robot", str(CONFIGS / "cell.yaml"), "--host", "127.0.0.1", "--port", "9"]) == 3
     assert "link lost: cannot set up RTDE with 127.0.0.1:9" in capsys.readouterr().out
+
+
+def test_a_stop_commanded_while_the_arm_stands_at_a_dwell_never_starts_the_next_motion() -> None:
+    """Whatever moment of a dwell the stop comes in (and the dwell's end with it), the arm stays put."""
+    import copy
+
+    from plc_runtime.rtde import registers as reg
+
+    cfg = load_cell(CONFIGS / "cell.yaml")
+    robot = RobotStep(cfg)
+    t = 42.0
+    moved = False
+    for _ in range(2000):  # run to the first standstill after a motion: a grasp dwell
+        t += robot.period_s
+        robot.step(clear_cell_package(t))
+        moved |= robot.tcp_speed_mps > 0.2
+        if moved and robot.report is not None and robot.report.standstill and robot.tcp_speed_mps < 1e-4:
+            break
+    assert moved
+    for steps_into_dwell in range(0, 60, 3):
+        at_dwell = copy.deepcopy(robot)
+        t0 = t
+        for _ in range(steps_into_dwell):
+            t0 += robot.period_s
+            at_dwell.step(clear_cell_package(t0))
+        if at_dwell.tcp_speed_mps > 1e-3:
+            continue  # the dwell is over and the arm moves: not this test's case
+        for category, mode in ((1, 3), (2, 5)):
+            stopped = copy.deepcopy(at_dwell)
+            z0 = float(stopped.tcp_cell_m[2])
+            t1 = t0
+            for _ in range(100):
+                t1 += robot.period_s
+                package = clear_cell_package(t1)
+                package.update(
+                    {
+                        "speed_scaling": 0.0,
+                        "safety_mode": mode,
+                        reg.OUT_STOP: True,
+                        reg.OUT_STOP_CATEGORY: category,
+                    }
+                )
+                stopped.step(package)
+                assert stopped.tcp_speed_mps < 1e-3, (steps_into_dwell, category)
+            assert abs(float(stopped.tcp_cell_m[2]) - z0) < 1e-4
