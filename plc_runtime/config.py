@@ -13,6 +13,7 @@ y < centre.
 
 from __future__ import annotations
 
+import dataclasses
 import ipaddress
 import math
 from collections.abc import Sequence
@@ -119,7 +120,7 @@ class RobotBase:
     yaw_rad: float = field(default=0.0, metadata=rule(doc="Rotation of the UR base frame about z"))
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class RobotConfig:
     model: Literal["ur5", "ur5e"] = field(default="ur5", metadata=rule(doc="Kinematic model"))
     reach_m: float = field(default=0.85, metadata=rule(gt=0, doc="Datasheet reach from the base axis"))
@@ -127,11 +128,12 @@ class RobotConfig:
         default=0.15, metadata=rule(ge=0, doc="Tool (gripper) length beyond the flange")
     )
     base: RobotBase = field(default_factory=RobotBase)
+    # Required, no default: the field sizing (ISO 13855 T) depends on them, so a cell must say.
     reaction_time_s: float = field(
-        default=0.05, metadata=rule(ge=0, doc="Robot's own reaction to a stop signal (ISO 13855 T)")
+        metadata=rule(ge=0, doc="Robot's own reaction to a stop signal (ISO 13855 T); required")
     )
     stopping_time_s: float = field(
-        default=0.30, metadata=rule(ge=0, doc="Robot's stopping time from full speed (ISO 13855 T)")
+        metadata=rule(ge=0, doc="Robot's stopping time from full speed (ISO 13855 T); required")
     )
     working_quadrant: Quadrant = field(
         default="left", metadata=rule(doc="The robot's quadrant while no robot client reports one")
@@ -516,19 +518,19 @@ class JournalConfig:
     path: str = field(default="out/journal.jsonl", metadata=rule(doc="Append-only journal (JSON lines)"))
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, kw_only=True)
 class CellConfig:
     scanners: tuple[ScannerConfig, ...] = field(metadata=rule(doc="The safety laser scanners"))
     cell: CellInfo = field(default_factory=CellInfo)
     scan: ScanConfig = field(default_factory=ScanConfig)
     rtde: RtdeConfig = field(default_factory=RtdeConfig)
-    robot: RobotConfig = field(default_factory=RobotConfig)
+    robot: RobotConfig = field(metadata=rule(doc="The robot: model, placement, stopping performance, arm"))
     speeds: SpeedsConfig = field(default_factory=SpeedsConfig)
     area: AreaConfig = field(default_factory=AreaConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     journal: JournalConfig = field(default_factory=JournalConfig)
-    source: str = field(default="", metadata=rule(doc="Set by the loader: the file it came from"))
+    source: str = field(default="", metadata=rule(internal=True, doc="Set by the loader: the file it came from"))
     control: ControlConfig = field(default_factory=ControlConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
 
@@ -803,9 +805,7 @@ def load_cell(path: str | Path, overrides: Sequence[str] = ()) -> CellConfig:
     if raw is None:
         raise ConfigError([f"{source}: the file is empty"])
     raw = apply_overrides(raw, overrides, source)
-    if isinstance(raw, dict):
-        raw = dict(raw, source=source)
-    cfg = build(CellConfig, raw, source)
+    cfg = dataclasses.replace(build(CellConfig, raw, source), source=source)
     problems = _cross_checks(cfg, source)
     if problems:
         raise ConfigError(problems)

@@ -38,9 +38,11 @@ def rule(
     lt: float | None = None,
     le: float | None = None,
     doc: str = "",
+    internal: bool = False,
 ) -> dict[str, Any]:
-    """Metadata for a numeric field: bounds checked on load, and a one-line description."""
-    return {"gt": gt, "ge": ge, "lt": lt, "le": le, "doc": doc}
+    """Metadata for a field: bounds checked on load, a one-line description, and ``internal``
+    for a field the loader fills in (never read from a file, never listed as a key)."""
+    return {"gt": gt, "ge": ge, "lt": lt, "le": le, "doc": doc, "internal": internal}
 
 
 def join_path(base: str, key: str | int) -> str:
@@ -154,7 +156,7 @@ def _check_bounds(meta: Mapping[str, Any], value: Any, path: str, out: _Collecto
 
 def _build(cls: type[T], raw: Mapping[str, Any], path: str, out: _Collector) -> T:
     hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    fields = {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}  # type: ignore[arg-type]
     for key in raw:
         if key not in fields:
             known = ", ".join(sorted(fields))
@@ -297,6 +299,8 @@ def describe(cls: type[Any], prefix: str = "", instance: Any = None) -> list[tup
     rows: list[tuple[str, str, str, str]] = []
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
+        if f.metadata.get("internal"):
+            continue
         tp = hints[f.name]
         path = join_path(prefix, f.name)
         optional = _optional_of(tp)

@@ -133,3 +133,19 @@ def test_a_key_given_twice_is_an_error_not_a_silent_overwrite(
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err
     assert f"{path}:" in err and "key 'camera' given twice in one mapping (first at line" in err
+
+
+def test_the_stopping_performance_is_required_not_defaulted(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The field sizing depends on them: a cell that leaves them out is refused, not given a guess."""
+    path = write_variant(tmp_path, "  stopping_time_s: 0.35\n", "")
+    assert main(["check", str(path)]) == 2
+    assert "robot.stopping_time_s: missing key" in capsys.readouterr().err
+
+
+def test_the_loaders_source_is_not_a_key_a_file_can_set(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = write_variant(tmp_path, "\njournal:", "\nsource: elsewhere.yaml\n\njournal:")
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "source: unknown key" in err and "source," not in err.split("known keys here:")[1]

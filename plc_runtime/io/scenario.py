@@ -9,6 +9,7 @@ docs/scenarios.md describes the format and every fault kind.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -90,7 +91,7 @@ class ScenarioConfig:
     cell: str = field(default="../cell.yaml", metadata=rule(doc="Cell config, relative to this file"))
     seed: int = field(default=0, metadata=rule(ge=0, doc="Seed of every random choice of the run"))
     persons: tuple[PersonConfig, ...] = field(default=(), metadata=rule(doc="The people in the cell"))
-    source: str = ""
+    source: str = field(default="", metadata=rule(internal=True, doc="Set by the loader: the file it came from"))
     faults: tuple[FaultConfig, ...] = field(
         default=(), metadata=rule(doc="The fault plan (docs/scenarios.md)")
     )
@@ -120,9 +121,7 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> ScenarioCo
     if raw is None:
         raise ConfigError([f"{source}: the file is empty"])
     raw = apply_overrides(raw, overrides, source)
-    if isinstance(raw, dict):
-        raw = dict(raw, source=source)
-    scenario = build(ScenarioConfig, raw, source)
+    scenario = dataclasses.replace(build(ScenarioConfig, raw, source), source=source)
     problems: list[str] = []
     if scenario.shift is not None and scenario.task is not None:
         problems.append(f"{source}: task: a shift makes its own task; give either shift or task")
