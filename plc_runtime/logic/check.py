@@ -339,6 +339,45 @@ def monitoring_check(cfg: CellConfig) -> CheckResult:
     )
 
 
+def runtime_latency_info(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
+    """ISO 13855 again with this soft runtime's own worst-case logic latency instead of the PLC's.
+
+    The counted check takes 2 scan periods: the logic latency of the safety PLC the runtime
+    stands for. This runtime itself, on a general-purpose OS, only bounds a scan by its
+    watchdog: an input change may wait for a scan that runs to just below ``scan.watchdog_s``
+    and then be read by another that does too, so 1 period + 2 x the watchdog (a hung scan is
+    stopped by the RTDE server's stall fallback within about the same). Not safety-rated either
+    way; shown so a user sees what the mirror itself would need as the logic in the loop.
+    """
+    parts = stopping_parts(cfg, scanner)
+    logic_s = cfg.scan.period_s + 2.0 * cfg.scan.watchdog_s
+    parts = [
+        ("1 scan period + 2 x scan.watchdog_s", logic_s) if label == "2 scan periods" else (label, s)
+        for label, s in parts
+    ]
+    t_s = stopping_performance_s(parts)
+    safety = cfg.safety
+    z_mm = (safety.supplement_general_m + safety.supplement_reflection_m) * 1e3
+    distance = horizontal_minimum_distance(t_s, scanner.height_m * 1e3, scanner.resolution_m * 1e3, z_mm)
+    available_mm = available_distance_m(cfg, scanner) * 1e3
+    _, verdict = _verdict(distance, available_mm, cfg.robot.stopping_time_s)
+    lines = (
+        _t_line(parts, t_s),
+        f"S = K T + C + Z = {distance.k_mm_s * t_s:.0f} + {distance.c_mm:.0f} + {z_mm:.0f} = {distance.s_mm:.0f} mm,"
+        f" available {available_mm:.0f} mm",
+        "the counted check takes the modelled safety PLC's 2 scan periods; this is the soft runtime's own "
+        "bound on a general-purpose OS (docs/safety.md)",
+        f"with this latency: {verdict}",
+    )
+    return CheckResult(
+        f"ISO 13855 with this runtime's own logic latency, {scanner.name}",
+        lines,
+        True,
+        "INFO",
+        informative=True,
+    )
+
+
 def cell_checks(cfg: CellConfig) -> list[CheckResult]:
     results: list[CheckResult] = []
     for scanner in cfg.scanners:
@@ -349,6 +388,7 @@ def cell_checks(cfg: CellConfig) -> list[CheckResult]:
     for scanner in cfg.scanners:
         results.append(scanner_separation_info(cfg, scanner))
     results.append(camera_separation_info(cfg))
+    results += [runtime_latency_info(cfg, scanner) for scanner in cfg.scanners]
     return results
 
 

@@ -168,3 +168,15 @@ def test_a_polygon_field_is_entered_at_its_boundary_nearest_the_robot() -> None:
     expected = ((ax + u * (bx - ax)) ** 2 + (ay + u * (by - ay)) ** 2) ** 0.5 - 1.0
     assert distance == pytest.approx(expected)
     assert distance < 2.0
+
+
+def test_the_runtimes_own_latency_is_shown_with_its_watchdog_and_never_fails_the_cell() -> None:
+    from plc_runtime.logic.check import runtime_latency_info
+
+    cfg = load_cell(CONFIGS / "cell.yaml")
+    info = runtime_latency_info(cfg, cfg.scanners[0])
+    assert info.informative
+    assert "102 ms 1 scan period + 2 x scan.watchdog_s" in info.lines[0]  # 2 + 2 x 50 ms
+    assert "short by 55 mm" in info.lines[-1]
+    tight = runtime_latency_info(load_cell(CONFIGS / "cell.yaml", ["scan.watchdog_s=0.02"]), cfg.scanners[0])
+    assert "PASS  margin 41 mm" in tight.lines[-1]
