@@ -177,6 +177,6 @@ def test_the_runtimes_own_latency_is_shown_with_its_watchdog_and_never_fails_the
     info = runtime_latency_info(cfg, cfg.scanners[0])
     assert info.informative
     assert "102 ms 1 scan period + 2 x scan.watchdog_s" in info.lines[0]  # 2 + 2 x 50 ms
-    assert "short by 55 mm" in info.lines[-1]
+    assert "would be short by 55 mm" in info.lines[-1]
     tight = runtime_latency_info(load_cell(CONFIGS / "cell.yaml", ["scan.watchdog_s=0.02"]), cfg.scanners[0])
-    assert "PASS  margin 41 mm" in tight.lines[-1]
+    assert "would pass by 41 mm" in tight.lines[-1]
