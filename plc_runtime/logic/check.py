@@ -369,7 +369,9 @@ def runtime_latency_info(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult
         "bound on a general-purpose OS (docs/safety.md)",
         # informative: no PASS / FAIL words that a script reading the counted verdicts would catch
         "with this latency: "
-        + verdict.replace("FAIL  short by", "would be short by").replace("PASS  margin", "would pass by"),
+        + verdict.replace("FAIL  short by", "would be short by")
+        .replace("PASS  margin", "would pass by")
+        .replace("s would pass", "s would fit"),
     )
     return CheckResult(
         f"ISO 13855 with this runtime's own logic latency, {scanner.name}",
