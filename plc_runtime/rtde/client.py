@@ -134,26 +134,33 @@ class RtdeClient:
         """
         outputs, inputs, started = self._outputs, list(self._inputs), self._started
         deadline = time.monotonic() + self.timeout_s
-        while True:
-            await self._drop_connection()
-            await self.connect()
-            try:
-                await self.negotiate(self._protocol_wanted, fallback=False)
-                if outputs is not None:
-                    await self.setup_outputs(*outputs)
-                self._inputs = []
-                for names in inputs:
-                    await self.setup_inputs(names)
-                break
-            except RtdeError as exc:
-                # The controller may not have noticed the old connection's end yet; a refused
-                # recipe used up its number, so start over on a new connection to keep the ids.
-                if protocol.IN_USE not in str(exc) or time.monotonic() > deadline:
-                    raise
-                self._inputs = inputs
-                await asyncio.sleep(0.05)
-        if started:
-            await self.start()
+        try:
+            while True:
+                await self._drop_connection()
+                await self.connect()
+                try:
+                    await self.negotiate(self._protocol_wanted, fallback=False)
+                    if outputs is not None:
+                        await self.setup_outputs(*outputs)
+                    self._inputs = []
+                    for names in inputs:
+                        await self.setup_inputs(names)
+                    break
+                except RtdeError as exc:
+                    # The controller may not have noticed the old connection's end yet; a refused
+                    # recipe used up its number, so start over on a new connection to keep the ids.
+                    if protocol.IN_USE not in str(exc) or time.monotonic() > deadline:
+                        raise
+                    self._inputs = inputs
+                    await asyncio.sleep(0.05)
+            if started:
+                await self.start()
+        except BaseException:
+            # A failed attempt (e.g. a dying controller whose kernel still completed the TCP
+            # handshake) must leave the plan intact, or the next attempt would set up no inputs
+            # and never start the stream.
+            self._inputs, self._started = inputs, started
+            raise
 
     # -- requests -----------------------------------------------------------------------------
     def _write(self, data: bytes) -> None:

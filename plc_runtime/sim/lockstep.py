@@ -157,8 +157,11 @@ class LockstepCycle:
         rtde_cycle = int(t_ns * self.rate_hz // 1_000_000_000)
         if rtde_cycle != self.rtde_cycle:
             self.rtde_cycle = rtde_cycle
-            # A lost link (fault plan robot_link_loss): no packages either way, the arm holds.
-            if self.link_lost is None or not self.link_lost(t_ns / 1e9):
+            # A lost link (fault plan robot_link_loss): no packages either way; the client, with
+            # no data, stops its arm (category 1) and holds it, as over a socket.
+            if self.link_lost is not None and self.link_lost(t_ns / 1e9):
+                self.robot.hold_without_link(1.0 / self.rate_hz)
+            else:
                 self._robot_cycle(rtde_cycle)
 
     def force_safe(self, scan: int, t_ns: int, cause: str) -> None:

@@ -124,7 +124,13 @@ def test_with_reconnect_the_client_holds_and_resumes_on_a_new_daemon(tmp_path: P
         assert robot.poll() is None  # without a controller it holds the arm and keeps trying
         (tmp_path / "b").mkdir()
         second = DaemonProcess(tmp_path / "b", str(CELL), *TOLERANT, host=first.host)
-        wait_until_moving(second.host, 10.0)
+        try:
+            wait_until_moving(second.host, 10.0)
+        except AssertionError as exc:  # say what the client and the new daemon saw
+            robot.send_signal(signal.SIGTERM)
+            robot_out, _ = robot.communicate(timeout=15)
+            _, _, daemon_log = second.stop()
+            raise AssertionError(f"{exc}\nrobot client:\n{robot_out}\ndaemon log:\n{daemon_log}") from exc
     finally:
         code, out = stop(robot)
         for daemon in (first, second):

@@ -87,6 +87,37 @@ async def test_reconnect_restores_protocol_recipes_ids_and_stream(serve: ServeFa
     await client.close()
 
 
+async def test_a_failed_reconnect_attempt_keeps_the_plan_for_the_next(serve: ServeFactory) -> None:
+    server = await serve()
+    client = await connected(server)
+    await client.negotiate()
+    await client.setup_outputs(["timestamp", "input_int_register_31"], 100.0)
+    recipe = await client.setup_inputs(["input_int_register_31"])
+    await client.start()
+    await client.receive()
+    port = server.port
+    await server.close()
+
+    # A controller that is going away: its socket still completes the handshake, then closes.
+    async def hang_up(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        writer.close()
+
+    dying = await asyncio.start_server(hang_up, "127.0.0.1", port)
+    with pytest.raises(RtdeError):
+        await client.reconnect()
+    dying.close()
+    await dying.wait_closed()
+
+    await serve(port=port)
+    await client.reconnect()
+    assert set(client.session.input_recipes) == {recipe}
+    await client.send(recipe, [43])
+    async with asyncio.timeout(2.0):
+        while (await client.receive())["input_int_register_31"] != 43:
+            pass
+    await client.close()
+
+
 def client_connection_id(server: object) -> int:
     (connection,) = server.connections  # type: ignore[attr-defined]
     return int(connection.session.connection_id)
