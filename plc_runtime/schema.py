@@ -38,9 +38,11 @@ def rule(
     lt: float | None = None,
     le: float | None = None,
     doc: str = "",
+    internal: bool = False,
 ) -> dict[str, Any]:
-    """Metadata for a numeric field: bounds checked on load, and a one-line description."""
-    return {"gt": gt, "ge": ge, "lt": lt, "le": le, "doc": doc}
+    """Metadata for a field: bounds checked on load, a one-line description, and ``internal``
+    for a field the loader fills in (never read from a file, never listed as a key)."""
+    return {"gt": gt, "ge": ge, "lt": lt, "le": le, "doc": doc, "internal": internal}
 
 
 def join_path(base: str, key: str | int) -> str:
@@ -106,8 +108,11 @@ def _convert(tp: Any, value: Any, path: str, out: _Collector) -> Any:
         if len(value) != len(args):
             out.add(path, f"must be a list of {len(args)} items, got {len(value)}")
             return ()
-        return tuple(_convert(a, item, join_path(path, i), out) for i, (a, item) in enumerate(zip(args, value)))
-    if dataclasses.is_dataclass(tp):
+        return tuple(
+            _convert(a, item, join_path(path, i), out)
+            for i, (a, item) in enumerate(zip(args, value, strict=True))
+        )
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         if not isinstance(value, Mapping):
             out.add(path, f"must be a mapping, got {value!r}")
             return None
@@ -151,7 +156,7 @@ def _check_bounds(meta: Mapping[str, Any], value: Any, path: str, out: _Collecto
 
 def _build(cls: type[T], raw: Mapping[str, Any], path: str, out: _Collector) -> T:
     hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    fields = {f.name: f for f in dataclasses.fields(cls) if not f.metadata.get("internal")}  # type: ignore[arg-type]
     for key in raw:
         if key not in fields:
             known = ", ".join(sorted(fields))
@@ -168,7 +173,7 @@ def _build(cls: type[T], raw: Mapping[str, Any], path: str, out: _Collector) -> 
     try:
         return cls(**values)
     except TypeError:  # a missing key already reported; fill the rest so checks can continue
-        for name, f in fields.items():
+        for name in fields:
             values.setdefault(name, None)
         return cls(**values)
 
@@ -192,7 +197,7 @@ class _UniqueKeyLoader(yaml.SafeLoader):
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: dict[Any, yaml.Node] = {}
         for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)  # type: ignore[no-untyped-call]
+            key = self.construct_object(key_node, deep=deep)
             if key in seen:
                 first = seen[key].start_mark
                 raise yaml.constructor.ConstructorError(
@@ -212,7 +217,7 @@ def read_yaml(path: Path) -> Any:
     except OSError as exc:
         raise ConfigError([f"{path}: cannot read file: {exc.strerror}"]) from None
     try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+        return yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark
         where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
@@ -294,6 +299,8 @@ def describe(cls: type[Any], prefix: str = "", instance: Any = None) -> list[tup
     rows: list[tuple[str, str, str, str]] = []
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
+        if f.metadata.get("internal"):
+            continue
         tp = hints[f.name]
         path = join_path(prefix, f.name)
         optional = _optional_of(tp)
@@ -324,8 +331,11 @@ def describe(cls: type[Any], prefix: str = "", instance: Any = None) -> list[tup
             default = repr(f.default_factory())
         else:
             default = "required"
-        bounds = [f"{sign} {f.metadata[key]:g}" for key, sign in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
-                  if f.metadata.get(key) is not None]
+        bounds = [
+            f"{sign} {f.metadata[key]:g}"
+            for key, sign in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
+            if f.metadata.get(key) is not None
+        ]
         type_text = _type_name(tp) + (f" ({', '.join(bounds)})" if bounds else "")
         rows.append((path, type_text, default, f.metadata.get("doc", "")))
     return rows
