@@ -240,9 +240,13 @@ class Segment:
     reach_to_m: tuple[float, float, float] | None = None
     arm: str = "right"
     speed_mps: float = 0.0
+    # The (t1, x1, y1) this segment was cut from: the first part of a split interpolates on the
+    # whole walk, so a pose already computed never changes by a rounding (replans need that).
+    whole: tuple[float, float, float] | None = None
 
     def moved(self, t0: float) -> Segment:
-        return replace(self, t0=t0, t1=t0 + (self.t1 - self.t0))
+        whole = None if self.whole is None else (self.whole[0] + t0 - self.t0, *self.whole[1:])
+        return replace(self, t0=t0, t1=t0 + (self.t1 - self.t0), whole=whole)
 
 
 def _heading(x0: float, y0: float, x1: float, y1: float, fallback: float) -> float:
@@ -385,9 +389,10 @@ def _compile(b: _Builder, steps: Sequence[StepConfig]) -> float:
 
 
 def _position(segment: Segment, t: float) -> tuple[float, float]:
-    span = segment.t1 - segment.t0
-    a = 0.0 if span <= 0 else min(1.0, max(0.0, (t - segment.t0) / span))
-    return segment.x0 + a * (segment.x1 - segment.x0), segment.y0 + a * (segment.y1 - segment.y0)
+    t1, x1, y1 = segment.whole or (segment.t1, segment.x1, segment.y1)
+    span = t1 - segment.t0
+    a = 0.0 if span <= 0 else min(1.0, max(0.0, (min(t, segment.t1) - segment.t0) / span))
+    return segment.x0 + a * (x1 - segment.x0), segment.y0 + a * (y1 - segment.y0)
 
 
 def _split(segments: list[Segment], t: float) -> int:
@@ -402,7 +407,7 @@ def _split(segments: list[Segment], t: float) -> int:
             return i + 1
         x, y = _position(s, t)
         walked = s.distance0_m + math.hypot(x - s.x0, y - s.y0)
-        first = replace(s, t1=t, x1=x, y1=y)
+        first = replace(s, t1=t, x1=x, y1=y, whole=s.whole or (s.t1, s.x1, s.y1))
         second = replace(s, t0=t, x0=x, y0=y, distance0_m=walked)
         segments[i : i + 1] = [first, second]
         return i + 1
