@@ -146,7 +146,7 @@ def measure(
     cell: str, host: str, edges: int
 ) -> tuple[list[float], list[float], list[float], list[float], int]:
     cfg = load_cell(cell)
-    out = ROOT / "out" / "bench_reaction.json"
+    out = ROOT / "out" / "bench_reaction_changes.json"  # the daemon's published changes
     out.parent.mkdir(exist_ok=True)
     daemon = subprocess.Popen(
         [sys.executable, __file__, "--serve", cell, "--host", host, "--edges", str(edges), "--out", str(out)],
@@ -207,10 +207,15 @@ def main() -> None:
         serve(args.serve, args.host, args.edges, args.out)
         return
     rows = []
+    results: dict[str, dict[str, object]] = {}
     for name in args.configs:
         cell = str(ROOT / "configs" / name)
         cfg = load_cell(cell)
         scan, transport, client_part, total, expected = measure(cell, args.host, args.edges)
+        results[name] = {
+            "edges": expected, "scan_ms": scan, "transport_ms": transport, "client_ms": client_part,
+            "total_ms": total,
+        }
         target_ms = (2 * cfg.scan.period_s + 1 / cfg.rtde.base_rate_hz + 0.001) * 1e3
         for part, values in (
             ("scan", scan),
@@ -235,6 +240,10 @@ def main() -> None:
     print(f"machine: {machine()}")
     print("controller part of the reaction time: OSSD edge -> the robot client applied the new speed (ms)")
     print(table(["config", "part", "edges", "p50 ms", "p99 ms", "max ms", "target p99 ms"], rows))
+    # the measurement for `plc-runtime kpi --reaction` (docs/kpi.md gives the format)
+    measured = ROOT / "out" / "bench_reaction.json"
+    measured.write_text(json.dumps({"machine": machine(), "configs": results}, indent=1) + "\n")
+    print(f"wrote {measured.relative_to(ROOT)}")
 
 
 if __name__ == "__main__":
