@@ -227,6 +227,7 @@ class RunKpi:
     reactions: tuple[Reaction, ...]
     rt_sensor_ms: float
     robot_wait_s: float  # the robot had no station to fill
+    halted: str = ""  # why the run ended before its units ("" = it did not)
 
     @property
     def complete(self) -> bool:
@@ -267,6 +268,7 @@ def run_kpi(record: RunRecord) -> RunKpi:
         reactions=tuple(reactions([e for e in record.edges if e.t_publish_s < end_s], record.rows)),
         rt_sensor_ms=info.rt_sensor_s * 1e3,
         robot_wait_s=waiting,
+        halted=info.halted,
     )
 
 

@@ -83,11 +83,16 @@ def intro_lines(result: StudyResult, point: PointResult, command: str, markdown:
         "OEE's ideal cycle time (the robot's planned work per unit at full speed, unless the scenario sets "
         f"workflow.ideal_ct_s): {ideal}."
     )
-    incomplete = [m.mode for m in point.modes if m.complete_runs < m.runs]
+    incomplete = [
+        f"{mode} seed {run.seed} ({run.halted or 'the time limit came first'})"
+        for mode, runs in point.runs.items()
+        for run in runs
+        if not run.complete
+    ]
     if incomplete:
         lines.append(
-            "Incomplete runs (the time limit came before the last unit; their KPIs cover the units done): "
-            + ", ".join(incomplete)
+            "Incomplete runs (ended before their last unit; their KPIs cover the units done): "
+            + "; ".join(incomplete)
             + "."
         )
     lines.append(
@@ -168,7 +173,7 @@ def _write_point(
         *(f"- {line}" for line in intro_lines(result, point, command, markdown=True)),
         "",
     ]
-    (folder / "kpi.md").write_text("\n".join(lines) + markdown(tables), encoding="utf-8")
+    (folder / "kpi.md").write_text("\n".join(lines) + "\n" + markdown(tables), encoding="utf-8")
     return tables
 
 
@@ -247,9 +252,11 @@ def publish(result: StudyResult, command: str, measured: MeasuredReaction | None
     (out / "sweep.csv").write_text(sweep_csv(result, measured), encoding="utf-8")
     table = sweep_table(result)
     first = result.points[0]
-    intro = [f"- {line}" for line in intro_lines(result, first, command, markdown=True)]
+    # the whole sweep's intro: the first point's lines without its own point line
+    lines = [line for line in intro_lines(result, first, command, markdown=True) if not line.startswith("Point:")]
+    intro = [f"- {line}" for line in lines]
     (out / "kpi.md").write_text(
-        "\n".join([f"# {title} (sweep)", "", *intro, ""]) + markdown([table]), encoding="utf-8"
+        "\n".join([f"# {title} (sweep)", "", *intro, "", ""]) + markdown([table]), encoding="utf-8"
     )
     per_point = "".join(
         f"<h2>Point {' '.join(p.point)}</h2>" + html(tables).replace("<h2>", "<h3>").replace("</h2>", "</h3>")

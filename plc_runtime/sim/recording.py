@@ -82,6 +82,7 @@ class RunInfo:
     scan_period_s: float
     robot_assembles: bool
     operator: str = ""
+    halted: str = ""  # why the run ended before its units ("" = it did not)
 
 
 @dataclass
@@ -194,8 +195,11 @@ class WorkflowCycle(CycleWrapper):
         workflow: Workflow,
         wiring: list[ScannerWiring],
         tracked: Person | None,
+        resets_s: tuple[float, ...] = (),
     ):
         super().__init__(lockstep)
+        self.resets_s = resets_s  # the fault plan's Reset presses
+        self.halted: str | None = None
         self.lockstep = lockstep
         self.workflow = workflow
         self.edges = EdgeRecorder(wiring)
@@ -219,6 +223,11 @@ class WorkflowCycle(CycleWrapper):
             where = self.tracked.position(t_s) if self.tracked is not None else None
             self.person_xy.append(where if where is not None else (math.nan, math.nan))
         self.edges.after_scan(self.inner.latest_input, self.inner.latest)
+        faults = self.inner.latest.active_faults if self.inner.latest is not None else ()
+        if faults and self.halted is None and not any(r > t_s for r in self.resets_s):
+            # A latched fault holds the robot until a Reset edge, and the workflow's operator
+            # presses none: the run can only wait for its time limit, so it ends here.
+            self.halted = f"latched fault {'+'.join(faults)} at {t_s:.3f} s, and no Reset planned after it"
 
 
 # -- files ----------------------------------------------------------------------------------------

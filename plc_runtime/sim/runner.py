@@ -6,7 +6,8 @@ the journal, the fault injector, the trace and the progress bar, all driven by t
 cycle itself comes from a factory (``CycleFactory``): ``kinematic_cycle`` wraps ``CellCycle`` with
 the kinematic robot stand-in; the robot issue's ``LockstepCycle`` plugs in the same way. A
 scenario with a ``workflow`` (the KPI study's, ``sim/workflow.py``) runs the robot client with
-the workflow's stations and operator, and ends when its last unit is done.
+the workflow's stations and operator, and ends when its last unit is done (or when a latched
+fault holds the robot and the fault plan presses no Reset after it: nobody in the model would).
 
 Outputs in the folder: ``journal.jsonl`` and ``trace.csv`` (and with a workflow the files of
 ``sim/recording.py``); none holds a path or a wall-clock value, so the same scenario and seed
@@ -107,7 +108,8 @@ def workflow_cycle(parts: SimulationParts) -> WorkflowCycle:
         ScannerWiring(QUADRANTS.index(s.quadrant), device.output_delay_s)
         for s, device in zip(cfg.scanners, devices.scanners, strict=True)
     ]
-    return WorkflowCycle(cycle, workflow, wiring, tracked)
+    resets = tuple(window.start_s for window in devices.plan.of_kind("reset_edge"))
+    return WorkflowCycle(cycle, workflow, wiring, tracked, resets)
 
 
 ROBOTS: dict[str, CycleFactory] = {"client": robot_cycle, "standin": kinematic_cycle}
@@ -195,12 +197,13 @@ def simulate(
         clock, cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity
     )
     period_s = cfg.scan.period_s
-    workflow = cycle.inner.workflow if isinstance(cycle.inner, WorkflowCycle) else None
+    flow = cycle.inner if isinstance(cycle.inner, WorkflowCycle) else None
+    workflow = flow.workflow if flow is not None else None
 
     def report() -> bool:
         if progress is not None:
             progress.update(executor.tick * period_s)
-        return workflow is not None and workflow.done
+        return flow is not None and (flow.workflow.done or flow.halted is not None)
 
     started = time.perf_counter()
     try:
@@ -262,6 +265,7 @@ def _record(
         scan_period_s=cfg.scan.period_s,
         robot_assembles=workflow.operator is None and cfg.cell.mode == "autonomous",
         operator=workflow.operator.person.name if workflow.operator is not None else "",
+        halted=cycle.halted or "",
     )
     return RunRecord(
         info, list(workflow.events), journal, list(cycle.rows), list(cycle.person_xy), cycle.edges.edges

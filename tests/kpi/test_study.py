@@ -84,3 +84,15 @@ def test_bad_arguments_name_the_flag_and_exit_2(tmp_path: Path) -> None:
     )
     assert done.returncode == 2
     assert "--runs: must be >= 1" in done.stderr and "'hybrid' is not one of" in done.stderr
+
+
+def test_a_latched_fault_nobody_resets_ends_the_run_and_the_report_says_why(tmp_path: Path) -> None:
+    result = study(
+        tmp_path, "kpi_short.yaml", "faults=[{kind: estop, start_s: 4, until_reset: true}]",
+        modes=("proposed",),
+    )
+    (point,) = result.points
+    (run,) = point.runs["proposed"]
+    assert not run.complete and run.units_done == 0
+    assert run.halted.startswith("latched fault estop") and run.end_s < 5.0  # not the 600 s limit
+    assert "proposed seed 3 (latched fault estop" in (tmp_path / "kpi.md").read_text()
