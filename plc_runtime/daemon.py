@@ -29,7 +29,7 @@ from plc_runtime.io.devices import DeviceSet
 from plc_runtime.io.scenario import ScenarioConfig
 from plc_runtime.journal import JournalWriter
 from plc_runtime.logic.program import CellProgram
-from plc_runtime.robot.mirror import RobotMirror
+from plc_runtime.robot.mirror import RobotMirror, controller_constants
 from plc_runtime.robot_process import RobotProcess
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.rtde.server import LoopThread, RtdeServer
@@ -70,7 +70,10 @@ class Daemon:
         self.executor_class = executor_class
         self.robot = robot  # started once the daemon serves, stopped before RTDE closes
         # with a scenario, robot_link_loss freezes the heartbeat the scan reads (sim/injection.py)
-        self.controller: ControllerState = LinkLossController() if scenario else ControllerState()
+        constants = controller_constants(cfg)
+        self.controller: ControllerState = (
+            LinkLossController(constants) if scenario else ControllerState(constants)
+        )
         self.devices = DeviceSet.for_scenario(cfg, scenario) if scenario is not None else DeviceSet(cfg)
         self.program = CellProgram(cfg)
         self.mirror = RobotMirror(cfg)  # forward kinematics of the robot client's joints

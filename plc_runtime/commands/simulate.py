@@ -68,5 +68,11 @@ def run(args: argparse.Namespace) -> int:
         )
     if result.units_done is not None:
         print(f"robot: units done {result.units_done}, parts sorted {result.parts_sorted}")
+    if args.robot == "client" and scenario.task is not None:
+        # a shift's task too (expanded on load): its quadrant schedule is the stand-in's timetable
+        print(
+            "note: the UR5 client runs the cell's task: and chooses its quadrants itself; the scenario's "
+            "task: (its path and schedule) drives only --robot standin"
+        )
     print(f"wrote {result.journal_path}" + (f" and {result.trace_path}" if result.trace_path else ""))
     return EXIT_OK

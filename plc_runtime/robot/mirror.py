@@ -7,7 +7,8 @@ One pin model (the client's: ``step.arm_model``) gives both things the daemon ne
   all from the same input registers, so ur_rtde sees one consistent arm; until a client has
   written a heartbeat the arm stands at ``robot.home_q_rad``;
 - ``geometry(inputs, t_s)`` -> ``RobotGeometry`` for the scan: TCP, wrist and elbow in the
-  cell frame (``robot.base``) and the TCP speed.
+  cell frame (``robot.base``) and the TCP speed;
+- ``controller_constants(cfg)``: the outputs the robot config fixes (``tcp_offset``, ``payload``).
 
 The RTDE thread calls the first, the scan thread the second: each has its own ``pin.Data``.
 Results are cached per ``RtdeInputs`` object (replaced whole on each input package), so a
@@ -28,6 +29,15 @@ from plc_runtime.robot.ur5 import ArmModel, ur_pose
 from plc_runtime.rtde.controller import RobotSample, RtdeInputs
 
 _RUNNING_CYCLES_S = 0.1  # no new heartbeat for this long: runtime_state is no longer PLAYING
+
+
+def controller_constants(cfg: CellConfig) -> dict[str, object]:
+    """The RTDE outputs the cell's robot config fixes: the TCP offset (pose of the TCP in tool0,
+    position + rotation vector, which ``actual_TCP_pose`` includes) and the payload mass."""
+    return {
+        "tcp_offset": (*map(float, cfg.robot.tcp_offset_m), *map(float, cfg.robot.tcp_rotation_rad)),
+        "payload": float(cfg.robot.payload_kg),
+    }
 
 
 def _finite_joints(values: tuple[float, ...]) -> bool:

@@ -12,7 +12,7 @@ reads ``scan_inputs``, an immutable object replaced (never mutated) after every 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -152,7 +152,9 @@ _DIGITAL_OUTPUTS = (
 class ControllerState:
     """Input registers and outputs of the emulated controller, shared by all connections."""
 
-    def __init__(self) -> None:
+    def __init__(self, constants: Mapping[str, Any] | None = None) -> None:
+        # the catalogue's constants, with the cell's own where it has them (tcp_offset, payload)
+        self.constants = {**CONSTANTS, **(constants or {})}
         self.inputs = InputState()
         self.scan_inputs = RtdeInputs()
         self.robot = RobotSample()
@@ -259,9 +261,10 @@ class ControllerState:
         for name, variable in variables.catalogue().items():
             if not variable.readable:
                 continue
-            constant = CONSTANTS[name] if name in CONSTANTS else variables.zero_value(variable.type)
+            constants = self.constants
+            constant = constants[name] if name in constants else variables.zero_value(variable.type)
             g[name] = _constant(constant)
-        power_w = CONSTANTS["actual_robot_voltage"] * CONSTANTS["actual_robot_current"]
+        power_w = self.constants["actual_robot_voltage"] * self.constants["actual_robot_current"]
         g["timestamp"] = lambda v: v.uptime_s
         g["control_step"] = lambda v: v.cycle
         g["speed_scaling"] = lambda v: v.image.safe_fraction

@@ -16,9 +16,9 @@ around the scan, the same way in the daemon and in ``plc-runtime simulate``:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import replace
-from typing import Protocol
+from typing import Any, Protocol
 
 from plc_runtime import journal
 from plc_runtime.image import InputImage, OutputImage
@@ -47,11 +47,11 @@ class LinkLossController(ControllerState):
     The RTDE side keeps writing ``scan_inputs`` as usual; only what the scan reads is filtered.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, constants: Mapping[str, Any] | None = None) -> None:
         self._inputs = RtdeInputs()
         self._frozen: RtdeInputs | None = None
         self.link_lost = False
-        super().__init__()
+        super().__init__(constants)
 
     @property
     def scan_inputs(self) -> RtdeInputs:

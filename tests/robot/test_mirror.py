@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from plc_runtime.config import load_cell
-from plc_runtime.robot.mirror import RobotMirror
+from plc_runtime.robot.mirror import RobotMirror, controller_constants
 from plc_runtime.robot.step import arm_model
 from plc_runtime.robot.ur5 import ur_pose
-from plc_runtime.rtde.controller import HOME_Q, HOME_TCP_POSE, RtdeInputs
+from plc_runtime.rtde.controller import HOME_Q, HOME_TCP_POSE, ControllerState, CycleView, RtdeInputs
 from tests.conftest import CONFIGS
+from tests.rtde.support import image
 
 CELL = load_cell(CONFIGS / "cell.yaml")
 Q = (3.0, -1.2, 1.4, -1.7, -1.5, 0.4)
@@ -75,3 +76,11 @@ def test_the_stand_alone_controller_home_pose_is_the_models_forward_kinematics()
     model = arm_model(load_cell(CONFIGS / "cell.yaml", ["robot.tcp_offset_m=[0,0,0]"]))
     placement, _ = model.tcp_jacobian(np.array(HOME_Q))
     assert ur_pose(placement) == pytest.approx(HOME_TCP_POSE, abs=1e-4)
+
+
+def test_the_controller_reports_the_cells_tcp_offset_and_payload() -> None:
+    cfg = load_cell(CONFIGS / "cell.yaml", ["robot.tcp_offset_m=[0, 0.02, 0.12]", "robot.payload_kg=2.5"])
+    controller = ControllerState(controller_constants(cfg))
+    view = CycleView(image(), 42.0, RobotMirror(cfg).sample(RtdeInputs()))
+    offset, payload = controller.values(controller.getters(["tcp_offset", "payload"]), view)
+    assert offset == (0.0, 0.02, 0.12, 0.0, 0.0, 0.0) and payload == 2.5

@@ -2,7 +2,7 @@
 
 One simulation of the catalogue (module fixture), then per kind: the journal names the injected
 fault at the scans where it starts and ends, and the program reacts as the table agreed with
-the safety-logic issue says (/work/briefs/faults.md, docs/scenarios.md), within its bound.
+the safety-logic issue says (docs/scenarios.md, the fault plan table), within its bound.
 """
 
 from __future__ import annotations
