@@ -211,6 +211,10 @@ def commanded_fraction(speed_scaling: float, target_speed_fraction: float) -> fl
 TaskSpace = Literal["pose", "position_and_axis"]
 _ZERO: FloatArray = np.zeros(6)
 _ZERO.flags.writeable = False  # shared "at rest" vector: never written in place
+# Once at standstill in a stop, the arm counts as standing while every joint stays this close to
+# where it came to rest (a safe operating stop's position window): the settling arm may swing
+# through its reference once by a few 1e-5 rad, which must not take the acknowledgement back.
+STANDSTILL_WINDOW_RAD = 1e-3
 
 
 @dataclass(frozen=True, slots=True)
@@ -278,6 +282,7 @@ class ArmController:
         self.applied_fraction = 0.0
         self._reference_speed_mps = 0.0  # fraction x the task's path speed, the last step
         self.braked = False
+        self.rest_q: FloatArray | None = None  # where the arm came to rest in the current stop
         self._task_jacobian = np.zeros((5, 6))
         self._task_velocity = np.zeros(5)
         self.speed_limits = np.minimum(gains.speed_limits_rad_s, model.speed_limits_rad_s)
@@ -367,11 +372,23 @@ class ArmController:
                 dt_s,
             )
         error = self.q_ref - self.q
-        # At standstill = every joint slower than the threshold *and* settled on its reference:
-        # a joint that lags a reference that has just stopped is slow for a moment while it
-        # turns round, and would move again (1/2 e'K_p e below 1/2 threshold^2 bounds that).
+        # At standstill = the reference at rest, every joint slower than the threshold *and*
+        # settled on its reference: a joint that lags a reference that has just stopped is slow
+        # for a moment while it turns round, and would move again (1/2 e'K_p e below 1/2
+        # threshold^2 bounds that); a reference still creeping to rest in a slow stop would move
+        # the arm past the threshold again. The scan takes this bit as the stop's acknowledgement,
+        # so in a stop it must never come and go: from then on it holds while the arm stays in
+        # the position window where it came to rest.
         slow = float(np.abs(self.qd).max()) <= gains.standstill_rad_s
-        standstill = slow and float(error @ (gains.kp_per_s2 * error)) <= gains.standstill_rad_s**2
+        if not stopping:
+            self.rest_q = None
+        if self.rest_q is not None:
+            standstill = slow and float(np.abs(self.q - self.rest_q).max()) <= STANDSTILL_WINDOW_RAD
+        else:
+            settled = float(error @ (gains.kp_per_s2 * error)) <= gains.standstill_rad_s**2
+            standstill = target_fixed and slow and settled
+            if stopping and standstill:
+                self.rest_q = self.q.copy()
         if stop_category == 1 and fraction == 0.0 and standstill and not self.braked:
             # Category 1: power is removed at standstill; the brakes hold the arm where it is.
             self.braked = True

@@ -231,3 +231,30 @@ def test_a_stop_commanded_while_the_arm_stands_at_a_dwell_never_starts_the_next_
                 stopped.step(package)
                 assert stopped.tcp_speed_mps < 1e-3, (steps_into_dwell, category)
             assert abs(float(stopped.tcp_cell_m[2]) - z0) < 1e-4
+
+
+@pytest.mark.parametrize("fraction", [0.03, 0.3, 1.0])
+def test_in_a_stop_the_standstill_bit_once_set_stays_set(fraction: float) -> None:
+    """The scan's SF_SafetyRequest takes the bit as the stop's acknowledgement: a bit that comes
+    while the reference still creeps to rest and then drops again is a stop_monitoring fault."""
+    import copy
+
+    robot = RobotStep(CELL)
+    t = 0.0
+    slow = {"safety_mode": 2, "speed_scaling": fraction}
+    for _ in range(300):
+        t += robot.period_s
+        robot.step(package(t, **slow))
+    stop = {"safety_mode": 5, reg.OUT_STOP: True, reg.OUT_STOP_CATEGORY: 2, "speed_scaling": 0.0}
+    for _ in range(60):  # a stop at many moments of the motion
+        for _ in range(7):
+            t += robot.period_s
+            robot.step(package(t, **slow))
+        stopped, t1, seen = copy.deepcopy(robot), t, False
+        for _ in range(120):
+            t1 += robot.period_s
+            values = stopped.step(package(t1, **stop))
+            standstill = bool(values[-1] & reg.ROBOT_STATUS_STANDSTILL)
+            assert standstill or not seen, f"standstill dropped at {t1:.3f} s in a stop from fraction {fraction}"
+            seen |= standstill
+        assert seen
