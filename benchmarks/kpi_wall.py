@@ -51,7 +51,9 @@ def run_study(units: int, runs: int, jobs: int) -> tuple[float, float, int]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--small", action="store_true", help="skip the 3 x 10 x 5 study")
     args, _ = parser.parse_known_args()  # make bench passes its arguments to every script
     studies = [("3 modes x 3 units x 2 runs", 3, 2, 0), ("baseline: the same, --jobs 1", 3, 2, 1)]

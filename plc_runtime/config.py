@@ -530,7 +530,9 @@ class CellConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     journal: JournalConfig = field(default_factory=JournalConfig)
-    source: str = field(default="", metadata=rule(internal=True, doc="Set by the loader: the file it came from"))
+    source: str = field(
+        default="", metadata=rule(internal=True, doc="Set by the loader: the file it came from")
+    )
     control: ControlConfig = field(default_factory=ControlConfig)
     task: TaskConfig = field(default_factory=TaskConfig)
 

@@ -144,7 +144,9 @@ def test_the_stopping_performance_is_required_not_defaulted(
     assert "robot.stopping_time_s: missing key" in capsys.readouterr().err
 
 
-def test_the_loaders_source_is_not_a_key_a_file_can_set(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_the_loaders_source_is_not_a_key_a_file_can_set(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = write_variant(tmp_path, "\njournal:", "\nsource: elsewhere.yaml\n\njournal:")
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err

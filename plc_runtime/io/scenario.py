@@ -155,7 +155,9 @@ class ScenarioConfig:
     cell: str = field(default="../cell.yaml", metadata=rule(doc="Cell config, relative to this file"))
     seed: int = field(default=0, metadata=rule(ge=0, doc="Seed of every random choice of the run"))
     persons: tuple[PersonConfig, ...] = field(default=(), metadata=rule(doc="The people in the cell"))
-    source: str = field(default="", metadata=rule(internal=True, doc="Set by the loader: the file it came from"))
+    source: str = field(
+        default="", metadata=rule(internal=True, doc="Set by the loader: the file it came from")
+    )
     faults: tuple[FaultConfig, ...] = field(
         default=(), metadata=rule(doc="The fault plan (docs/scenarios.md)")
     )

@@ -363,7 +363,8 @@ def runtime_latency_info(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult
     _, verdict = _verdict(distance, available_mm, cfg.robot.stopping_time_s)
     lines = (
         _t_line(parts, t_s),
-        f"S = K T + C + Z = {distance.k_mm_s * t_s:.0f} + {distance.c_mm:.0f} + {z_mm:.0f} = {distance.s_mm:.0f} mm,"
+        f"S = K T + C + Z = {distance.k_mm_s * t_s:.0f} + {distance.c_mm:.0f} + {z_mm:.0f} = "
+        f"{distance.s_mm:.0f} mm,"
         f" available {available_mm:.0f} mm",
         "the counted check takes the modelled safety PLC's 2 scan periods; this is the soft runtime's own "
         "bound on a general-purpose OS (docs/safety.md)",

@@ -253,7 +253,9 @@ def publish(result: StudyResult, command: str, measured: MeasuredReaction | None
     table = sweep_table(result)
     first = result.points[0]
     # the whole sweep's intro: the first point's lines without its own point line
-    lines = [line for line in intro_lines(result, first, command, markdown=True) if not line.startswith("Point:")]
+    lines = [
+        line for line in intro_lines(result, first, command, markdown=True) if not line.startswith("Point:")
+    ]
     intro = [f"- {line}" for line in lines]
     (out / "kpi.md").write_text(
         "\n".join([f"# {title} (sweep)", "", *intro, "", ""]) + markdown([table]), encoding="utf-8"

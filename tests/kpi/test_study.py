@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from plc_runtime.sim.publish import publish
 from plc_runtime.sim.recording import read_run
 from plc_runtime.sim.study import Study, StudyResult, run_study
 
@@ -88,11 +89,14 @@ def test_bad_arguments_name_the_flag_and_exit_2(tmp_path: Path) -> None:
 
 def test_a_latched_fault_nobody_resets_ends_the_run_and_the_report_says_why(tmp_path: Path) -> None:
     result = study(
-        tmp_path, "kpi_short.yaml", "faults=[{kind: estop, start_s: 4, until_reset: true}]",
+        # an OSSD stuck high for 1 s: the program latches the fault until a Reset edge
+        tmp_path, "kpi_short.yaml",
+        "faults=[{kind: ossd_stuck_high, start_s: 4, duration_s: 1, device: scanner_left, channel: a}]",
         modes=("proposed",),
     )
     (point,) = result.points
     (run,) = point.runs["proposed"]
     assert not run.complete and run.units_done == 0
-    assert run.halted.startswith("latched fault estop") and run.end_s < 5.0  # not the 600 s limit
-    assert "proposed seed 3 (latched fault estop" in (tmp_path / "kpi.md").read_text()
+    assert run.halted.startswith("latched fault ") and run.end_s < 6.0  # not the 600 s limit
+    publish(result, "plc-runtime kpi tests/data/kpi_short.yaml", None)
+    assert "proposed seed 3 (latched fault " in (tmp_path / "kpi.md").read_text()

@@ -1,4 +1,4 @@
-"""Every program-detected fault of the table agreed with the devices issue (docs/scenarios.md, the fault plan table):
+"""Every program-detected fault of the table agreed with the devices issue (docs/scenarios.md):
 the reaction, its time bound, the latch, and that only a Reset edge after the cause is gone clears it."""
 
 from __future__ import annotations

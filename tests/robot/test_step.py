@@ -255,6 +255,6 @@ def test_in_a_stop_the_standstill_bit_once_set_stays_set(fraction: float) -> Non
             t1 += robot.period_s
             values = stopped.step(package(t1, **stop))
             standstill = bool(values[-1] & reg.ROBOT_STATUS_STANDSTILL)
-            assert standstill or not seen, f"standstill dropped at {t1:.3f} s in a stop from fraction {fraction}"
+            assert standstill or not seen, f"standstill dropped at {t1:.3f} s, stop from fraction {fraction}"
             seen |= standstill
         assert seen
