@@ -20,14 +20,12 @@ def add_cell_argument(parser: argparse.ArgumentParser, optional: bool = False) -
     add_set_argument(parser)
 
 
-def add_set_argument(parser: argparse.ArgumentParser) -> None:
+SET_HELP = "override a config key (dotted path, YAML value); repeatable"
+
+
+def add_set_argument(parser: argparse.ArgumentParser, help_text: str = SET_HELP) -> None:
     parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a config key (dotted path, YAML value); repeatable",
+        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help=help_text
     )
 
 

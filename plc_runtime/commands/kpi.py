@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from plc_runtime.commands.common import EXIT_OK
+from plc_runtime.commands.common import EXIT_OK, add_set_argument
 
 
 def register(commands: Any) -> None:
@@ -31,14 +31,7 @@ def register(commands: Any) -> None:
         "--seed", type=int, help="seed of run 0; run r uses seed + r (default: the scenario's)"
     )
     parser.add_argument("--out", help="output folder (default: out/kpi/NAME/ of the scenario)")
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario key, or a cell key as cell.KEY; repeatable",
-    )
+    add_set_argument(parser, "override a scenario key, or a cell key as cell.KEY; repeatable")
     parser.add_argument(
         "--sweep",
         action="append",
@@ -85,10 +78,10 @@ def _arguments(args: argparse.Namespace) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from plc_runtime.io.scenario import load_scenario
+    from plc_runtime.io.scenario import load_scenario, split_cell_overrides
     from plc_runtime.schema import ConfigError
     from plc_runtime.sim.publish import command_line, publish
-    from plc_runtime.sim.study import Study, parse_sweep, route, run_study
+    from plc_runtime.sim.study import Study, parse_sweep, run_study
     from plc_runtime.sim.summary import load_measured
 
     problems = _arguments(args)
@@ -98,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     keys = [key for key, _ in sweep]
     if len(set(keys)) != len(keys):
         raise ConfigError([f"--sweep: each key once, got {', '.join(keys)}"])
-    scenario = load_scenario(args.scenario, route(args.overrides)[0])
+    scenario = load_scenario(args.scenario, split_cell_overrides(args.overrides)[0])
     out = args.out or str(Path("out") / "kpi" / scenario.name)
     study = Study(
         scenario=args.scenario,
@@ -114,7 +107,9 @@ def run(args: argparse.Namespace) -> int:
     )
     measured = load_measured(args.reaction, scenario.cell_path.name) if args.reaction else None
     result = run_study(study, sys.stderr, show_progress=not args.no_progress)
-    written = publish(result, command_line(sys.argv[2:] if len(sys.argv) > 2 else [args.scenario]), measured)
+    typed = getattr(args, "argv", [])
+    after = typed[typed.index("kpi") + 1 :] if "kpi" in typed else [args.scenario]
+    written = publish(result, command_line(after), measured)
     for point in result.points:
         label = (" at " + ", ".join(study.point_items(point.point))) if point.point else ""
         for m in point.modes:

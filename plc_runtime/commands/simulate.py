@@ -20,14 +20,15 @@ def register(commands: Any) -> None:
     parser.add_argument("scenario", help="scenario file (YAML), e.g. configs/scenarios/assembly_shift.yaml")
     parser.add_argument("--out", help="output folder (default: out/NAME/ of the scenario)")
     parser.add_argument("--cell", help="cell config to use instead of the scenario's own")
-    add_set_argument(parser)  # scenario keys, e.g. --set shift.units=5 --set seed=3
+    # scenario keys (--set shift.units=5 --set seed=3), or cell keys as cell.KEY, as in kpi
+    add_set_argument(parser, "override a scenario key, or a cell key as cell.KEY; repeatable")
     parser.add_argument(
         "--set-cell",
         dest="cell_overrides",
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a key of the cell config; repeatable",
+        help="override a key of the cell config (the same as --set cell.KEY=VALUE); repeatable",
     )
     parser.add_argument(
         "--robot",
@@ -41,11 +42,13 @@ def register(commands: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from plc_runtime.io.scenario import load_with_cell
+    from plc_runtime.io.scenario import load_with_cell, split_cell_overrides
     from plc_runtime.sim.progress import Progress
     from plc_runtime.sim.runner import ROBOTS, simulate
 
-    scenario, cfg = load_with_cell(args.scenario, args.overrides, args.cell, args.cell_overrides)
+    overrides, cell_overrides = split_cell_overrides(args.overrides)
+    cell_overrides += args.cell_overrides
+    scenario, cfg = load_with_cell(args.scenario, overrides, args.cell, cell_overrides)
     out = Path(args.out) if args.out else Path("out") / scenario.name
     progress = Progress(scenario.length_s, sys.stderr, enabled=not args.no_progress)
     result = simulate(

@@ -246,6 +246,21 @@ def check_against_cell(scenario: ScenarioConfig, cfg: CellConfig) -> None:
         raise ConfigError(problems)
 
 
+CELL_PREFIX = "cell."
+
+
+def split_cell_overrides(items: Sequence[str]) -> tuple[list[str], list[str]]:
+    """Split ``--set`` items into scenario and cell overrides: ``cell.KEY=V`` is the cell's KEY
+    (``cell=PATH`` stays the scenario's own key, the cell file it uses)."""
+    scenario, cell = [], []
+    for item in items:
+        if item.startswith(CELL_PREFIX):
+            cell.append(item[len(CELL_PREFIX) :])
+        else:
+            scenario.append(item)
+    return scenario, cell
+
+
 def load_with_cell(
     path: str | Path,
     overrides: Sequence[str] = (),

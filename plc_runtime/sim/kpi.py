@@ -152,7 +152,7 @@ def oee(planned_s: float, stopped_s: float, ideal_ct_s: float, units: int, good:
     run_s = planned_s - stopped_s
     availability = run_s / planned_s if planned_s > 0 else math.nan
     performance = ideal_ct_s * units / run_s if run_s > 0 else math.nan
-    quality = good / units if units > 0 else math.nan
+    quality = good / units if units > 0 else 1.0  # no unit, no reject: OEE is 0 by its performance
     return Oee(availability, performance, quality)
 
 
@@ -246,6 +246,7 @@ def run_kpi(record: RunRecord) -> RunKpi:
     info = record.info
     end_s = info.end_s
     spans = mode_spans(record.journal, end_s)
+    levels = speed_levels(spans)
     done = [e for e in record.events if e.event == "unit_done" and e.t_s <= end_s + 1e-9]
     rows = [row for row in record.rows if row.t_s < end_s]
     inside, moving = person_time_s(rows, end_s, info.rtde_period_s)
@@ -260,8 +261,8 @@ def run_kpi(record: RunRecord) -> RunKpi:
         end_s=end_s,
         ideal_ct_s=info.ideal_ct_s,
         cycle_times_s=tuple(cycle_times([e.t_s for e in done])),
-        stopped_s=speed_levels(spans).stopped_s,
-        levels=speed_levels(spans),
+        stopped_s=levels.stopped_s,
+        levels=levels,
         stops=tuple(stops(spans)),
         person_s=inside,
         person_moving_s=moving,
@@ -280,7 +281,8 @@ def _std(values: Sequence[float]) -> float:
     return float(np.std(values, ddof=1)) if len(values) > 1 else 0.0 if len(values) == 1 else math.nan
 
 
-def _percentile(values: Sequence[float], p: float) -> float:
+def percentile(values: Sequence[float], p: float) -> float:
+    """numpy's default (linear) percentile; NaN for no values."""
     return float(np.percentile(values, p)) if len(values) else math.nan
 
 
@@ -347,7 +349,7 @@ def aggregate(runs: Sequence[RunKpi]) -> ModeKpi:
         fr=sum(run.person_moving_s for run in runs) / person if person > 0 else math.nan,
         rt_sensor_ms=runs[0].rt_sensor_ms,
         rt_controller_ms=_mean(totals),
-        rt_controller_p99_ms=_percentile(totals, 99),
+        rt_controller_p99_ms=percentile(totals, 99),
         rt_input_ms=_mean([r.input_ms for r in all_reactions]),
         rt_rtde_ms=_mean([r.rtde_ms for r in all_reactions]),
         reactions=len(all_reactions),

@@ -15,6 +15,7 @@ from pathlib import Path
 from plc_runtime.io.scenario import ScenarioConfig
 from plc_runtime.sim.recording import RunRecord, read_run
 from plc_runtime.sim.report import (
+    BAR_PANELS,
     SweepPoint,
     busiest_unit,
     cell_layout,
@@ -37,15 +38,7 @@ from plc_runtime.sim.summary import (
     result_tables,
 )
 
-SWEEP_KPIS = (
-    ("ct_mean_s", "cycle time (s)"),
-    ("oee", "OEE"),
-    ("availability", "availability"),
-    ("performance", "performance"),
-    ("fr", "flexibility rate"),
-    ("rt_controller_ms", "RT controller, simulated (ms)"),
-    ("stops", "stops per run"),
-)
+SWEEP_KPIS = (*BAR_PANELS, ("stops", "stops per run"))
 
 
 def quality_note(scenario: ScenarioConfig) -> str:
@@ -96,8 +89,12 @@ def intro_lines(result: StudyResult, point: PointResult, command: str, markdown:
             + "."
         )
     lines.append(
-        "Definitions and assumptions: docs/kpi.md. Every number comes from the run folders under runs/ "
-        "(journal.jsonl, workflow.jsonl, robot.csv.gz, edges.csv, run.json)."
+        "OEE's planned time is the run's length (to the last unit's completion, or the time limit), not a "
+        "shift length: a workflow runs until its units are done."
+    )
+    lines.append(
+        "Definitions and assumptions: docs/kpi.md. Every number comes from the runs' records, kept in the "
+        "run folders under runs/ (journal.jsonl, workflow.jsonl, robot.csv.gz, edges.csv, run.json)."
     )
     return lines
 

@@ -258,7 +258,10 @@ def _record(
         mode=cfg.cell.mode,
         seed=scenario.seed,
         units=config.units,
-        end_s=done[-1] if workflow.done else simulated_s,
+        # not done: the time limit (the run's planned time); a run halted by a latched fault
+        # stays stopped from the halt to it (the journal's last mode is the stop), which its
+        # availability then shows
+        end_s=done[-1] if workflow.done else scenario.length_s,
         ideal_ct_s=config.ideal_ct_s if config.ideal_ct_s is not None else planned_unit_s(cfg),
         rt_sensor_s=max((s.response_time_s for s in cfg.scanners), default=0.0),
         rtde_period_s=1.0 / cfg.rtde.base_rate_hz,

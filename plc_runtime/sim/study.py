@@ -5,7 +5,9 @@ and for a sweep the values of one or two keys (every combination is a *point*; a
 one point). ``run_study`` checks every point's configs first (a bad key fails before any run, as
 exit 2), then runs one process per core (``multiprocessing``, spawn) over the runs, longest
 first, with one progress bar on stderr fed by the workers. Run r of every mode uses seed S + r:
-the modes see the same random draws (common random numbers), so differences come from the mode.
+the modes see the same units (each unit's assembly time and reject draw come from its own seeded
+stream: common random numbers); the behaviour's stream perturbs each walk, and how many walks
+there are depends on the mode.
 
 Keys: ``KEY`` is a scenario key (``workflow.assembly_s``), ``cell.KEY`` a key of its cell config
 (``cell.camera.warning_distance_m``); the mode is the study's to set (``--modes``).
@@ -26,28 +28,23 @@ from pathlib import Path
 from typing import TextIO
 
 from plc_runtime.config import CellConfig
-from plc_runtime.io.scenario import ScenarioConfig, load_scenario, load_with_cell
+from plc_runtime.io.scenario import (
+    CELL_PREFIX,
+    ScenarioConfig,
+    load_scenario,
+    load_with_cell,
+    split_cell_overrides,
+)
 from plc_runtime.robot.step import arm_model, unreachable_points
 from plc_runtime.schema import ConfigError
 from plc_runtime.sim.kpi import ModeKpi, RunKpi, aggregate, run_kpi
 from plc_runtime.sim.progress import WIDTH, Progress
 from plc_runtime.sim.recording import WorkflowCycle
 from plc_runtime.sim.runner import SimulationParts, robot_cycle, simulate
+from plc_runtime.sim.workflow import planned_unit_s
 
 MODES = ("proposed", "traditional", "autonomous")
-CELL_PREFIX = "cell."
 _LONGEST_FIRST = {"autonomous": 0, "traditional": 1, "proposed": 2}  # a rough guess, for packing
-
-
-def route(items: Sequence[str]) -> tuple[list[str], list[str]]:
-    """Split KEY=VALUE items into scenario and cell overrides (``cell.KEY`` is the cell's KEY)."""
-    scenario, cell = [], []
-    for item in items:
-        if item.startswith(CELL_PREFIX):
-            cell.append(item[len(CELL_PREFIX) :])
-        else:
-            scenario.append(item)
-    return scenario, cell
 
 
 def split_values(text: str) -> list[str]:
@@ -145,7 +142,7 @@ class StudyResult:
 
 
 def _configs(study: Study, point: tuple[str, ...], mode: str, seed: int) -> tuple[list[str], list[str]]:
-    scenario, cell = route([*study.overrides, *study.point_items(point)])
+    scenario, cell = split_cell_overrides([*study.overrides, *study.point_items(point)])
     for item in cell:
         if item.split("=", 1)[0].strip() == "cell.mode":
             raise ConfigError([f"{CELL_PREFIX}{item}: the study sets the mode; choose them with --modes"])
@@ -168,7 +165,7 @@ def plan(study: Study) -> tuple[list[RunSpec], list[PointResult]]:
                 base_seed = study.seed
                 if base_seed is None:  # the scenario's own (after the overrides: --set seed=... works too)
                     base_seed = load_scenario(
-                        study.scenario, route([*study.overrides, *study.point_items(point)])[0]
+                        study.scenario, split_cell_overrides([*study.overrides, *study.point_items(point)])[0]
                     ).seed
                 scenario_items, cell_items = _configs(study, point, mode, base_seed)
                 scenario, cfg = load_with_cell(study.scenario, scenario_items, None, cell_items)
@@ -179,6 +176,11 @@ def plan(study: Study) -> tuple[list[RunSpec], list[PointResult]]:
                 reach = unreachable_points(cfg, arm_model(cfg))
                 if reach:
                     raise ConfigError(reach)
+                if scenario.workflow.ideal_ct_s is None:
+                    try:
+                        planned_unit_s(cfg)  # OEE's ideal CT: fails here rather than after the runs
+                    except ValueError as exc:
+                        raise ConfigError([str(exc)]) from None
             except ConfigError as exc:
                 problems += [p for p in exc.problems if p not in problems]
                 continue
@@ -264,6 +266,8 @@ def execute(spec: RunSpec) -> RunOutcome:
         )
     except ConfigError as exc:
         return RunOutcome(spec.index, None, tuple(exc.problems))
+    except Exception as exc:  # one broken run is reported with its seed, never a traceback
+        return RunOutcome(spec.index, None, (f"{spec.mode} seed {spec.seed}: the run failed: {exc!r}",))
     assert result.record is not None
     return RunOutcome(
         spec.index, run_kpi(result.record), (), result.simulated_s, time.perf_counter() - started

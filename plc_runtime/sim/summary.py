@@ -11,12 +11,13 @@ from __future__ import annotations
 import html as html_text
 import json
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from plc_runtime.schema import ConfigError
-from plc_runtime.sim.kpi import ModeKpi
+from plc_runtime.sim.kpi import ModeKpi, percentile
 
 SEED_CLAIMS = {  # the seed's results section, proposed against traditional HRC (no formulas given)
     "ct": "-96 s (-62 %)",
@@ -48,13 +49,7 @@ class MeasuredReaction:
 
     @property
     def p99_ms(self) -> float:
-        if not self.total_ms:
-            return math.nan
-        ordered = sorted(self.total_ms)
-        rank = 0.99 * (len(ordered) - 1)  # numpy's default (linear) percentile
-        low = math.floor(rank)
-        high = min(low + 1, len(ordered) - 1)
-        return ordered[low] + (ordered[high] - ordered[low]) * (rank - low)
+        return percentile(self.total_ms, 99)
 
 
 @dataclass(frozen=True)
@@ -245,13 +240,23 @@ def result_tables(
     return tables
 
 
+def _shown(cell: str) -> str:
+    """A table cell for people: a KPI that does not exist (NaN: no person, no edge) reads n/a;
+    kpi.csv keeps nan for the tools that read it."""
+    return _NAN.sub("n/a", cell)
+
+
+_NAN = re.compile(r"\bnan\b")
+
+
 def markdown(tables: Sequence[Table]) -> str:
     out = []
     for table in tables:
         out += [f"## {table.title}", ""]
         out.append("| " + " | ".join(table.headers) + " |")
         out.append("|" + "|".join("---" for _ in table.headers) + "|")
-        out += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in table.rows]
+        for row in table.rows:
+            out.append("| " + " | ".join(_shown(cell).replace("|", "\\|") for cell in row) + " |")
         if table.note:
             out += ["", table.note]
         out.append("")
@@ -265,7 +270,8 @@ def html(tables: Sequence[Table]) -> str:
         out.append("<table><thead><tr>" + "".join(f"<th>{html_text.escape(h)}</th>" for h in table.headers))
         out.append("</tr></thead><tbody>")
         for row in table.rows:
-            out.append("<tr>" + "".join(f"<td>{html_text.escape(cell)}</td>" for cell in row) + "</tr>")
+            cells = "".join(f"<td>{html_text.escape(_shown(cell))}</td>" for cell in row)
+            out.append(f"<tr>{cells}</tr>")
         out.append("</tbody></table>")
         if table.note:
             out.append(f"<p class='note'>{html_text.escape(table.note)}</p>")
@@ -282,6 +288,8 @@ def load_measured(path: str, cell_file: str) -> MeasuredReaction:
         raise ConfigError([f"{path}: cannot read file: {exc.strerror}"]) from None
     except json.JSONDecodeError as exc:
         raise ConfigError([f"{path}: not JSON: {exc.msg} at line {exc.lineno}"]) from None
+    except UnicodeDecodeError:
+        raise ConfigError([f"{path}: not JSON: not UTF-8 text"]) from None
     configs = data.get("configs") if isinstance(data, dict) else None
     if not isinstance(configs, dict) or not configs:
         raise ConfigError(
@@ -293,11 +301,11 @@ def load_measured(path: str, cell_file: str) -> MeasuredReaction:
             [f"{path}: configs: no entry for {cell_file} (the cell), has {', '.join(sorted(configs))}"]
         )
     totals = configs[name].get("total_ms") if isinstance(configs[name], dict) else None
-    if not isinstance(totals, list) or not all(
+    if not isinstance(totals, list) or not totals or not all(
         isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v >= 0 for v in totals
     ):
         raise ConfigError(
-            [f"{path}: configs.{name}.total_ms: must be a list of times >= 0 in ms, got {totals!r}"]
+            [f"{path}: configs.{name}.total_ms: must be a non-empty list of times >= 0 in ms, got {totals!r}"]
         )
     machine = data.get("machine", "")
     return MeasuredReaction(

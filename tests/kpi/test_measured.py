@@ -32,8 +32,9 @@ def test_the_entry_of_the_studys_cell_is_used(tmp_path: Path) -> None:
     [
         ({"configs": {}}, "configs: must be a mapping"),
         ({"configs": {"a.yaml": {"total_ms": [1]}, "b.yaml": {"total_ms": [2]}}}, "no entry for cell.yaml"),
-        ({"configs": {"cell.yaml": {"total_ms": [1.0, -2.0]}}}, "configs.cell.yaml.total_ms: must be a list"),
+        ({"configs": {"cell.yaml": {"total_ms": [1.0, -2.0]}}}, "total_ms: must be a non-empty list"),
         ({"configs": {"cell.yaml": {"total_ms": "fast"}}}, "configs.cell.yaml.total_ms"),
+        ({"configs": {"cell.yaml": {"total_ms": []}}}, "configs.cell.yaml.total_ms: must be a non-empty"),
     ],
 )
 def test_a_bad_file_names_the_key_and_the_rule(tmp_path: Path, data: object, message: str) -> None:

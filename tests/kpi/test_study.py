@@ -97,6 +97,8 @@ def test_a_latched_fault_nobody_resets_ends_the_run_and_the_report_says_why(tmp_
     (point,) = result.points
     (run,) = point.runs["proposed"]
     assert not run.complete and run.units_done == 0
-    assert run.halted.startswith("latched fault ") and run.end_s < 6.0  # not the 600 s limit
+    assert run.halted.startswith("latched fault ") and result.simulated_s < 6.0  # not to the 600 s limit
+    # ...but its planned time is the limit, stopped from the halt on: the fault shows in availability
+    assert run.end_s == 600.0 and run.oee.availability < 0.01 and run.oee.oee == 0.0
     publish(result, "plc-runtime kpi tests/data/kpi_short.yaml", None)
     assert "proposed seed 3 (latched fault " in (tmp_path / "kpi.md").read_text()

@@ -182,3 +182,13 @@ def test_simulate_runs_the_real_robot_client_and_ends_with_units_and_parts_done(
     done = next(line for line in out.splitlines() if line.startswith("robot: units done"))
     units, parts = (int(word.strip(",")) for word in done.split() if word.strip(",").isdigit())
     assert units >= 1 and parts >= 6  # a whole kit (6 parts) sorted and handed over
+    assert "note: the UR5 client runs the cell's task:" in out  # the shift's stand-in schedule is unused
+
+
+def test_set_cell_keys_reach_the_cell_and_name_their_path(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scenario = CONFIGS / "scenarios" / "walk_through.yaml"
+    code = main(["simulate", str(scenario), "--set", "cell.speeds.warning_fraction=2", "--out", str(tmp_path)])
+    assert code == 2
+    assert "speeds.warning_fraction: must be <= 1" in capsys.readouterr().err
