@@ -211,6 +211,7 @@ class TimedProgram:
 
     def __init__(self, program: CellProgram):
         self.program = program
+        self.cfg = program.cfg  # what the daemon's cycle reads of its program
         self.durations: list[int] = []
         self.cpu: list[int] = []
         self.faulted = 0

@@ -2,10 +2,11 @@
 
 Runs the daemon as a child process with two scripted persons (one per quadrant, mirrored)
 stepping in and out of the protective fields at known times, and the robot client
-(``RobotClient`` on the real asyncio RTDE client) in this process. Every OSSD edge (the
-person crossing the field boundary, plus the scanner's response time: the sensor part, not
-counted here) is matched to the scan that published the new speed and to the data package in
-which the client applied it. Both processes stamp CLOCK_MONOTONIC (``time.perf_counter_ns``).
+(``RobotClient`` on the real asyncio RTDE client) in this process. Every OSSD edge that changed the
+speed (found as the KPI study finds them, ``sim/recording.EdgeRecorder``: the scanner frame's
+capture time plus its output delay, so the sensor part, the response time, is not counted here)
+is matched to the scan that published the new speed and to the data package in which the client
+applied it. Both processes stamp CLOCK_MONOTONIC (``time.perf_counter_ns``).
 
 - scan: OSSD edge -> the scan that read it has published (waiting for the scan + execution);
 - transport: publish -> the client holds the decoded data package (RTDE cycle + TCP + decode);
@@ -34,9 +35,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import machine, table  # noqa: E402
-from plc_runtime.config import CellConfig, load_cell  # noqa: E402
-from plc_runtime.io.person import PersonConfig, ScriptedPerson, Waypoint  # noqa: E402
+from plc_runtime.config import QUADRANTS, CellConfig, load_cell  # noqa: E402
+from plc_runtime.io.person import PersonConfig, Waypoint  # noqa: E402
 from plc_runtime.io.scenario import ScenarioConfig  # noqa: E402
+from plc_runtime.sim.recording import EdgeRecorder, ScannerWiring  # noqa: E402
 
 START_S = 3.0  # the persons start stepping once the client runs
 LEG_M, SPEED_MPS, DWELL_S = 0.2, 1.6, 0.12
@@ -55,24 +57,6 @@ def persons(cfg: CellConfig, edges: int) -> tuple[PersonConfig, ...]:
     )
 
 
-def edge_times_s(cfg: CellConfig, people: tuple[PersonConfig, ...]) -> list[tuple[float, bool]]:
-    """(OSSD edge time, entering) of the left person: boundary crossings + the scanner response time."""
-    boundary = cfg.area.near_x_m + cfg.scanners[0].protective_field.depth_m
-    person = ScriptedPerson(people[0])
-    edges, t, step = [], START_S, 1e-4
-    position = person.position(t)
-    inside = position is not None and position[0] <= boundary
-    end = person.end_s
-    while t < end:
-        t += step
-        position = person.position(t)
-        now_inside = position is not None and position[0] <= boundary
-        if now_inside != inside:
-            edges.append((t - step / 2 + cfg.scanners[0].response_time_s, now_inside))
-            inside = now_inside
-    return edges
-
-
 def serve(cell: str, host: str, edges: int, out: str) -> None:
     """The daemon, recording when each change of the safe fraction was published."""
     from plc_runtime import log
@@ -89,6 +73,13 @@ def serve(cell: str, host: str, edges: int, out: str) -> None:
     daemon = Daemon(cfg, scenario, journal_path=str(ROOT / "out" / "bench_reaction.jsonl"), out=io.StringIO())
     changes: list[tuple[float, int, float]] = []
     origin = [2**63]
+    # the scanners' own output edges (frame capture + output delay), as the KPI study finds them
+    recorder = EdgeRecorder(
+        [
+            ScannerWiring(QUADRANTS.index(s.quadrant), device.output_delay_s)
+            for s, device in zip(cfg.scanners, daemon.devices.scanners, strict=True)
+        ]
+    )
 
     class Recording:
         def __init__(self, inner: Any):
@@ -103,6 +94,7 @@ def serve(cell: str, host: str, edges: int, out: str) -> None:
             after = self.inner.latest.safe_fraction
             if after != before:
                 changes.append((t_ns / 1e9, time.perf_counter_ns(), after))
+            recorder.after_scan(self.inner.latest_input, self.inner.latest)
 
         def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
             self.inner.force_safe(scan, t_ns, cause)
@@ -115,7 +107,8 @@ def serve(cell: str, host: str, edges: int, out: str) -> None:
 
     daemon.executor_class = RecordingExecutor
     daemon.run(install_signals=True)
-    Path(out).write_text(json.dumps({"origin_ns": origin[0], "changes": changes}))
+    edges_s = [(e.t_edge_s, e.t_publish_s) for e in recorder.edges if e.speed_changed]
+    Path(out).write_text(json.dumps({"origin_ns": origin[0], "changes": changes, "edges": edges_s}))
 
 
 async def client(cell: str, host: str, edges: int) -> list[tuple[float, int, int]]:
@@ -145,7 +138,6 @@ async def client(cell: str, host: str, edges: int) -> list[tuple[float, int, int
 def measure(
     cell: str, host: str, edges: int
 ) -> tuple[list[float], list[float], list[float], list[float], int]:
-    cfg = load_cell(cell)
     out = ROOT / "out" / "bench_reaction_changes.json"  # the daemon's published changes
     out.parent.mkdir(exist_ok=True)
     daemon = subprocess.Popen(
@@ -169,26 +161,25 @@ def measure(
         f"{Path(cell).name}: {len(data['changes'])} published changes, {len(records)} client changes",
         file=sys.stderr,
     )
-    origin, changes = data["origin_ns"], data["changes"]
-    fractions = {True: cfg.speeds.danger_fraction, False: cfg.speeds.warning_fraction}
+    origin, changes, edge_list = data["origin_ns"], data["changes"], data["edges"]
+    published_at = {round(t_s, 6): (ns, fraction) for t_s, ns, fraction in changes}
     scan, transport, client_part, total = [], [], [], []
-    edge_list = edge_times_s(cfg, persons(cfg, edges))
-    for k, (edge_s, entering) in enumerate(edge_list):
+    for k, (edge_s, publish_s) in enumerate(edge_list):
         edge_ns = origin + round(edge_s * 1e9)
         next_edge_ns = origin + round(edge_list[k + 1][0] * 1e9) if k + 1 < len(edge_list) else 2**63
-        new = fractions[entering]
-        published = next((c for c in changes if c[0] >= edge_s - 2e-4 and c[2] == new), None)  # search step
+        published = published_at.get(round(publish_s, 6))
         if published is None:
             continue
+        published_ns, new = published
         # the client's package with the new speed, before the next edge (else it missed this one)
-        applied = next((r for r in records if r[0] == new and published[1] <= r[1] < next_edge_ns), None)
+        applied = next((r for r in records if r[0] == new and published_ns <= r[1] < next_edge_ns), None)
         if applied is None:
             continue
-        scan.append((published[1] - edge_ns) / 1e6)
-        transport.append((applied[1] - published[1]) / 1e6)
+        scan.append((published_ns - edge_ns) / 1e6)
+        transport.append((applied[1] - published_ns) / 1e6)
         client_part.append((applied[2] - applied[1]) / 1e6)
         total.append((applied[2] - edge_ns) / 1e6)
-    return scan, transport, client_part, total, len(edge_times_s(cfg, persons(cfg, edges)))
+    return scan, transport, client_part, total, len(edge_list)
 
 
 def main() -> None:

@@ -4,14 +4,17 @@ Every device runs at its real rate (scanners 33 frames/s with 40 ms test pulses,
 e-stop and Reset) and the scan at 500 Hz; every scan runs (the executor on a VirtualClock skips
 or merges nothing). Rows, all in one run on the same machine:
 
-- ``simulate``: the product path (journal and trace.csv written), as a multiple of real time;
+- ``simulate``: the product path (journal and trace.csv written, the real UR5 client stepping in
+  lockstep: ``--robot client``, the default), as a multiple of real time;
 - ``simulate, no trace``: the same without trace.csv;
-- baseline ``devices uncached``: every device computes a fresh frame at every scan instead of
-  only at its own frame instants (what the frame caching buys);
+- ``simulate, robot stand-in``: ``--robot standin`` (the kinematic stand-in instead of the
+  client), the like-for-like row of the baseline;
+- baseline ``devices uncached``: the stand-in run with every device computing a fresh frame at
+  every scan instead of only at its own frame instants (what the frame caching buys);
 - floor ``empty scan``: the executor and virtual clock alone, with a scan that does nothing.
 
-Then one instrumented run (timers around each component, so slightly slower overall) gives the
-cost of each component per simulated second. Target: >= 10x real time on one core.
+Then one instrumented stand-in run (timers around each component, so slightly slower overall)
+gives the cost of each component per simulated second. Target: >= 10x real time on one core.
 """
 
 from __future__ import annotations
@@ -145,12 +148,14 @@ def main() -> int:
 
     full = best(lambda: run_once(scenario, cfg))
     no_trace = best(lambda: run_once(scenario, cfg, write_trace=False))
+    standin = best(lambda: run_once(scenario, cfg, factory=kinematic_cycle))
     baseline = best(lambda: run_once(scenario, cfg, factory=uncached_factory))
     floor_s = min(empty_floor(full[1], cfg.scan.period_s) for _ in range(args.repeat))
     rows = []
     for name, (wall_s, scans) in (
         ("simulate", full),
         ("simulate, no trace", no_trace),
+        ("simulate, robot stand-in", standin),
         ("baseline: devices uncached", baseline),
         ("floor: empty scan", (floor_s, full[1])),
     ):
