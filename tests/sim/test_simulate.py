@@ -189,6 +189,7 @@ def test_set_cell_keys_reach_the_cell_and_name_their_path(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     scenario = CONFIGS / "scenarios" / "walk_through.yaml"
-    code = main(["simulate", str(scenario), "--set", "cell.speeds.warning_fraction=2", "--out", str(tmp_path)])
+    bad = "cell.speeds.warning_fraction=2"
+    code = main(["simulate", str(scenario), "--set", bad, "--out", str(tmp_path)])
     assert code == 2
     assert "speeds.warning_fraction: must be <= 1" in capsys.readouterr().err
