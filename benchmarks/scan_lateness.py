@@ -150,6 +150,24 @@ def period_error_us(starts: list[int], period_ns: int) -> tuple[float, float]:
     return float(np.percentile(error, 99)), float(error.max())
 
 
+def row(name: str, stats: ScanStats, starts: list[int], rate: float) -> list[object]:
+    """One line of the table: lateness, overruns, execution, period error, the client's rate."""
+    s = stats.summary()
+    return [
+        name,
+        stats.scans,
+        s["lateness_p50_us"],
+        s["lateness_p99_us"],
+        s["lateness_p99_9_us"],
+        s["lateness_max_us"],
+        stats.overruns,
+        s["execution_p50_us"],
+        s["execution_p99_us"],
+        *period_error_us(starts, 2_000_000),
+        rate,
+    ]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--duration", type=float, default=60.0)
@@ -160,22 +178,7 @@ def main() -> None:
     args, _ = parser.parse_known_args()
     rows = []
     stats, starts = bare_loop(min(args.duration, 30.0))
-    s = stats.summary()
-    rows.append(
-        [
-            "floor: bare deadline loop, no work, no threads",
-            stats.scans,
-            s["lateness_p50_us"],
-            s["lateness_p99_us"],
-            s["lateness_p99_9_us"],
-            s["lateness_max_us"],
-            stats.overruns,
-            s["execution_p50_us"],
-            s["execution_p99_us"],
-            *period_error_us(starts, 2_000_000),
-            0.0,
-        ]
-    )
+    rows.append(row("floor: bare deadline loop, no work, no threads", stats, starts, 0.0))
     variants: list[tuple[str, type[ScanExecutor], list[str]]] = [
         ("ScanExecutor (deadline, sleep+spin)", RecordingExecutor, []),
         ("naive time.sleep(period) loop", NaiveSleepExecutor, []),
@@ -191,24 +194,7 @@ def main() -> None:
         )
     for name, cls, overrides in variants:
         stats, starts, rate = measure(cls, args.duration, args.host, overrides)
-        s = stats.summary()
-        p99_err, max_err = period_error_us(starts, 2_000_000)
-        rows.append(
-            [
-                name,
-                stats.scans,
-                s["lateness_p50_us"],
-                s["lateness_p99_us"],
-                s["lateness_p99_9_us"],
-                s["lateness_max_us"],
-                stats.overruns,
-                s["execution_p50_us"],
-                s["execution_p99_us"],
-                p99_err,
-                max_err,
-                rate,
-            ]
-        )
+        rows.append(row(name, stats, starts, rate))
     print(f"machine: {machine()}")
     print(
         "2 ms scan, configs/cell_ur5e.yaml, one ur_rtde RTDEReceiveInterface at 500 Hz, "

@@ -45,7 +45,39 @@ class TaskConfig:
 
 
 @dataclass(frozen=True, slots=True)
-class ShiftConfig:
+class StationLayout:
+    """The operator and their workplace, shared by a ``shift`` and a ``workflow``: one station per
+    quadrant beside the quadrant split line, and the point over the table the hand reaches to."""
+
+    operator: str = field(default="operator", metadata=rule(doc="The operator's name"))
+    height_m: float = field(default=1.75, metadata=rule(ge=1.0, le=2.2, doc="The operator's height"))
+    walk_speed_mps: float = field(
+        default=1.0, metadata=rule(gt=0, le=1.6, doc="The operator's walking speed")
+    )
+    station_x_m: float = field(default=1.25, metadata=rule(doc="Where the operator stands to assemble (x)"))
+    station_offset_m: float = field(
+        default=0.22, metadata=rule(gt=0, doc="Station distance from the quadrant split line (y)")
+    )
+    reach_x_m: float = field(default=0.7, metadata=rule(doc="The point over the table the hand goes to (x)"))
+    reach_offset_m: float = field(
+        default=0.15, metadata=rule(ge=0, doc="Its distance from the split line (y)")
+    )
+    reach_z_m: float = field(default=0.95, metadata=rule(ge=0, doc="Its height"))
+
+    def station_xy(self, quadrant: int, split_y_m: float) -> tuple[float, float]:
+        """Where the operator stands at quadrant ``quadrant``'s station (0 left, 1 right)."""
+        return self.station_x_m, split_y_m + SIDE[quadrant] * self.station_offset_m
+
+    def reach_point(self, quadrant: int, split_y_m: float) -> Point3:
+        """The point over that quadrant's table the operator's hand reaches to."""
+        return Point3(self.reach_x_m, split_y_m + SIDE[quadrant] * self.reach_offset_m, self.reach_z_m)
+
+
+SIDE = (1.0, -1.0)  # left (y above the split line), right
+
+
+@dataclass(frozen=True, slots=True)
+class ShiftConfig(StationLayout):
     """The seed's assembly shift: the operator assembles at a station in one quadrant, reaching over
     the table, while the robot sorts in the other; after each unit they swap."""
 
@@ -56,21 +88,7 @@ class ShiftConfig:
         default=8.0, metadata=rule(gt=0, doc="A reach over the table every this many s")
     )
     reach_s: float = field(default=2.5, metadata=rule(gt=0, doc="One reach (out, hold, back)"))
-    operator: str = field(default="operator", metadata=rule(doc="The operator's name"))
-    height_m: float = field(default=1.75, metadata=rule(ge=1.0, le=2.2, doc="The operator's height"))
-    walk_speed_mps: float = field(
-        default=1.0, metadata=rule(gt=0, le=1.6, doc="The operator's walking speed")
-    )
     entry_x_m: float = field(default=5.5, metadata=rule(doc="The operator comes from and leaves to this x"))
-    station_x_m: float = field(default=1.25, metadata=rule(doc="Where the operator stands to assemble (x)"))
-    station_offset_m: float = field(
-        default=0.22, metadata=rule(gt=0, doc="Station distance from the quadrant split line (y)")
-    )
-    reach_x_m: float = field(default=0.7, metadata=rule(doc="The point over the table the hand goes to (x)"))
-    reach_offset_m: float = field(
-        default=0.15, metadata=rule(ge=0, doc="Its distance from the split line (y)")
-    )
-    reach_z_m: float = field(default=0.95, metadata=rule(ge=0, doc="Its height"))
     wait_x_m: float = field(
         default=3.4, metadata=rule(doc="At a swap the operator waits here, outside the protective fields")
     )
@@ -82,7 +100,7 @@ class ShiftConfig:
 
 
 @dataclass(frozen=True, slots=True)
-class WorkflowConfig:
+class WorkflowConfig(StationLayout):
     """The shared, event-driven workflow of ``plc-runtime kpi`` (``sim/workflow.py``): one station
     per quadrant holding one kit; the robot fills empty stations, the operator assembles ready ones
     the robot has left, waiting outside the fields in between. Every mode runs the same workflow;
@@ -108,24 +126,10 @@ class WorkflowConfig:
         default=True,
         metadata=rule(doc="false: nobody takes the kits (the robot fills both stations, then waits)"),
     )
-    operator: str = field(default="operator", metadata=rule(doc="The operator's name"))
-    height_m: float = field(default=1.75, metadata=rule(ge=1.0, le=2.2, doc="The operator's height"))
-    walk_speed_mps: float = field(
-        default=1.0, metadata=rule(gt=0, le=1.6, doc="The operator's walking speed")
-    )
     wait_x_m: float = field(
         default=4.6, metadata=rule(doc="Between kits the operator waits here (x), outside the fields")
     )
     wait_y_m: float = field(default=0.0, metadata=rule(doc="... and here (y)"))
-    station_x_m: float = field(default=1.25, metadata=rule(doc="Where the operator stands to assemble (x)"))
-    station_offset_m: float = field(
-        default=0.22, metadata=rule(gt=0, doc="Station distance from the quadrant split line (y)")
-    )
-    reach_x_m: float = field(default=0.7, metadata=rule(doc="The point over the table the hand goes to (x)"))
-    reach_offset_m: float = field(
-        default=0.15, metadata=rule(ge=0, doc="Its distance from the split line (y)")
-    )
-    reach_z_m: float = field(default=0.95, metadata=rule(ge=0, doc="Its height"))
     behaviour: BehaviourConfig = field(default_factory=BehaviourConfig)
     reject_probability: float = field(
         default=0.0,

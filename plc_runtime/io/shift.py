@@ -13,12 +13,11 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from plc_runtime.config import Quadrant
-from plc_runtime.io.person import PersonConfig, Point3, StandStep, StartConfig, StepConfig, WalkStep, WorkStep
+from plc_runtime.config import QUADRANTS, Quadrant
+from plc_runtime.io.person import PersonConfig, StandStep, StartConfig, StepConfig, WalkStep, WorkStep
 from plc_runtime.io.scenario import ScenarioConfig, ShiftConfig, TaskConfig, TaskPhase
 
 OTHER: dict[str, Quadrant] = {"left": "right", "right": "left"}
-SIDE = {"left": 1.0, "right": -1.0}
 
 
 def expand_shift(scenario: ScenarioConfig, shift: ShiftConfig) -> ScenarioConfig:
@@ -29,7 +28,7 @@ def expand_shift(scenario: ScenarioConfig, shift: ShiftConfig) -> ScenarioConfig
     ]
 
     def station(q: str) -> tuple[float, float]:
-        return shift.station_x_m, centre_y_m + SIDE[q] * shift.station_offset_m
+        return shift.station_xy(QUADRANTS.index(q), centre_y_m)
 
     speed = shift.walk_speed_mps
     x, y = shift.entry_x_m, station(quadrants[0])[1]
@@ -51,7 +50,7 @@ def expand_shift(scenario: ScenarioConfig, shift: ShiftConfig) -> ScenarioConfig
                 steps.append(StepConfig(stand=StandStep(shift.swap_wait_s)))
                 t += shift.swap_wait_s
         walk(*station(q))
-        reach = Point3(shift.reach_x_m, centre_y_m + SIDE[q] * shift.reach_offset_m, shift.reach_z_m)
+        reach = shift.reach_point(QUADRANTS.index(q), centre_y_m)
         steps.append(StepConfig(work=WorkStep(shift.assembly_s, reach, shift.reach_every_s, shift.reach_s)))
         t += shift.assembly_s
     t += math.hypot(shift.entry_x_m - x, 0.0) / speed

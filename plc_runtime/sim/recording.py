@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from plc_runtime.config import QUADRANTS, quadrant_of_y
 from plc_runtime.image import InputImage, OutputImage, ScannerFrame
 from plc_runtime.io.person import Person
 from plc_runtime.sim.injection import CycleWrapper
@@ -182,7 +183,7 @@ class EdgeRecorder:
 def robot_quadrants(cycle: LockstepCycle) -> set[int]:
     """The quadrants the robot is in: its TCP's and its current motion's (0 left, 1 right)."""
     robot = cycle.robot
-    tcp = 0 if robot.tcp_cell_m[1] >= cycle.cfg.area.centre_y_m else 1
+    tcp = QUADRANTS.index(quadrant_of_y(cycle.cfg, float(robot.tcp_cell_m[1])))
     return {tcp, robot.task.target_quadrant}
 
 

@@ -306,9 +306,9 @@ def cell_layout(cfg: CellConfig, workflow: WorkflowConfig | None, record: RunRec
         axes.plot([p.x_m for p in points], [p.y_m for p in points], ".", color="#1f78b4", markersize=5)
         axes.plot(work.handover.x_m, work.handover.y_m, "D", color="#1f78b4", markersize=4)
     if workflow is not None:
-        for side in (1.0, -1.0):
-            y = area.centre_y_m + side * workflow.station_offset_m
-            axes.plot(workflow.station_x_m, y, "^", color="#6a3d9a", markersize=7)
+        for quadrant in (0, 1):
+            x, y = workflow.station_xy(quadrant, area.centre_y_m)
+            axes.plot(x, y, "^", color="#6a3d9a", markersize=7)
         axes.plot(
             workflow.wait_x_m,
             workflow.wait_y_m,

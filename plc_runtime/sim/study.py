@@ -38,7 +38,7 @@ from plc_runtime.io.scenario import (
 from plc_runtime.robot.step import arm_model, unreachable_points
 from plc_runtime.schema import ConfigError
 from plc_runtime.sim.kpi import ModeKpi, RunKpi, aggregate, run_kpi
-from plc_runtime.sim.progress import WIDTH, Progress
+from plc_runtime.sim.progress import WIDTH, Progress, ProgressLine
 from plc_runtime.sim.recording import WorkflowCycle
 from plc_runtime.sim.runner import SimulationParts, robot_cycle, simulate
 from plc_runtime.sim.workflow import planned_unit_s
@@ -283,17 +283,13 @@ class StudyProgress:
     def __init__(
         self, specs: Sequence[RunSpec], units_per_run: dict[int, int], stream: TextIO, enabled: bool
     ):
-        self.stream = stream
-        self.enabled = enabled
-        self.tty = enabled and stream.isatty()
+        self.out = ProgressLine(stream, enabled)
         self.total_units = sum(units_per_run.values())
         self.total_runs = len(specs)
         self.units: dict[int, int] = {}
         self.simulated: dict[int, float] = {}
         self.finished: set[int] = set()
         self._start = time.monotonic()
-        self._last_draw = 0.0
-        self._last_decile = -1
 
     def report(self, index: int, units: int, t_s: float, done: bool) -> None:
         self.units[index], self.simulated[index] = units, t_s
@@ -318,26 +314,12 @@ class StudyProgress:
         )
 
     def draw(self) -> None:
-        if not self.enabled:
-            return
-        now = time.monotonic()
-        if self.tty:
-            if now - self._last_draw >= 0.2:
-                self._last_draw = now
-                self.stream.write("\r" + self.line() + "\033[K")
-                self.stream.flush()
-            return
-        decile = int(10 * sum(self.units.values()) / max(self.total_units, 1))
-        if decile > self._last_decile:
-            self._last_decile = decile
-            self.stream.write(self.line() + "\n")
-            self.stream.flush()
+        share = sum(self.units.values()) / max(self.total_units, 1)
+        self.out.show(share, self.line, time.monotonic())
 
     def close(self) -> None:
-        if not self.enabled or (not self.tty and self._last_decile >= 10):  # the 100 % line is out
-            return
-        self.stream.write(("\r" + self.line() + "\033[K\n") if self.tty else self.line() + "\n")
-        self.stream.flush()
+        if not self.out.complete_shown:  # a plain log has its 100 % line already
+            self.out.end(self.line())
 
 
 def _run_all(specs: Sequence[RunSpec], jobs: int, progress: StudyProgress) -> list[RunOutcome]:

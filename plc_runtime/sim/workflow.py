@@ -36,7 +36,6 @@ from plc_runtime.io.person import (
     BehaviourConfig,
     Person,
     PersonConfig,
-    Point3,
     StandStep,
     StartConfig,
     StepConfig,
@@ -46,7 +45,6 @@ from plc_runtime.io.person import (
 from plc_runtime.io.scenario import WorkflowConfig
 from plc_runtime.robot.task import SortingTask
 
-SIDE = (1.0, -1.0)  # left (y above the split line), right
 WAIT_STAND_S = 3600.0  # the operator outside stands "for ever" (until the next decision cuts it)
 UNIT_STREAM, REJECT_STREAM, BEHAVIOUR_STREAM = 300, 301, 302  # seed streams of the workflow
 
@@ -239,7 +237,7 @@ class Operator:
         self._outside_planned = False
 
     def station_xy(self, quadrant: int) -> tuple[float, float]:
-        return self.cfg.station_x_m, self.split_y_m + SIDE[quadrant] * self.cfg.station_offset_m
+        return self.cfg.station_xy(quadrant, self.split_y_m)
 
     def _walk(self, x_m: float, y_m: float) -> StepConfig:
         return StepConfig(walk=WalkStep(x_m, y_m, self.cfg.walk_speed_mps))
@@ -283,11 +281,7 @@ class Operator:
             quadrant = self.station
             board.start_assembly(quadrant)
             duration = assembly_time_s(self.cfg, self.seed, board.kit[quadrant])
-            reach = Point3(
-                self.cfg.reach_x_m,
-                self.split_y_m + SIDE[quadrant] * self.cfg.reach_offset_m,
-                self.cfg.reach_z_m,
-            )
+            reach = self.cfg.reach_point(quadrant, self.split_y_m)
             work = WorkStep(
                 duration, reach, self.cfg.reach_every_s, min(self.cfg.reach_s, self.cfg.reach_every_s)
             )
