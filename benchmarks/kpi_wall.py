@@ -37,7 +37,7 @@ def run_study(units: int, runs: int, jobs: int) -> tuple[float, float, int]:
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
         done = subprocess.run(
-            [sys.executable, "-m", "plc_runtime.cli", "kpi", str(SCENARIO), "--units", str(units),
+            [sys.executable, "-m", "plc_runtime.app.cli", "kpi", str(SCENARIO), "--units", str(units),
              "--runs", str(runs), "--jobs", str(jobs), "--out", out, "--no-progress"],
             capture_output=True, text=True, cwd=ROOT, check=False,
         )

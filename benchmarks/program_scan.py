@@ -35,9 +35,9 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import machine, table  # noqa: E402
 from benchmarks.scan_lateness import attach_client  # noqa: E402
-from plc_runtime.clock import MonotonicClock  # noqa: E402
-from plc_runtime.config import CellConfig, load_cell  # noqa: E402
-from plc_runtime.daemon import Daemon  # noqa: E402
+from plc_runtime.app.daemon import Daemon  # noqa: E402
+from plc_runtime.config.cell import CellConfig  # noqa: E402
+from plc_runtime.config.load import load_cell  # noqa: E402
 from plc_runtime.image import (  # noqa: E402
     EStopFrame,
     InputImage,
@@ -52,6 +52,7 @@ from plc_runtime.image import (  # noqa: E402
 )
 from plc_runtime.io.devices import DeviceFrames, DeviceSet  # noqa: E402
 from plc_runtime.logic.program import CellProgram  # noqa: E402
+from plc_runtime.scan.clock import MonotonicClock  # noqa: E402
 
 PERIOD_S = 0.002
 TEST_PULSE_PERIOD_S = 0.040  # the scanners' OSSD self-test pulses, channel b half a period after a

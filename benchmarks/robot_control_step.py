@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import machine, table  # noqa: E402
-from plc_runtime.config import load_cell  # noqa: E402
+from plc_runtime.config.load import load_cell  # noqa: E402
 from plc_runtime.robot import control  # noqa: E402
 from plc_runtime.robot.step import RobotStep, clear_cell_package  # noqa: E402
 

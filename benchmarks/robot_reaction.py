@@ -1,4 +1,4 @@
-"""Controller part of the reaction time over real sockets in real time (DESIGN 8), split in parts.
+"""Controller part of the reaction time over real sockets in real time (docs/kpi.md), split in parts.
 
 Runs the daemon as a child process with two scripted persons (one per quadrant, mirrored)
 stepping in and out of the protective fields at known times, and the robot client
@@ -35,10 +35,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import machine, table  # noqa: E402
-from plc_runtime.config import QUADRANTS, CellConfig, load_cell  # noqa: E402
-from plc_runtime.io.person import PersonConfig, Waypoint  # noqa: E402
-from plc_runtime.io.scenario import ScenarioConfig  # noqa: E402
-from plc_runtime.sim.recording import EdgeRecorder, ScannerWiring  # noqa: E402
+from plc_runtime.config.cell import QUADRANTS, CellConfig  # noqa: E402
+from plc_runtime.config.load import load_cell  # noqa: E402
+from plc_runtime.config.person import PersonConfig, Waypoint  # noqa: E402
+from plc_runtime.config.scenario import ScenarioConfig  # noqa: E402
+from plc_runtime.io.devices import DeviceSet  # noqa: E402
+from plc_runtime.study.recording import EdgeRecorder, ScannerWiring  # noqa: E402
 
 START_S = 3.0  # the persons start stepping once the client runs
 LEG_M, SPEED_MPS, DWELL_S = 0.2, 1.6, 0.12
@@ -59,8 +61,8 @@ def persons(cfg: CellConfig, edges: int) -> tuple[PersonConfig, ...]:
 
 def serve(cell: str, host: str, edges: int, out: str) -> None:
     """The daemon, recording when each change of the safe fraction was published."""
-    from plc_runtime import log
-    from plc_runtime.daemon import Daemon
+    from plc_runtime.app import log
+    from plc_runtime.app.daemon import Daemon
 
     log.configure("console", level="warning")
 
@@ -77,7 +79,7 @@ def serve(cell: str, host: str, edges: int, out: str) -> None:
     recorder = EdgeRecorder(
         [
             ScannerWiring(QUADRANTS.index(s.quadrant), device.output_delay_s)
-            for s, device in zip(cfg.scanners, daemon.devices.scanners, strict=True)
+            for s, device in zip(cfg.scanners, DeviceSet(cfg).scanners, strict=True)  # their output delays
         ]
     )
 
@@ -99,7 +101,7 @@ def serve(cell: str, host: str, edges: int, out: str) -> None:
         def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
             self.inner.force_safe(scan, t_ns, cause)
 
-    from plc_runtime.scan import ScanExecutor
+    from plc_runtime.scan.executor import ScanExecutor
 
     class RecordingExecutor(ScanExecutor):
         def __init__(self, clock: Any, cycle: Any, *args: Any):

@@ -20,10 +20,10 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import machine, table  # noqa: E402
 from plc_runtime.image import OutputImage, SafetyMode, Zone  # noqa: E402
-from plc_runtime.rtde import protocol, variables  # noqa: E402
+from plc_runtime.rtde import codec, variables  # noqa: E402
 from plc_runtime.rtde.controller import ControllerState, CycleView, RobotSample  # noqa: E402
 
-# ur_rtde 1.6.5 RTDEReceiveInterface default recipe for controller 5.15 (reference/rtde.md 10.1)
+# ur_rtde 1.6.5 RTDEReceiveInterface default recipe for controller 5.15 (docs/rtde.md)
 DEFAULT_RECIPE = (
     "timestamp,target_q,target_qd,target_qdd,target_current,target_moment,actual_q,actual_qd,actual_current,"
     "joint_control_output,actual_TCP_pose,actual_TCP_speed,actual_TCP_force,target_TCP_pose,target_TCP_speed,"
@@ -45,16 +45,16 @@ def baseline_codec(types: list[str]) -> tuple[Callable[[list[Any]], bytes], Call
 
     def encode(values: list[Any]) -> bytes:
         out = b"\x01"
-        for codec, is_vector, value in zip(fields, vector, values, strict=True):
-            out += codec.pack(*value) if is_vector else codec.pack(value)
+        for field_struct, is_vector, value in zip(fields, vector, values, strict=True):
+            out += field_struct.pack(*value) if is_vector else field_struct.pack(value)
         return struct.pack(">HB", len(out) + 3, ord("U")) + out
 
     def decode(package: bytes) -> list[Any]:
         offset, values = 4, []
-        for codec, is_vector in zip(fields, vector, strict=True):
-            item = codec.unpack_from(package, offset)
+        for field_struct, is_vector in zip(fields, vector, strict=True):
+            item = field_struct.unpack_from(package, offset)
             values.append(item if is_vector else item[0])
-            offset += codec.size
+            offset += field_struct.size
         return values
 
     return encode, decode
@@ -95,30 +95,30 @@ def main() -> int:
     )
     args = parser.parse_args()
     types = [variables.output_type(n) or "" for n in DEFAULT_RECIPE]
-    recipe = protocol.Recipe.of(DEFAULT_RECIPE, types)
+    recipe = codec.Recipe.of(DEFAULT_RECIPE, types)
     controller = ControllerState()
     image = OutputImage(0, 0.0, 1.0, False, -1, SafetyMode.NORMAL, (Zone.NORMAL, Zone.NORMAL), 0)
     view = CycleView(image, 42.0, RobotSample(), 0)
     getters = controller.getters(DEFAULT_RECIPE)
     values = controller.values(getters, view)
-    package = protocol.encode_data(recipe, 2, values)
+    package = codec.encode_data(recipe, 2, values)
     base_encode, base_decode = baseline_codec(types)
     assert base_encode(values) == package and tuple(base_decode(package)) == recipe.unpack(package, 4)
 
     def ours() -> object:
-        return recipe.unpack(protocol.encode_data(recipe, 2, values), 4)
+        return recipe.unpack(codec.encode_data(recipe, 2, values), 4)
 
     def baseline() -> object:
         return base_decode(base_encode(values))
 
     def build_and_encode() -> object:
-        return protocol.encode_data(recipe, 2, controller.values(getters, view))
+        return codec.encode_data(recipe, 2, controller.values(getters, view))
 
     rates = best_rates(
         {
             "ours": ours,
             "baseline": baseline,
-            "encode": lambda: protocol.encode_data(recipe, 2, values),
+            "encode": lambda: codec.encode_data(recipe, 2, values),
             "decode": lambda: recipe.unpack(package, 4),
             "build": build_and_encode,
         },

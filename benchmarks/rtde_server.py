@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import machine, table  # noqa: E402
 from benchmarks.rtde_codec import DEFAULT_RECIPE  # noqa: E402
-from plc_runtime.rtde import protocol, variables  # noqa: E402
+from plc_runtime.rtde import codec, variables  # noqa: E402
 from tests.conftest import free_loopback_host  # noqa: E402
 
 PERIOD_S = 0.002
@@ -49,8 +49,8 @@ def cpu_s(pid: int) -> float:
 class Stream(asyncio.Protocol):
     """One RTDE connection that records the arrival time and timestamp of every data package."""
 
-    def __init__(self, recipe: protocol.Recipe, slider_offset: int):
-        self.framer = protocol.Framer()
+    def __init__(self, recipe: codec.Recipe, slider_offset: int):
+        self.framer = codec.Framer()
         self.recipe = recipe
         self.slider_offset = slider_offset
         self.arrivals: list[float] = []
@@ -67,7 +67,7 @@ class Stream(asyncio.Protocol):
     def data_received(self, data: bytes) -> None:
         now = time.perf_counter()
         for kind, payload in self.framer.feed(data):
-            if kind != protocol.DATA_PACKAGE:
+            if kind != codec.DATA_PACKAGE:
                 self.replies.put_nowait((kind, payload))
                 continue
             self.arrivals.append(now)
@@ -79,7 +79,7 @@ class Stream(asyncio.Protocol):
 
     async def request(self, kind: int, payload: bytes = b"") -> bytes:
         assert self.transport is not None
-        self.transport.write(protocol.frame(kind, payload))
+        self.transport.write(codec.frame(kind, payload))
         while True:
             got, reply = await self.replies.get()
             if got == kind:
@@ -114,22 +114,22 @@ async def loopback_round_trips(count: int) -> list[float]:
 async def run_clients(host: str, duration_s: float, count: int) -> dict[str, Any]:
     loop = asyncio.get_running_loop()
     types = [variables.output_type(n) or "" for n in DEFAULT_RECIPE]
-    recipe = protocol.Recipe.of(DEFAULT_RECIPE, types)
+    recipe = codec.Recipe.of(DEFAULT_RECIPE, types)
     index = DEFAULT_RECIPE.index("target_speed_fraction")
     slider_offset = 1 + struct.calcsize(">" + "".join(variables.TYPE_FORMATS[t] for t in types[:index]))
     streams = []
     for _ in range(count):
         _, stream = await loop.create_connection(lambda: Stream(recipe, slider_offset), host, 30004)
-        await stream.request(protocol.REQUEST_PROTOCOL_VERSION, b"\x00\x02")
+        await stream.request(codec.REQUEST_PROTOCOL_VERSION, b"\x00\x02")
         await stream.request(
-            protocol.SETUP_OUTPUTS, struct.pack(">d", 500.0) + ",".join(DEFAULT_RECIPE).encode()
+            codec.SETUP_OUTPUTS, struct.pack(">d", 500.0) + ",".join(DEFAULT_RECIPE).encode()
         )
         streams.append(stream)
     probe = streams[0]
-    reply = await probe.request(protocol.SETUP_INPUTS, b"speed_slider_mask,speed_slider_fraction")
+    reply = await probe.request(codec.SETUP_INPUTS, b"speed_slider_mask,speed_slider_fraction")
     assert reply[0] == 1, reply
     for stream in streams:
-        await stream.request(protocol.START)
+        await stream.request(codec.START)
     await asyncio.sleep(1.0)  # warm-up, not measured
     for stream in streams:
         stream.arrivals.clear()
@@ -145,7 +145,7 @@ async def run_clients(host: str, duration_s: float, count: int) -> dict[str, Any
         probe.seen.clear()
         assert probe.transport is not None
         start = time.perf_counter()
-        probe.transport.write(protocol.frame(protocol.DATA_PACKAGE, struct.pack(">BId", 1, 1, value)))
+        probe.transport.write(codec.frame(codec.DATA_PACKAGE, struct.pack(">BId", 1, 1, value)))
         await asyncio.wait_for(probe.seen.wait(), 2.0)
         latencies.append(time.perf_counter() - start)
         await asyncio.sleep(0.047)  # ~20 writes a second, at varying phases of the cycle
@@ -196,7 +196,7 @@ def main() -> int:
             [
                 sys.executable,
                 "-m",
-                "plc_runtime.cli",
+                "plc_runtime.app.cli",
                 "run",
                 str(ROOT / "configs" / "cell_ur5e.yaml"),
                 "--set",

@@ -22,9 +22,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import machine, table  # noqa: E402
-from plc_runtime.config import load_cell  # noqa: E402
-from plc_runtime.daemon import Daemon  # noqa: E402
-from plc_runtime.scan import ScanExecutor, ScanStats  # noqa: E402
+from plc_runtime.app.daemon import Daemon  # noqa: E402
+from plc_runtime.config.load import load_cell  # noqa: E402
+from plc_runtime.scan.executor import ScanExecutor  # noqa: E402
+from plc_runtime.scan.stats import ScanStats  # noqa: E402
 
 
 class RecordingExecutor(ScanExecutor):
@@ -104,7 +105,7 @@ def attach_client(host: str, duration_s: float) -> subprocess.Popen[str]:
 
 def bare_loop(duration_s: float) -> tuple[ScanStats, list[int]]:
     """The machine's floor: the same sleep-then-spin deadline loop with no work and no threads."""
-    from plc_runtime.clock import MonotonicClock
+    from plc_runtime.scan.clock import MonotonicClock
 
     clock = MonotonicClock()
 

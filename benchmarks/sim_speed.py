@@ -32,12 +32,13 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import machine, table  # noqa: E402
-from plc_runtime.clock import VirtualClock  # noqa: E402
+from plc_runtime.config.scenario import load_with_cell  # noqa: E402
 from plc_runtime.io.devices import DeviceSet  # noqa: E402
-from plc_runtime.io.scenario import load_with_cell  # noqa: E402
-from plc_runtime.scan import ScanExecutor  # noqa: E402
+from plc_runtime.scan.clock import VirtualClock  # noqa: E402
+from plc_runtime.scan.executor import ScanExecutor  # noqa: E402
 from plc_runtime.sim import runner, trace  # noqa: E402
-from plc_runtime.sim.runner import SimulationParts, StandInCycle, kinematic_cycle, simulate  # noqa: E402
+from plc_runtime.sim.runner import RobotFactory, RobotSide, StandIn, simulate, standin_robot  # noqa: E402
+from plc_runtime.wiring import ScanParts  # noqa: E402
 
 SCENARIO = ROOT / "configs" / "scenarios" / "assembly_shift.yaml"
 
@@ -89,19 +90,22 @@ class Timers:
         return timed
 
 
-def instrumented_factory(timers: Timers) -> Callable[[SimulationParts], StandInCycle]:
-    def factory(parts: SimulationParts) -> StandInCycle:
-        cycle = kinematic_cycle(parts)
-        cycle.cell.devices.sample = timers.wrap("devices (2 scanners, camera, buttons)", parts.devices.sample)  # type: ignore[method-assign]
-        cycle.cell.program.scan = timers.wrap("program (CellProgram.scan)", parts.program.scan)  # type: ignore[method-assign]
-        cycle.robot.step = timers.wrap("robot stand-in (step + registers)", cycle.robot.step)  # type: ignore[method-assign]
-        cycle.cell.geometry = timers.wrap("robot stand-in geometry", cycle.cell.geometry)  # type: ignore[assignment,arg-type]
-        cycle.cell.run_scan = timers.wrap("cycle (inputs, image, journal diff, publish)", cycle.cell.run_scan)  # type: ignore[method-assign]
+def instrumented_robot(timers: Timers) -> RobotFactory:
+    def robot(parts: ScanParts) -> RobotSide:
+        side = standin_robot(parts)
+        (standin,) = side.observers
+        assert isinstance(standin, StandIn)
+        cell = parts.cell
+        cell.devices.sample = timers.wrap("devices (2 scanners, camera, buttons)", parts.devices.sample)  # type: ignore[method-assign]
+        cell.program.scan = timers.wrap("program (CellProgram.scan)", parts.program.scan)  # type: ignore[method-assign]
+        standin.robot.step = timers.wrap("robot stand-in (step + registers)", standin.robot.step)  # type: ignore[method-assign]
+        cell.geometry = timers.wrap("robot stand-in geometry", cell.geometry)  # type: ignore[assignment,arg-type]
+        cell.run_scan = timers.wrap("cycle (inputs, image, journal diff, publish)", cell.run_scan)  # type: ignore[method-assign]
         injector = parts.injector
         injector.before_scan = timers.wrap("fault injection", injector.before_scan)  # type: ignore[method-assign]
-        return cycle
+        return side
 
-    return factory
+    return robot
 
 
 def run_once(scenario: Any, cfg: Any, **kwargs: Any) -> tuple[float, int]:
@@ -142,14 +146,14 @@ def main() -> int:
     def best(function: Callable[[], tuple[float, int]]) -> tuple[float, int]:
         return min((function() for _ in range(args.repeat)), key=lambda r: r[0])
 
-    def uncached_factory(parts: SimulationParts) -> StandInCycle:
+    def uncached_robot(parts: ScanParts) -> RobotSide:
         uncached(parts.devices)
-        return kinematic_cycle(parts)
+        return standin_robot(parts)
 
     full = best(lambda: run_once(scenario, cfg))
     no_trace = best(lambda: run_once(scenario, cfg, write_trace=False))
-    standin = best(lambda: run_once(scenario, cfg, factory=kinematic_cycle))
-    baseline = best(lambda: run_once(scenario, cfg, factory=uncached_factory))
+    standin = best(lambda: run_once(scenario, cfg, robot=standin_robot))
+    baseline = best(lambda: run_once(scenario, cfg, robot=uncached_robot))
     floor_s = min(empty_floor(full[1], cfg.scan.period_s) for _ in range(args.repeat))
     rows = []
     for name, (wall_s, scans) in (
@@ -178,7 +182,7 @@ def main() -> int:
     trace.TraceWriter.row = timers.wrap("trace.csv row", original_row)  # type: ignore[method-assign]
     runner.true_distance_m = timers.wrap("trace ground truth (true distance)", original_distance)  # type: ignore[assignment]
     try:
-        wall_s, _ = run_once(scenario, cfg, factory=instrumented_factory(timers))
+        wall_s, _ = run_once(scenario, cfg, robot=instrumented_robot(timers))
     finally:
         trace.TraceWriter.row, runner.true_distance_m = original_row, original_distance  # type: ignore[method-assign]
     inner = timers.ns.pop("cycle (inputs, image, journal diff, publish)")

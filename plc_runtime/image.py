@@ -5,7 +5,7 @@ inputs and never changes; the program turns it into an ``OutputImage``, which th
 and the journal read. A trace is the sequence of images, and a replay is the same program run
 over the same inputs.
 
-Signal convention (DESIGN 4.1): False / 0 is the safe state. OSSD channels and warning outputs
+Signal convention (docs/safety.md): False / 0 is the safe state. OSSD channels and warning outputs
 are True when their field is free.
 """
 
@@ -183,7 +183,7 @@ class OutputImage:
     field_sets: tuple[int, ...] = ()
 
 
-# Fault names and their bit in output int register 39 (DESIGN 6, docs/journal.md). The program
+# Fault names and their bit in output int register 39 (docs/journal.md). The program
 # (logic/program.py) detects all but ``scan_stalled``, which the RTDE server publishes when the
 # scan stops. New faults get the next free bit; a bit never changes meaning.
 FAULT_BITS: dict[str, int] = {
@@ -233,3 +233,13 @@ def forced_safe(previous: OutputImage, scan: int, t_s: float, cause: str) -> Out
         fault_bits=fault_bits_of(faults),
         robot_enable=False,
     )
+
+
+SPEED_LEVELS = ("full", "reduced", "stopped")
+
+
+def speed_level(fraction: float, normal_fraction: float) -> str:
+    """full (the normal zone's fraction), reduced (slower, not stopped) or stopped."""
+    if fraction <= 0.0:
+        return "stopped"
+    return "full" if fraction >= normal_fraction else "reduced"

@@ -1,6 +1,6 @@
 """The journal: the append-only record of safety transitions, faults and operator commands.
 
-One JSON object per line, keys in a fixed order (DESIGN 7): ``scan``, ``t_s``, ``event``, then
+One JSON object per line, keys in a fixed order (docs/journal.md): ``scan``, ``t_s``, ``event``, then
 per event ``what``/``old``/``new``/``cause`` (transition), ``kind``/``phase`` (fault) or
 ``name``/``source`` (command). No wall-clock time and no paths, so a replay of the same run
 gives the same bytes. ``docs/journal.md`` lists every ``what``.

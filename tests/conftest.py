@@ -66,7 +66,7 @@ class DaemonProcess:
         self.cmd = [
             sys.executable,
             "-m",
-            "plc_runtime.cli",
+            "plc_runtime.app.cli",
             "run",
             cell,
             "--set",

@@ -2,7 +2,7 @@
 # the station of one quadrant, reaching over the table to the parts the robot has sorted, while
 # the robot sorts in the other quadrant; after each unit the operator steps back out of the
 # protective fields, the robot takes the quadrant the operator has left, and the operator walks
-# to the other station. The shift block is expanded on load (plc_runtime/io/shift.py); make the
+# to the other station. The shift block is expanded on load (plc_runtime/config/shift.py); make the
 # shift longer with `--set shift.units=5`, change the operator with `--set shift.behaviour.kind=antagonistic`.
 #   t ~ 4.3 s   the operator reaches the right station (right quadrant: danger; the robot sorts left)
 #   every 8 s   a reach over the table: only the camera sees the hand

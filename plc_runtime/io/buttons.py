@@ -12,8 +12,8 @@ import bisect
 import math
 from collections.abc import Sequence
 
+from plc_runtime.config.faults import FaultWindow
 from plc_runtime.image import EStopFrame
-from plc_runtime.io.faults import FaultWindow
 from plc_runtime.io.held import Held
 
 

@@ -24,9 +24,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from plc_runtime.config import CameraConfig
+from plc_runtime.config.cell import CameraConfig
+from plc_runtime.config.faults import FaultWindow, by_kind
 from plc_runtime.image import BoolArray, FloatArray, SkeletonFrame
-from plc_runtime.io.faults import FaultWindow, by_kind
 from plc_runtime.io.held import Held
 from plc_runtime.io.world import World
 

@@ -17,14 +17,14 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from plc_runtime.config import CellConfig
+from plc_runtime.config.cell import CellConfig
+from plc_runtime.config.faults import CAMERA_KINDS, FaultConfig, FaultPlan
+from plc_runtime.config.person import PersonConfig
+from plc_runtime.config.scenario import ScenarioConfig
 from plc_runtime.image import EStopFrame, OutputImage, ScannerFrame, SkeletonFrame
 from plc_runtime.io.buttons import Buttons
 from plc_runtime.io.camera import DepthCamera
-from plc_runtime.io.faults import CAMERA_KINDS, FaultConfig, FaultPlan
-from plc_runtime.io.person import PersonConfig
 from plc_runtime.io.scanner import LaserScanner
-from plc_runtime.io.scenario import ScenarioConfig
 from plc_runtime.io.world import World
 
 

@@ -32,9 +32,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from plc_runtime import geometry
-from plc_runtime.config import AreaConfig, ScannerConfig, scanner_field_sets
+from plc_runtime.config.cell import AreaConfig, ScannerConfig
+from plc_runtime.config.faults import FaultWindow, by_kind
+from plc_runtime.config.fields import scanner_field_sets
 from plc_runtime.image import OssdPair, ScannerFrame
-from plc_runtime.io.faults import FaultWindow, by_kind
 from plc_runtime.io.held import Held
 from plc_runtime.io.world import Circle, World
 

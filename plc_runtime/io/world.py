@@ -9,9 +9,10 @@ from __future__ import annotations
 from collections import OrderedDict
 from collections.abc import Sequence
 
+from plc_runtime.config.person import PersonConfig
 from plc_runtime.image import FloatArray
 from plc_runtime.io.body import BodyPose, plane_cuts, skeleton
-from plc_runtime.io.person import Person, PersonConfig
+from plc_runtime.io.person import Person
 
 Circle = tuple[float, float, float]  # x, y, radius (m)
 

@@ -1,7 +1,7 @@
-"""The secondary speed loop (DESIGN 5): from the depth camera's skeleton to a bound on the fraction.
+"""The secondary speed loop (docs/safety.md): from the depth camera's skeleton to a bound on the fraction.
 
 Owns the camera's distance d (robot points TCP, wrist, elbow to the closest valid joint), its
-freshness and validity (DESIGN 4.1), k_s(d), the cap, the ISO/TS 15066 speed bound with the
+freshness and validity (docs/safety.md), k_s(d), the cap, the ISO/TS 15066 speed bound with the
 camera's own intrusion distance, and the measured approach speed of the person. The camera is
 the non-safety channel: its bound can only lower the fraction, never raise it.
 
@@ -18,7 +18,7 @@ from enum import Enum
 
 import numpy as np
 
-from plc_runtime.config import CellConfig
+from plc_runtime.config.cell import CellConfig
 from plc_runtime.image import FloatArray, RobotGeometry, SkeletonFrame
 from plc_runtime.logic.distances import SeparationModel
 
@@ -88,7 +88,7 @@ class CameraStage:
         self.human_speed_mps = camera.human_speed_mps
         self.speed_floor_mps = camera.human_speed_floor_mps
         self.stale_bound = self.collaborative if camera.stale_action == "cap" else 0.0
-        # mode autonomous (DESIGN 5): nobody belongs in the cell, any detection stops the robot
+        # mode autonomous (docs/safety.md): nobody belongs in the cell, any detection stops the robot
         self.stop_on_detection = cfg.cell.mode == "autonomous"
         self.separation = SeparationModel(
             t_r_s=reaction_time_s(cfg),
@@ -111,7 +111,7 @@ class CameraStage:
         self._closest_of: tuple[FloatArray | None, FloatArray | None, float] = (None, None, math.inf)
         self._start_t_s: float | None = None
         # The bound of the last fresh, valid frame: a stale or invalid frame caps at V_c but never
-        # above it (DESIGN 4.1: stale input never raises the fraction).
+        # above it (docs/safety.md: stale input never raises the fraction).
         self._held_bound = 1.0
 
     def separation_m(self, fraction: float, human_speed_mps: float) -> float:

@@ -20,7 +20,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from plc_runtime.config import CellConfig, ScannerConfig, scanner_field_sets
+from plc_runtime.config.cell import CellConfig, ScannerConfig
+from plc_runtime.config.fields import scanner_field_sets
 from plc_runtime.logic.camera import reaction_time_s as camera_reaction_time_s
 from plc_runtime.logic.distances import (
     K_WALK_MM_S,

@@ -3,7 +3,9 @@
 ``cell_diagram(cfg)`` is the one description of the program's structure: ``CellProgram`` creates
 its function-block instances from it (names, types, constant parameters), ``plc-runtime check
 --program`` prints it and docs/program.md is generated from it. Sources are written as a PLC
-engineer reads a network: ``instance.Output``, ``image.field``, AND / OR / NOT.
+engineer reads a network: ``instance.Output``, ``image.field``, AND / OR / NOT. The state table of
+each PLCopen block type in the diagram is rendered from that type's ``TRANSITIONS`` (its
+``TABLE``, the data the block evaluates), so the printed tables cannot drift from the code.
 
 Kinds: ``safety`` = a PLCopen safety block (it has a DiagCode, in ``OutputImage.diag``);
 ``standard`` = an IEC 61131-3 block (TON, R_TRIG, SR); ``function`` = a stateless function (FC).
@@ -11,11 +13,14 @@ Kinds: ``safety`` = a PLCopen safety block (it has a DiagCode, in ``OutputImage.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Final, Literal
 
-from plc_runtime.config import QUADRANTS, CellConfig
+from plc_runtime.config.cell import QUADRANTS, CellConfig
 from plc_runtime.image import FAULT_BITS
+from plc_runtime.logic.plcopen import Antivalent, EmergencyStop, Equivalent, Espe, OutControl, SafetyRequest
+from plc_runtime.logic.plcopen.safety_block import ANY, SafetyBlock, StateTable, Transition
 
 Kind = Literal["safety", "standard", "function"]
 
@@ -290,8 +295,111 @@ def _fault_source(fault: str) -> str:
     return sources[fault]
 
 
+SAFETY_BLOCK_TYPES: Final[dict[str, type[SafetyBlock]]] = {
+    cls.TYPE_NAME: cls for cls in (Equivalent, Antivalent, Espe, EmergencyStop, SafetyRequest, OutControl)
+}
+
+# StateTable.step's rule (plcopen/safety_block.py), in the words the printed tables use.
+EVALUATION_RULE = (
+    "Each scan: the R_TRIG edges of Reset (and ProcessControl) first; then the rows from any state;",
+    "then, in a timer state, the timer counts the scan's dt; then the current state's rows in order.",
+    "The first row whose condition holds fires (a row into a timer state restarts its timer at 0);",
+    "when none holds, the state holds.",
+)
+
+
+@dataclass(frozen=True, slots=True)
+class TypeTable:
+    """The state table shared by the PLCopen block types in ``type_names``, and where it is kept."""
+
+    type_names: tuple[str, ...]
+    table: StateTable[Any]
+    module: str  # the file holding TRANSITIONS, relative to the repository
+
+
+def state_tables(blocks: Iterable[Block]) -> list[TypeTable]:
+    """The state table of every PLCopen block type in ``blocks``, in the order the types first
+    appear; types running one table (SF_ESPE and SF_EmergencyStop) are listed together."""
+    tables: list[TypeTable] = []
+    for block in blocks:
+        if block.kind != "safety" or any(block.type_name in t.type_names for t in tables):
+            continue
+        cls = SAFETY_BLOCK_TYPES[block.type_name]
+        for index, known in enumerate(tables):
+            if known.table is cls.TABLE:
+                tables[index] = TypeTable((*known.type_names, cls.TYPE_NAME), known.table, known.module)
+                break
+        else:
+            tables.append(TypeTable((cls.TYPE_NAME,), cls.TABLE, cls.__module__.replace(".", "/") + ".py"))
+    return tables
+
+
+def _state_text(table: StateTable[Any], code: int | None) -> str:
+    return "any" if code is None else table.states(code).name
+
+
+def row_text(table: StateTable[Any], row: Transition[Any]) -> str:
+    """One row as ``FROM -> TO when CONDITION``, the states by name."""
+    return f"{_state_text(table, row.source)} -> {_state_text(table, row.target)} when {row.condition.name}"
+
+
+def _states_with_rows(table: StateTable[Any]) -> list[tuple[str, str, list[tuple[int, Transition[Any]]]]]:
+    """(state, DiagCode, its rows): the ``ANY`` rows first, then the states in the order their rows
+    appear in TRANSITIONS (a state without rows last, in DiagCode-enum order)."""
+    sources = [row.source for row in table.rows if row.source is not None]
+    order = sorted(table.states, key=lambda s: sources.index(s) if s in sources else len(sources))
+    entries: list[tuple[str, str, list[tuple[int, Transition[Any]]]]] = []
+    if table.rows_of(ANY):
+        entries.append(("any", "", table.rows_of(ANY)))
+    for state in order:
+        timer = " (timer)" if state in table.timer_states else ""
+        entries.append((state.name + timer, f"16#{state.value:04X}", table.rows_of(state)))
+    return entries
+
+
+def _table_notes(entry: TypeTable, markdown: bool = False) -> str:
+    where = f"`TRANSITIONS` in `{entry.module}`" if markdown else f"TRANSITIONS in {entry.module}"
+    return "; ".join([where, *([entry.table.legend] if entry.table.legend else [])])
+
+
+def state_table_lines(blocks: Iterable[Block]) -> list[str]:
+    """The state tables as ``plc-runtime check --program`` prints them: per state its DiagCode,
+    then its rows with their index in TRANSITIONS."""
+    lines = [
+        "state tables of the PLCopen block types, rendered from their TRANSITIONS ([n] = row index):",
+        *(f"  {line}" for line in EVALUATION_RULE),
+    ]
+    for entry in state_tables(blocks):
+        lines.append(f"{', '.join(entry.type_names)}  ({_table_notes(entry)})")
+        for state, code, rows in _states_with_rows(entry.table):
+            lines.append(f"  {state}  {code}".rstrip())
+            lines += [f"    [{index:>2}] {row_text(entry.table, row)}" for index, row in rows]
+    return lines
+
+
+def state_table_markdown(blocks: Iterable[Block]) -> list[str]:
+    """The state tables as a section of docs/program.md: one table per block type, a row per state."""
+    lines = [
+        "## State tables of the PLCopen blocks",
+        "",
+        "Rendered from the `TRANSITIONS` table of each block module in `plc_runtime/logic/plcopen/`,",
+        "the data the blocks evaluate; [n] is the row's index in `TRANSITIONS`, (timer) marks a state",
+        "that runs the block's timer.",
+        "",
+        *EVALUATION_RULE,
+    ]
+    for entry in state_tables(blocks):
+        lines += ["", f"### {', '.join(entry.type_names)}", "", f"{_table_notes(entry, markdown=True)}.", ""]
+        lines += ["| state | DiagCode | rows, in evaluation order |", "|---|---|---|"]
+        for state, code, rows in _states_with_rows(entry.table):
+            cells = "<br>".join(f"[{index}] {row_text(entry.table, row)}" for index, row in rows)
+            lines.append(f"| {state} | {code} | {cells} |")
+    return lines
+
+
 def diagram_lines(cfg: CellConfig) -> list[str]:
-    """What ``plc-runtime check --program`` prints: every instance, its type and its wiring."""
+    """What ``plc-runtime check --program`` prints: every instance, its type and its wiring, then
+    the state table of each PLCopen block type."""
     blocks = cell_diagram(cfg)
     lines = [
         f"program of cell {cfg.cell.name!r} ({cfg.source or 'config'}), mode {cfg.cell.mode}: "
@@ -306,4 +414,4 @@ def diagram_lines(cfg: CellConfig) -> list[str]:
             lines.append(f"       {port} := {constant_text(value)}")
         for port, target in block.outputs:
             lines.append(f"       {port} => {target}")
-    return lines
+    return [*lines, "", *state_table_lines(blocks)]

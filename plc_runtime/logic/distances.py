@@ -2,7 +2,7 @@
 
 Pure functions of numbers, each returning its terms so that ``plc-runtime check`` can print every
 one. ISO 13855 works in millimetres and mm/s, as the standard writes it; ISO/TS 15066 in metres
-and m/s, as the runtime does inside. Formulas and worked examples: reference/safety.md 1 and 2,
+and m/s, as the runtime does inside. Formulas and worked examples: docs/safety.md,
 docs/safety.md.
 """
 

@@ -6,7 +6,7 @@ pair through SF_Equivalent into SF_ESPE, test-pulse and field-set monitoring and
 rule; the e-stop through SF_Equivalent into SF_EmergencyStop; the robot link and the robot's stop
 confirmation (SF_SafetyRequest); the fault latches (set by the cause, cleared by a Reset edge once
 the cause is gone); the robot's quadrants and the quadrant interlock; the robot's enable through
-SF_OutControl; and the speed law of DESIGN 5 (U(d), the camera stage, the minimum of all bounds)
+SF_OutControl; and the speed law of docs/safety.md (U(d), the camera stage, the minimum of all bounds)
 for the modes proposed, traditional and autonomous.
 
 No clock, socket or logging in here; the executor passes ``t`` and ``dt`` in the image.
@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass
 from typing import TypeVar
 
-from plc_runtime.config import QUADRANTS, CellConfig
+from plc_runtime.config.cell import QUADRANTS, CellConfig
 from plc_runtime.image import (
     FAULT_BITS,
     FloatArray,
@@ -48,7 +48,7 @@ from plc_runtime.logic.standard import SR, TON, RTrig
 
 __all__ = ["FAULT_BITS", "CellProgram", "instantiate"]
 
-_STATUS_LYAPUNOV_VIOLATION = 1 << 0  # input int register 26 (DESIGN 6)
+_STATUS_LYAPUNOV_VIOLATION = 1 << 0  # input int register 26 (docs/registers.md)
 _STATUS_STANDSTILL = 1 << 1
 _Block = TypeVar("_Block")
 _LATCHED_FAULTS = tuple(name for name in FAULT_BITS if name != "scan_stalled")
@@ -404,7 +404,7 @@ class CellProgram:
         present: dict[str, str],
     ) -> tuple[Zone, str, bool]:
         """One scanner: (its zone, the cause, every SF_ESPE output TRUE). A stale frame is a
-        field occupied (DESIGN 4.1): both channels go FALSE into SF_Equivalent."""
+        field occupied (docs/safety.md): both channels go FALSE into SF_Equivalent."""
         name = scanner.name
         age_s = t_s - frame.capture_t_s if frame is not None else math.inf
         fresh = frame is not None and -self._period_s <= age_s <= self._max_age_s  # NaN: not fresh

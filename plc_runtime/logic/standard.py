@@ -1,7 +1,7 @@
 """IEC 61131-3 standard function blocks: edge triggers, bistables and timers.
 
 Each block is a small class with explicit state, called once per scan; timers count the ``dt``
-they are passed and never read a clock (DESIGN 3).
+they are passed and never read a clock (docs/architecture.md).
 
 Timer convention (the same as an IEC timer that reads the clock at each call): ET is 0 in the
 scan where the timer starts and grows by each later scan's ``dt``; Q switches in the first scan

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from plc_runtime.config import CellConfig
+from plc_runtime.config.cell import CellConfig
 from plc_runtime.image import RobotGeometry
 from plc_runtime.robot.step import arm_model
 from plc_runtime.robot.task import Placement

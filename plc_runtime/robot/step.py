@@ -1,7 +1,7 @@
 """The robot client's one step: a data package's values in, the input registers' values out.
 
 The same object obeys the scan over a socket (``client.py``) and in lockstep
-(``sim/lockstep.py``): it reads the safety and speed outputs (DESIGN 5: a stop is
+(``sim/lockstep.py``): it reads the safety and speed outputs (docs/robot.md: a stop is
 ``safety_mode`` not NORMAL or REDUCED, or the stop bit, or ``speed_scaling`` 0; its category
 comes in output int register 38), runs the task and the control laws for the time the
 package's ``timestamp`` says has passed, and returns q, qd, V, the seed's V, the heartbeat,
@@ -15,8 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from plc_runtime.config import CellConfig
-from plc_runtime.image import SafetyMode
+from plc_runtime.config.cell import CellConfig
+from plc_runtime.config.schema import ConfigError
+from plc_runtime.image import SafetyMode, speed_level
 from plc_runtime.robot.control import (
     ArmController,
     ControlGains,
@@ -31,7 +32,6 @@ from plc_runtime.robot.control import (
 from plc_runtime.robot.task import Placement, SortingTask, StationPolicy
 from plc_runtime.robot.ur5 import ARMS, ArmModel
 from plc_runtime.rtde import registers as reg
-from plc_runtime.schema import ConfigError
 
 OUTPUT_NAMES: tuple[str, ...] = (
     "timestamp",
@@ -91,10 +91,12 @@ def stop_category(values: Mapping[str, Any]) -> int:
     return category if category in (1, 2) else 1
 
 
-def speed_level(commanded: float, category: int, full_fraction: float) -> str:
-    if category in (1, 2) or commanded <= 0.0:
+def commanded_level(commanded: float, category: int, full_fraction: float) -> str:
+    """The speed level of what the robot applies: the scan's rule, with a stop category as stopped and
+    a tolerance for the fraction's floating-point product."""
+    if category in (1, 2):
         return "stopped"
-    return "full" if commanded >= full_fraction - 1e-9 else "reduced"
+    return speed_level(commanded, full_fraction - 1e-9)
 
 
 def unreachable_points(cfg: CellConfig, model: ArmModel, tolerance_m: float = 1e-3) -> list[str]:
@@ -220,7 +222,7 @@ class RobotStep:
         placement, jacobian = self.model.tcp_jacobian(self.arm.q)
         self.tcp_cell_m = self.placement.to_cell(placement.translation)
         self.tcp_speed_mps = float(np.linalg.norm(jacobian[:3] @ self.arm.qd))
-        self.time_at_level_s[speed_level(commanded, category, self.cfg.speeds.normal_fraction)] += dt
+        self.time_at_level_s[commanded_level(commanded, category, self.cfg.speeds.normal_fraction)] += dt
 
     def status_bits(self) -> int:
         report = self.report
@@ -250,7 +252,7 @@ class RobotStep:
     def status_line(self) -> str:
         x, y, z = self.tcp_cell_m
         progress = self.task.progress
-        level = speed_level(self.commanded, self.category, self.cfg.speeds.normal_fraction)
+        level = commanded_level(self.commanded, self.category, self.cfg.speeds.normal_fraction)
         return (
             f"t {self.t_s:7.2f} s  tcp ({x:5.2f}, {y:5.2f}, {z:4.2f}) m  quadrant {self.quadrant():<5}  "
             f"speed {self.arm.applied_fraction:4.2f} ({level})  {self.tcp_speed_mps:4.2f} m/s  "

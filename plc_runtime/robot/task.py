@@ -14,7 +14,7 @@ danger), so the robot works where the person is not. Before each motion ``target
 names the quadrant the motion goes to, for the scan's quadrant interlock.
 
 An optional ``StationPolicy`` coordinates the robot with someone who takes the kits (the KPI
-workflow of ``sim/workflow.py``): the robot then fills only the stations the policy allows and,
+workflow of ``study/workflow.py``): the robot then fills only the stations the policy allows and,
 with none allowed, waits above a feeder (the pick point of a quadrant whose kit nobody is to
 take), clear of the operator's hand-over point. Without one (the daemon's robot client) every
 station may always be filled, as before.
@@ -31,7 +31,7 @@ from typing import Protocol
 
 import numpy as np
 
-from plc_runtime.config import QUADRANTS, CellConfig, Point3, QuadrantTask, RobotBase
+from plc_runtime.config.cell import QUADRANTS, CellConfig, Point3, QuadrantTask, RobotBase
 from plc_runtime.robot.control import FloatArray, Setpoint
 
 

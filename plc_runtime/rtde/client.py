@@ -1,4 +1,4 @@
-"""An asyncio RTDE client on the same codec as the server (``protocol.ClientSession``).
+"""An asyncio RTDE client on the same codec as the server (``codec.ClientSession``).
 
 Negotiates the protocol (2, or 1 when asked or when 2 is refused), sets up an output recipe
 and input recipes, starts and pauses the stream, always hands out the newest data package,
@@ -15,7 +15,7 @@ import time
 from collections.abc import Sequence
 from typing import Any, TypeVar
 
-from plc_runtime.rtde import protocol
+from plc_runtime.rtde import codec
 
 ReplyT = TypeVar("ReplyT")
 
@@ -35,17 +35,17 @@ class RtdeClient:
         self.host = host
         self.port = port
         self.timeout_s = timeout_s
-        self.session = protocol.ClientSession()
+        self.session = codec.ClientSession()
         self._reader: asyncio.StreamReader | None = None
         self._writer: asyncio.StreamWriter | None = None
-        self._replies: asyncio.Queue[protocol.ClientEvent | _Closed] = asyncio.Queue()
+        self._replies: asyncio.Queue[codec.ClientEvent | _Closed] = asyncio.Queue()
         self._data_event = asyncio.Event()
         self._read_task: asyncio.Task[None] | None = None
-        self.latest: protocol.DataReceived | None = None
+        self.latest: codec.DataReceived | None = None
         self.packages_received = 0  # newest packages decoded (skipped ones: session.skipped_packages)
         self._returned = 0  # packages_received when receive() last returned
-        self.messages: list[protocol.TextReceived] = []
-        self.undecoded: list[protocol.UndecodedPackage] = []
+        self.messages: list[codec.TextReceived] = []
+        self.undecoded: list[codec.UndecodedPackage] = []
         self.closed_reason: str | None = None
         self._protocol_wanted = 2
         self._outputs: tuple[tuple[str, ...], float] | None = None
@@ -60,7 +60,7 @@ class RtdeClient:
             )
         except (OSError, TimeoutError) as exc:
             raise RtdeError(f"cannot connect to {self.host}:{self.port}: {exc or 'timed out'}") from None
-        self.session = protocol.ClientSession()
+        self.session = codec.ClientSession()
         self._replies = asyncio.Queue()
         self.closed_reason = None
         self.latest = None
@@ -76,20 +76,20 @@ class RtdeClient:
                     self.closed_reason = "closed by the server"
                     break
                 for event in self.session.receive_data(data):
-                    if isinstance(event, protocol.DataReceived):
+                    if isinstance(event, codec.DataReceived):
                         self.latest = event
                         self.packages_received += 1
                         self._data_event.set()
-                    elif isinstance(event, protocol.TextReceived):
+                    elif isinstance(event, codec.TextReceived):
                         self.messages.append(event)
                     elif (
-                        isinstance(event, protocol.UndecodedPackage)
-                        and event.package_type == protocol.DATA_PACKAGE
+                        isinstance(event, codec.UndecodedPackage)
+                        and event.package_type == codec.DATA_PACKAGE
                     ):
                         self.undecoded.append(event)
                     else:
                         self._replies.put_nowait(event)
-        except (OSError, protocol.FramingError) as exc:
+        except (OSError, codec.FramingError) as exc:
             self.closed_reason = f"connection failed: {exc}"
         finally:
             if self.closed_reason is None:
@@ -149,7 +149,7 @@ class RtdeClient:
                 except RtdeError as exc:
                     # The controller may not have noticed the old connection's end yet; a refused
                     # recipe used up its number, so start over on a new connection to keep the ids.
-                    if protocol.IN_USE not in str(exc) or time.monotonic() > deadline:
+                    if codec.IN_USE not in str(exc) or time.monotonic() > deadline:
                         raise
                     self._inputs = inputs
                     await asyncio.sleep(0.05)
@@ -187,7 +187,7 @@ class RtdeClient:
     async def negotiate(self, version: int = 2, fallback: bool = True) -> int:
         """Request protocol ``version``; with ``fallback``, try 1 when 2 is refused. Returns it."""
         self._write(self.session.request_protocol_version(version))
-        reply = await self._reply(protocol.ProtocolVersionReply, f"V {version}")
+        reply = await self._reply(codec.ProtocolVersionReply, f"V {version}")
         if not reply.accepted:
             if fallback and version == 2:
                 return await self.negotiate(1, fallback=False)
@@ -197,13 +197,13 @@ class RtdeClient:
 
     async def controller_version(self) -> tuple[int, int, int, int]:
         self._write(self.session.get_controller_version())
-        reply = await self._reply(protocol.ControllerVersionReply, "v")
+        reply = await self._reply(codec.ControllerVersionReply, "v")
         return (reply.major, reply.minor, reply.bugfix, reply.build)
 
-    async def setup_outputs(self, names: Sequence[str], frequency_hz: float = 125.0) -> protocol.SetupReply:
+    async def setup_outputs(self, names: Sequence[str], frequency_hz: float = 125.0) -> codec.SetupReply:
         """Set up the output recipe (v1 ignores ``frequency_hz``). Raises RtdeError if refused."""
         self._write(self.session.setup_outputs(names, frequency_hz))
-        reply = await self._reply(protocol.SetupReply, "O")
+        reply = await self._reply(codec.SetupReply, "O")
         if not reply.valid or self.session.output_recipe is None:
             raise RtdeError(f"output recipe refused: {_why(names, reply)}")
         self._outputs = (tuple(names), frequency_hz)
@@ -212,7 +212,7 @@ class RtdeClient:
     async def setup_inputs(self, names: Sequence[str]) -> int:
         """Set up an input recipe; return its id. Raises RtdeError on NOT_FOUND / IN_USE."""
         self._write(self.session.setup_inputs(names))
-        reply = await self._reply(protocol.SetupReply, "I")
+        reply = await self._reply(codec.SetupReply, "I")
         self._inputs.append(tuple(names))
         if not reply.valid or reply.recipe_id not in self.session.input_recipes:
             raise RtdeError(f"input recipe refused: {_why(names, reply)}")
@@ -220,7 +220,7 @@ class RtdeClient:
 
     async def start(self) -> None:
         self._write(self.session.start())
-        reply = await self._reply(protocol.StartReply, "S")
+        reply = await self._reply(codec.StartReply, "S")
         if not reply.accepted:
             raise RtdeError("start refused (no valid output recipe)")
         self._started = True
@@ -228,7 +228,7 @@ class RtdeClient:
 
     async def pause(self) -> None:
         self._write(self.session.pause())
-        await self._reply(protocol.PauseReply, "P")
+        await self._reply(codec.PauseReply, "P")
         self._started = False
 
     async def send(self, recipe_id: int, values: Sequence[Any]) -> None:
@@ -270,7 +270,7 @@ class RtdeClient:
         return values
 
 
-def _why(names: Sequence[str], reply: protocol.SetupReply) -> str:
-    refused = (protocol.NOT_FOUND, protocol.IN_USE)
+def _why(names: Sequence[str], reply: codec.SetupReply) -> str:
+    refused = (codec.NOT_FOUND, codec.IN_USE)
     bad = [f"{n}={t}" for n, t in zip(names, reply.types, strict=False) if t in refused]
     return ", ".join(bad) or f"recipe id {reply.recipe_id}"

@@ -187,7 +187,7 @@ class ControllerState:
         for channel in (0, 1):
             bit = 1 << channel
             if not analog_mask & bit:
-                continue  # ur_rtde sends garbage in the channel it does not select (pitfall P12)
+                continue  # ur_rtde sends garbage in the channel it does not select
             if "standard_analog_output_type" in by_name:
                 kinds = by_name["standard_analog_output_type"]
                 state.analog_output_type = (state.analog_output_type & ~bit) | (kinds & bit)

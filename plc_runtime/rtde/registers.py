@@ -1,4 +1,4 @@
-"""The RTDE register map of the cell (DESIGN 6): one table that the code and docs/ share.
+"""The RTDE register map of the cell (docs/registers.md): one table that the code and docs/ share.
 
 ur_rtde reads output int and double registers only at 12-19 and, with
 ``use_upper_range_registers``, 36-43; its IO interface writes inputs 42-47 in the upper range,

@@ -1,4 +1,4 @@
-"""The RTDE server: asyncio transport around ``protocol.ServerSession`` and ``ControllerState``.
+"""The RTDE server: asyncio transport around ``codec.ServerSession`` and ``ControllerState``.
 
 Streams output data packages on the controller's own cycle (125 Hz CB3, 500 Hz e-Series),
 skipping missed cycles and always sending the latest state; each connection gets every N-th
@@ -22,10 +22,11 @@ from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
-from plc_runtime import log
-from plc_runtime.config import RtdeConfig
+import structlog
+
+from plc_runtime.config.cell import RtdeConfig
 from plc_runtime.image import OutputImage, forced_safe
-from plc_runtime.rtde import protocol
+from plc_runtime.rtde import codec
 from plc_runtime.rtde.controller import (
     UPTIME_ORIGIN_S,
     ControllerState,
@@ -35,7 +36,7 @@ from plc_runtime.rtde.controller import (
     RtdeInputs,
 )
 
-_log = log.get("rtde.server")
+_log = structlog.get_logger("rtde.server")  # configured by the application (app/log.py)
 
 ImageSource = Callable[[], OutputImage]
 RobotMirror = Callable[[RtdeInputs], RobotSample]
@@ -60,7 +61,7 @@ class _NoticeLog:
         self._logged = 0
         self.suppressed: Counter[str] = Counter()
 
-    def log(self, now_s: float, notice: protocol.Notice) -> None:
+    def log(self, now_s: float, notice: codec.Notice) -> None:
         if now_s - self._window_s >= 1.0:
             self.flush()
             self._window_s, self._logged = now_s, 0
@@ -88,7 +89,7 @@ class _Connection(asyncio.Protocol):
     def __init__(self, server: RtdeServer):
         self.server = server
         self.transport: asyncio.Transport | None = None
-        self.session: protocol.ServerSession | None = None
+        self.session: codec.ServerSession | None = None
         self.peer = "?"
         self.start_cycle = 0
         self._idle_handle: asyncio.TimerHandle | None = None
@@ -121,7 +122,7 @@ class _Connection(asyncio.Protocol):
         if sock is not None:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, KERNEL_SEND_BUFFER)
         server.next_id += 1
-        self.session = protocol.ServerSession(
+        self.session = codec.ServerSession(
             server.next_id, server.cfg.controller_version, server.cfg.base_rate_hz, server.ownership
         )
         server.connections.add(self)
@@ -184,13 +185,13 @@ class _Connection(asyncio.Protocol):
         self.transport.resume_reading()
         self.data_received(backlog)
 
-    def _handle(self, event: protocol.ServerEvent) -> None:
+    def _handle(self, event: codec.ServerEvent) -> None:
         server = self.server
-        if isinstance(event, protocol.InputsWritten):
+        if isinstance(event, codec.InputsWritten):
             for notice in server.controller.apply(event.names, event.values):
                 server.notice_counts["input_refused"] += 1
-                self._notices.log(server.now(), protocol.Notice("warning", notice, "input_refused"))
-        elif isinstance(event, protocol.StreamingChanged):
+                self._notices.log(server.now(), codec.Notice("warning", notice, "input_refused"))
+        elif isinstance(event, codec.StreamingChanged):
             session = self.session
             assert session is not None
             if event.started and session.output is not None:
@@ -207,10 +208,10 @@ class _Connection(asyncio.Protocol):
             else:
                 server.streaming.pop(self, None)
                 _log.info("streaming paused", peer=self.peer)
-        elif isinstance(event, protocol.Notice):
+        elif isinstance(event, codec.Notice):
             server.notice_counts[event.kind] += 1
             self._notices.log(server.now(), event)
-        elif isinstance(event, protocol.CloseConnection):
+        elif isinstance(event, codec.CloseConnection):
             server.notice_counts["closed"] += 1
             self.drop(event.reason)
 
@@ -290,7 +291,7 @@ class RtdeServer:
         self.images = images
         self.robot_mirror = robot_mirror
         self.paced_by_scan = paced_by_scan
-        self.ownership = protocol.InputOwnership()
+        self.ownership = codec.InputOwnership()
         self.connections: set[_Connection] = set()
         self.streaming: dict[_Connection, None] = {}  # started connections, in start order
         self.next_id = 0
@@ -307,7 +308,7 @@ class RtdeServer:
         self.notice_counts: Counter[str] = Counter()  # by Notice kind, for every connection
         self.dropped: Counter[str] = Counter()  # connections closed by the server, by reason
         self.refused: Counter[str] = Counter()  # connections refused at accept, by rule
-        self._getters: dict[protocol.Recipe, list[Getter]] = {}
+        self._getters: dict[codec.Recipe, list[Getter]] = {}
         self._networks = [ipaddress.ip_network(n, strict=False) for n in cfg.allowed_clients]
         self._server: asyncio.base_events.Server | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -382,7 +383,7 @@ class RtdeServer:
             image = forced_safe(image, image.scan, image.t_s, "robot_mirror_failed")
         return CycleView(image, UPTIME_ORIGIN_S + self.cycle * self.period_s, robot, self.cycle)
 
-    def _recipe_getters(self, recipe: protocol.Recipe) -> list[Getter]:
+    def _recipe_getters(self, recipe: codec.Recipe) -> list[Getter]:
         getters = self._getters.get(recipe)
         if getters is None:
             if len(self._getters) >= 64:  # recipes of connections long gone
@@ -412,7 +413,7 @@ class RtdeServer:
         if not self.streaming:
             return
         view: CycleView | None = None
-        packages: dict[tuple[protocol.Recipe, int], bytes] = {}
+        packages: dict[tuple[codec.Recipe, int], bytes] = {}
         base_rate_hz = self.cfg.base_rate_hz
         for connection in list(self.streaming):
             session = connection.session
@@ -426,7 +427,7 @@ class RtdeServer:
                 package = packages.get(key)
                 if package is None:
                     values = self.controller.values(self._recipe_getters(output.recipe), view)
-                    package = packages[key] = protocol.encode_data(output.recipe, session.protocol, values)
+                    package = packages[key] = codec.encode_data(output.recipe, session.protocol, values)
                 connection.send_data(package, output.rate_hz(base_rate_hz))
             except Exception as exc:  # a bug must cost one client, never the stream of the others
                 self.cycle_errors += 1

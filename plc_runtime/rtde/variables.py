@@ -1,6 +1,6 @@
 """The RTDE variable catalogue: every name a UR controller knows, its exact type and its role.
 
-Loaded once from ``variables.csv`` (the table of ``reference/rtde_variables.csv``). Roles:
+Loaded once from ``variables.csv`` (the variable table of UR's RTDE guide). Roles:
 ``output`` (readable), ``input`` / ``input_undocumented`` (writable), ``input_readback``
 (writable and readable back as an output: the input registers). Types are the controller's
 exact type strings; ``TYPE_FORMATS`` gives their big-endian struct codes.

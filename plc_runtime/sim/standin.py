@@ -17,9 +17,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from plc_runtime.config import QUADRANTS, CellConfig
+from plc_runtime.config.cell import QUADRANTS, CellConfig
+from plc_runtime.config.scenario import StandInTaskConfig
 from plc_runtime.image import FloatArray, OutputImage, RobotGeometry
-from plc_runtime.io.scenario import TaskConfig
 from plc_runtime.rtde import registers
 from plc_runtime.rtde.controller import ControllerState, RtdeInputs
 
@@ -50,14 +50,14 @@ class KinematicRobot:
     def __init__(
         self,
         cfg: CellConfig,
-        task: TaskConfig | None,
+        task: StandInTaskConfig | None,
         controller: ControllerState,
         link_lost: Callable[[float], bool] = lambda t: False,
     ):
         self.cfg = cfg
         self.controller = controller
         self.link_lost = link_lost
-        task = task or TaskConfig()
+        task = task or StandInTaskConfig()
         self.nominal_mps = task.speed_mps if task.speed_mps is not None else cfg.speeds.full_tcp_mps
         self.paths: dict[int, list[Point]] = {}
         for q, name in enumerate(QUADRANTS):

@@ -22,7 +22,7 @@ NORMAL, PROTECTIVE_STOP, SAFEGUARD_STOP = 1, 3, 5
 
 def command(host: str, *args: str) -> str:
     result = subprocess.run(
-        [sys.executable, "-m", "plc_runtime.cli", *args, "--host", host],
+        [sys.executable, "-m", "plc_runtime.app.cli", *args, "--host", host],
         capture_output=True,
         text=True,
         timeout=20,

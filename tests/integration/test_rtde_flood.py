@@ -17,7 +17,7 @@ import struct
 import time
 from typing import Any
 
-from plc_runtime.rtde import protocol
+from plc_runtime.rtde import codec
 from plc_runtime.rtde.client import RtdeClient
 from tests.conftest import CONFIGS
 
@@ -25,16 +25,16 @@ from tests.conftest import CONFIGS
 def malformed_batch(rng: random.Random, size: int) -> bytes:
     """Framed packages that each get "ignore and log": every kind the reaction table lists."""
     choices = [
-        protocol.frame(ord("X"), b"junk"),
-        protocol.frame(ord("U"), struct.pack(">BId", 1, 1, 0.5) + b"\x00"),  # wrong length
-        protocol.frame(ord("U"), struct.pack(">BId", 7, 1, 0.5)),  # unknown recipe id
-        protocol.frame(ord("U"), struct.pack(">BId", 1, 1, math.nan)),  # NaN slider
-        protocol.frame(ord("U"), struct.pack(">BId", 1, 1, math.inf)),
-        protocol.frame(ord("U")),
-        protocol.frame(ord("V"), b"\x07"),
-        protocol.frame(ord("M"), b"\x05hello\x01x\x02"),
-        protocol.frame(ord("O"), b"\x00\x01"),
-        protocol.frame(ord("O"), struct.pack(">d", 500.0) + "tïmestamp,\u20ac".encode()),
+        codec.frame(ord("X"), b"junk"),
+        codec.frame(ord("U"), struct.pack(">BId", 1, 1, 0.5) + b"\x00"),  # wrong length
+        codec.frame(ord("U"), struct.pack(">BId", 7, 1, 0.5)),  # unknown recipe id
+        codec.frame(ord("U"), struct.pack(">BId", 1, 1, math.nan)),  # NaN slider
+        codec.frame(ord("U"), struct.pack(">BId", 1, 1, math.inf)),
+        codec.frame(ord("U")),
+        codec.frame(ord("V"), b"\x07"),
+        codec.frame(ord("M"), b"\x05hello\x01x\x02"),
+        codec.frame(ord("O"), b"\x00\x01"),
+        codec.frame(ord("O"), struct.pack(">d", 500.0) + "tïmestamp,\u20ac".encode()),
     ]
     return b"".join(rng.choice(choices) for _ in range(size))
 
@@ -42,8 +42,8 @@ def malformed_batch(rng: random.Random, size: int) -> bytes:
 async def flood(host: str, duration_s: float) -> int:
     rng = random.Random(3)
     reader, writer = await asyncio.open_connection(host, 30004)
-    writer.write(protocol.frame(ord("V"), b"\x00\x02"))
-    writer.write(protocol.frame(ord("I"), b"speed_slider_mask,speed_slider_fraction"))
+    writer.write(codec.frame(ord("V"), b"\x00\x02"))
+    writer.write(codec.frame(ord("I"), b"speed_slider_mask,speed_slider_fraction"))
     replies = asyncio.create_task(reader.read(-1))  # the replies (V, O) are read, as a real client would
     sent = 0
     end = time.monotonic() + duration_s

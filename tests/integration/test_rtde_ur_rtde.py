@@ -13,7 +13,7 @@ import pytest
 rtde_receive = pytest.importorskip("rtde_receive")
 rtde_io = pytest.importorskip("rtde_io")
 
-from plc_runtime.config import load_cell  # noqa: E402
+from plc_runtime.config.load import load_cell  # noqa: E402
 from plc_runtime.rtde.client import RtdeClient  # noqa: E402
 from plc_runtime.rtde.controller import CONSTANTS  # noqa: E402
 from tests.conftest import CONFIGS, poll  # noqa: E402

@@ -76,7 +76,7 @@ def test_sigterm_closes_clients_in_order_and_exits_zero(daemon_factory) -> None:
 def test_reset_command_reaches_the_running_daemon(daemon_factory) -> None:  # type: ignore[no-untyped-def]
     daemon = daemon_factory(str(CONFIGS / "cell.yaml"))
     result = subprocess.run(
-        [sys.executable, "-m", "plc_runtime.cli", "reset", "--host", daemon.host],
+        [sys.executable, "-m", "plc_runtime.app.cli", "reset", "--host", daemon.host],
         capture_output=True,
         text=True,
         timeout=20,
@@ -91,7 +91,7 @@ def test_reset_command_reaches_the_running_daemon(daemon_factory) -> None:  # ty
 
 def test_reset_without_a_daemon_fails_with_a_message() -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "plc_runtime.cli", "reset", "--host", "127.0.0.1", "--port", "9"],
+        [sys.executable, "-m", "plc_runtime.app.cli", "reset", "--host", "127.0.0.1", "--port", "9"],
         capture_output=True,
         text=True,
         timeout=20,

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from plc_runtime.config import CellConfig, load_cell
+from plc_runtime.config.cell import CellConfig
+from plc_runtime.config.faults import FaultConfig
+from plc_runtime.config.load import load_cell
+from plc_runtime.config.person import PersonConfig, StandStep, StartConfig, StepConfig, WalkStep
 from plc_runtime.io.devices import DeviceSet
-from plc_runtime.io.faults import FaultConfig
-from plc_runtime.io.person import PersonConfig, StandStep, StartConfig, StepConfig, WalkStep
 from tests.conftest import CONFIGS
 
 

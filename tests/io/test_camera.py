@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from plc_runtime.config.faults import FaultConfig
+from plc_runtime.config.scenario import load_scenario
 from plc_runtime.io.body import J
-from plc_runtime.io.faults import FaultConfig
-from plc_runtime.io.scenario import load_scenario
 from tests.conftest import CONFIGS
 from tests.io.helpers import cell, devices, standing
 

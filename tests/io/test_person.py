@@ -7,12 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.io.body import Posture
-from plc_runtime.io.person import (
+from plc_runtime.config.cell import Point3
+from plc_runtime.config.person import (
     BehaviourConfig,
-    Person,
     PersonConfig,
-    Point3,
     ReachStep,
     StandStep,
     StartConfig,
@@ -21,8 +19,10 @@ from plc_runtime.io.person import (
     Waypoint,
     WorkStep,
 )
-from plc_runtime.io.scenario import load_scenario
-from plc_runtime.schema import ConfigError
+from plc_runtime.config.scenario import load_scenario
+from plc_runtime.config.schema import ConfigError
+from plc_runtime.io.body import Posture
+from plc_runtime.io.person import Person
 
 ROBOT = (0.0, 0.0)
 

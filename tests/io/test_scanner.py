@@ -10,12 +10,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from plc_runtime.config.faults import FaultConfig
+from plc_runtime.config.person import PersonConfig, Waypoint
+from plc_runtime.config.schema import ConfigError
 from plc_runtime.geometry import rectangle
 from plc_runtime.io.body import BodyPose, Posture, plane_cuts, skeleton
-from plc_runtime.io.faults import FaultConfig
-from plc_runtime.io.person import PersonConfig, Waypoint
 from plc_runtime.io.scanner import circle_in_field
-from plc_runtime.schema import ConfigError
 from tests.io.helpers import cell, devices, standing
 
 CELL = cell()
@@ -337,7 +337,7 @@ def test_a_bad_scanner_or_camera_config_names_the_key_and_the_rule(
 
 
 def test_check_summarises_polygon_field_sets() -> None:
-    from plc_runtime.config import summary_lines
+    from plc_runtime.config.summary import summary_lines
 
     lines = summary_lines(cell(*POLYGONS))
     expected = "scanner_left: 2 field sets (0: 2 protective, 2 warning; 1: 1 protective, 0 warning)"

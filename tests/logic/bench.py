@@ -10,7 +10,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from plc_runtime.config import CellConfig, load_cell
+from plc_runtime.config.cell import CellConfig
+from plc_runtime.config.load import load_cell
 from plc_runtime.image import (
     EStopFrame,
     InputImage,

@@ -1,4 +1,4 @@
-"""The camera stage (DESIGN 5): k_s(d), the cap, the ISO/TS 15066 bound, freshness and validity."""
+"""The camera stage (docs/safety.md): k_s(d), the cap, the ISO/TS 15066 bound, freshness and validity."""
 
 from __future__ import annotations
 

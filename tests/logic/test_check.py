@@ -6,8 +6,8 @@ import re
 
 import pytest
 
-from plc_runtime.cli import main
-from plc_runtime.config import load_cell
+from plc_runtime.app.cli import main
+from plc_runtime.config.load import load_cell
 from plc_runtime.logic.check import available_distance_m, cell_checks
 from plc_runtime.logic.diagram import cell_diagram
 from tests.conftest import CONFIGS

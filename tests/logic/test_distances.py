@@ -1,4 +1,4 @@
-"""ISO 13855 and ISO/TS 15066: the worked examples of reference/safety.md as exact values, and the rules."""
+"""ISO 13855 and ISO/TS 15066: worked examples as exact values, and the rules."""
 
 from __future__ import annotations
 

@@ -1,7 +1,10 @@
-"""The PLCopen safety blocks, state table by state table (reference/safety.md 4.3), plus invariants.
+"""The PLCopen safety blocks, state table by state table (PLCopen Safety v2.01 DiagCodes, see
+docs/safety.md), plus invariants.
 
 Each row puts a block in a state (with the Reset level it saw last scan), applies one scan of
-inputs and names the state it must be in afterwards.
+inputs and names the state it must be in afterwards. The rows are written from the PLCopen
+tables, not read off the code's ``TRANSITIONS``; test_plcopen_transitions.py checks that they
+fire every row of those tables.
 """
 
 from __future__ import annotations
@@ -89,16 +92,17 @@ def test_sf_equivalent_discrepancy_elapses_exactly_at_the_discrepancy_time() -> 
     assert block.state == E.DISCREPANCY_FROM_ACTIVE and scans == 50
 
 
-@pytest.mark.parametrize(
-    ("start", "nc", "no", "end"),
-    [
-        (E.INIT, True, False, E.ENABLED),
-        (E.INIT, True, True, E.WAIT_FOR_B),  # NC active, waiting for NO to drop
-        (E.INIT, False, False, E.WAIT_FOR_A),  # NO active, waiting for NC to rise
-        (E.ENABLED, False, True, E.INIT),
-        (E.ENABLED, True, True, E.FROM_ACTIVE_WAIT),
-    ],
-)
+# (from, NC, NO, to)
+ANTIVALENT_ROWS = [
+    (E.INIT, True, False, E.ENABLED),
+    (E.INIT, True, True, E.WAIT_FOR_B),  # NC active, waiting for NO to drop
+    (E.INIT, False, False, E.WAIT_FOR_A),  # NO active, waiting for NC to rise
+    (E.ENABLED, False, True, E.INIT),
+    (E.ENABLED, True, True, E.FROM_ACTIVE_WAIT),
+]
+
+
+@pytest.mark.parametrize(("start", "nc", "no", "end"), ANTIVALENT_ROWS)
 def test_sf_antivalent_is_equivalent_with_the_no_channel_inverted(
     start: E, nc: bool, no: bool, end: E
 ) -> None:
@@ -280,6 +284,13 @@ def test_sf_out_control_state_table(
     assert out is (end is C.ENABLED)
 
 
+@pytest.mark.parametrize("start", list(C))
+def test_sf_out_control_activate_false_goes_idle_from_any_state(start: C) -> None:
+    block = OutControl(static_control=True)
+    block.state = start
+    assert block(False, True, True, True, True, False) is False and block.state == C.IDLE
+
+
 R = SafetyRequestDiag
 MONITORING = 0.010
 # (from, S_OpMode, S_Acknowledge, S_StartReset, Reset last scan, Reset now, waited before, to)
@@ -333,6 +344,14 @@ def test_sf_safety_request_state_table(
     assert R(block.state) is end
     assert out is (end is R.SAFE_STATE_CONFIRMED)
     assert block.safety_request is (end is R.OPERATION)
+
+
+@pytest.mark.parametrize("start", list(R))
+def test_sf_safety_request_activate_false_goes_idle_from_any_state(start: R) -> None:
+    block = SafetyRequest(MONITORING)
+    block.state, block.waited_s = start, 0.004
+    assert block(False, False, True, True, False, DT) is False and block.state == R.IDLE
+    assert block.waited_s == 0.004  # the monitoring timer does not count while Activate is FALSE
 
 
 # -- invariants over any input sequence ------------------------------------------------------

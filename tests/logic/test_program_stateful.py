@@ -22,7 +22,7 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
 
-from plc_runtime.config import QUADRANTS, CellConfig
+from plc_runtime.config.cell import QUADRANTS, CellConfig
 from plc_runtime.image import InputImage, OutputImage, RobotInputs, Zone
 from plc_runtime.logic.camera import robot_points_of
 from tests.logic.bench import Bench, cell, geometry_at, skeleton_at
@@ -40,7 +40,7 @@ VARIANTS = [
 
 
 def sensed_zones(cfg: CellConfig, image: InputImage) -> list[Zone]:
-    """The zone of each quadrant read straight off the inputs (DESIGN 4.1)."""
+    """The zone of each quadrant read straight off the inputs (docs/safety.md)."""
     zones = [Zone.NORMAL, Zone.NORMAL]
     for index, scanner in enumerate(cfg.scanners):
         frame = image.scanners[index]

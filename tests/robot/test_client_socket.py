@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plc_runtime.config import load_cell
+from plc_runtime.config.load import load_cell
 from plc_runtime.robot.step import arm_model
 from plc_runtime.robot.ur5 import ur_pose
 from plc_runtime.rtde.client import RtdeClient
@@ -31,7 +31,7 @@ TOLERANT = ("--set", "scan.watchdog_s=1.0", "--set", "scan.watchdog_sensitivity=
 
 def start_robot(host: str, *extra: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [sys.executable, "-m", "plc_runtime.cli", "robot", str(CELL), "--host", host,
+        [sys.executable, "-m", "plc_runtime.app.cli", "robot", str(CELL), "--host", host,
          "--set", f"robot.client_watchdog_s={WATCHDOG_S}", *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

@@ -9,17 +9,18 @@ from pathlib import Path
 
 import numpy as np
 
-from plc_runtime.clock import VirtualClock
-from plc_runtime.config import CellConfig, load_cell
-from plc_runtime.cycle import CellCycle
+from plc_runtime.config.cell import CellConfig
+from plc_runtime.config.load import load_cell
+from plc_runtime.config.person import PersonConfig, Waypoint
 from plc_runtime.io.devices import DeviceSet
-from plc_runtime.io.person import PersonConfig, Waypoint
 from plc_runtime.journal import JournalWriter
 from plc_runtime.logic.program import CellProgram
 from plc_runtime.rtde import registers as reg
 from plc_runtime.rtde.controller import ControllerState, CycleView, RobotSample
-from plc_runtime.scan import ScanExecutor
-from plc_runtime.sim.lockstep import LockstepCycle, TraceRow, lockstep
+from plc_runtime.scan.clock import VirtualClock
+from plc_runtime.scan.cycle import CellCycle, ObservedCycle
+from plc_runtime.scan.executor import ScanExecutor
+from plc_runtime.sim.lockstep import LockstepRobot, TraceRow, lockstep
 from tests.conftest import CONFIGS
 
 CELL = load_cell(CONFIGS / "cell.yaml")
@@ -33,17 +34,17 @@ def person(*waypoints: tuple[float, float, float, float]) -> PersonConfig:
 
 def run(
     cfg: CellConfig, persons: Sequence[PersonConfig], duration_s: float, journal: JournalWriter | None = None
-) -> LockstepCycle:
-    cycle = lockstep(cfg, record=True)(
-        CellCycle(CellProgram(cfg), DeviceSet(cfg, persons), ControllerState(), journal)
+) -> LockstepRobot:
+    cycle, robot = lockstep(
+        cfg, CellCycle(CellProgram(cfg), DeviceSet(cfg, persons), ControllerState(), journal), record=True
     )
     ScanExecutor(
         VirtualClock(), cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity
     ).run(until_t_s=duration_s)
-    return cycle
+    return robot
 
 
-def trace(cycle: LockstepCycle) -> list[TraceRow]:
+def trace(cycle: LockstepRobot) -> list[TraceRow]:
     assert cycle.trace is not None
     return cycle.trace
 
@@ -139,7 +140,7 @@ def test_the_daemon_journals_a_lyapunov_violation_and_mirrors_v(tmp_path: Path) 
     cfg = shaky_cell()
     journal = JournalWriter(tmp_path / "journal.jsonl", threaded=False)
     cell = CellCycle(CellProgram(cfg), DeviceSet(cfg, ()), ControllerState(), journal)
-    cycle = LockstepCycle(cfg, cell)
+    cycle = ObservedCycle(cell, [LockstepRobot(cfg, cell)])
     executor = ScanExecutor(VirtualClock(), cycle, cfg.scan.period_s, cfg.scan.watchdog_s, 3)
     register = cell.controller.getters([reg.OUT_LYAPUNOV_V])[0]
     mirrored: list[tuple[float, float]] = []
@@ -159,7 +160,7 @@ def test_the_daemon_journals_a_lyapunov_violation_and_mirrors_v(tmp_path: Path) 
     assert all(out == v for out, v in mirrored) and max(v for _, v in mirrored) > 0.0
 
 
-class DeadClient(LockstepCycle):
+class DeadClient(LockstepRobot):
     """The robot client stops answering at ``dies_at_s`` (its process is gone): no more input packages."""
 
     dies_at_s = 1.0
@@ -171,7 +172,7 @@ class DeadClient(LockstepCycle):
 
 def test_the_daemon_flags_robot_link_lost_when_the_heartbeat_stops() -> None:
     cell = CellCycle(CellProgram(CELL), DeviceSet(CELL, ()), ControllerState(), None)
-    cycle = DeadClient(CELL, cell, record=True)
+    cycle = ObservedCycle(cell, [DeadClient(CELL, cell, record=True)])
     ScanExecutor(VirtualClock(), cycle, CELL.scan.period_s, CELL.scan.watchdog_s, 3).run(until_t_s=2.0)
     latest = cell.latest
     assert latest is not None and latest.stop

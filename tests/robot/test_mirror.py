@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from plc_runtime.config import load_cell
+from plc_runtime.config.load import load_cell
 from plc_runtime.robot.mirror import RobotMirror, controller_constants
 from plc_runtime.robot.step import arm_model
 from plc_runtime.robot.ur5 import ur_pose

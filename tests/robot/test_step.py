@@ -9,12 +9,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from plc_runtime.cli import main
-from plc_runtime.config import load_cell
+from plc_runtime.app.cli import main
+from plc_runtime.config.load import load_cell
+from plc_runtime.config.schema import ConfigError
 from plc_runtime.robot.step import INPUT_NAMES, OUTPUT_NAMES, RobotStep, clear_cell_package, stop_category
 from plc_runtime.rtde import registers as reg
 from plc_runtime.rtde import variables
-from plc_runtime.schema import ConfigError
 from tests.conftest import CONFIGS
 
 CELL = load_cell(CONFIGS / "cell.yaml")

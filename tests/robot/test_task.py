@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from plc_runtime.config import load_cell
+from plc_runtime.config.load import load_cell
 from plc_runtime.robot.task import Placement, SortingTask, Trapezoid
 from tests.conftest import CONFIGS
 

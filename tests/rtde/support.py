@@ -8,9 +8,9 @@ import struct
 from collections.abc import AsyncIterator, Awaitable, Callable
 from typing import Any
 
-from plc_runtime.config import RtdeConfig
+from plc_runtime.config.cell import RtdeConfig
 from plc_runtime.image import OutputImage, SafetyMode, Zone
-from plc_runtime.rtde import protocol
+from plc_runtime.rtde import codec
 from plc_runtime.rtde.controller import ControllerState, RobotSample, RtdeInputs
 from plc_runtime.rtde.server import RtdeServer
 
@@ -76,7 +76,7 @@ class RawClient:
 
     def __init__(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter):
         self.reader, self.writer = reader, writer
-        self.framer = protocol.Framer()
+        self.framer = codec.Framer()
         self.packages: list[tuple[int, bytes]] = []
 
     @classmethod
@@ -103,7 +103,7 @@ class RawClient:
                 self.packages += self.framer.feed(data)
 
     async def request(self, package_type: int, payload: bytes = b"") -> bytes:
-        await self.send(protocol.frame(package_type, payload))
+        await self.send(codec.frame(package_type, payload))
         return await self.package(package_type)
 
     async def closed_by_server(self, timeout_s: float = 2.0) -> bool:
@@ -120,8 +120,8 @@ class RawClient:
             return True
 
     async def setup_outputs(self, names: str, frequency_hz: float = 500.0) -> bytes:
-        await self.request(protocol.REQUEST_PROTOCOL_VERSION, b"\x00\x02")
-        return await self.request(protocol.SETUP_OUTPUTS, struct.pack(">d", frequency_hz) + names.encode())
+        await self.request(codec.REQUEST_PROTOCOL_VERSION, b"\x00\x02")
+        return await self.request(codec.SETUP_OUTPUTS, struct.pack(">d", frequency_hz) + names.encode())
 
     def close(self) -> None:
         self.writer.transport.abort()

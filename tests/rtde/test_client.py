@@ -6,8 +6,8 @@ import asyncio
 
 import pytest
 
-from plc_runtime.rtde import protocol
 from plc_runtime.rtde.client import RtdeClient, RtdeError
+from plc_runtime.rtde.codec import server as session
 from tests.rtde.support import ServeFactory
 
 
@@ -37,7 +37,7 @@ async def test_receive_returns_the_newest_package_and_waits_when_none_is_newer(s
 async def test_negotiate_falls_back_to_protocol_1_when_2_is_refused(
     serve: ServeFactory, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(protocol, "SUPPORTED_PROTOCOLS", (1,))  # a controller that only speaks v1
+    monkeypatch.setattr(session, "SUPPORTED_PROTOCOLS", (1,))  # a controller that only speaks v1
     server = await serve()
     client = await connected(server)
     assert await client.negotiate() == 1

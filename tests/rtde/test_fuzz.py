@@ -14,8 +14,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, rule
 
-from plc_runtime.rtde import protocol, variables
-from plc_runtime.rtde.protocol import InputOwnership, ServerSession
+from plc_runtime.rtde import codec, variables
+from plc_runtime.rtde.codec.server import InputOwnership, ServerSession
 
 REQUESTS = frozenset(b"VvOISP")
 WRITABLE = sorted(n for n, v in variables.catalogue().items() if v.writable)
@@ -31,15 +31,15 @@ def ur_rtde_like_session() -> bytes:
     """What ur_rtde Receive and IO send, in one stream: the seed the mutations start from."""
     names = b",".join(n.encode() for n in READABLE[:40]) + b","
     stream = [
-        protocol.frame(ord("V"), b"\x00\x02"),
-        protocol.frame(ord("v")),
-        protocol.frame(ord("O"), struct.pack(">d", 500.0) + names),
-        protocol.frame(ord("S")),
-        *(protocol.frame(ord("I"), names + b",") for names in UR_RTDE_IO),
-        protocol.frame(ord("U"), struct.pack(">Bi", 1, 22)),
-        protocol.frame(ord("U"), struct.pack(">BiIdd", 3, 22, 1, 0.5, 0.0)[:-8]),
-        protocol.frame(ord("U"), struct.pack(">BiBB", 2, 13, 4, 4)),
-        protocol.frame(ord("P")),
+        codec.frame(ord("V"), b"\x00\x02"),
+        codec.frame(ord("v")),
+        codec.frame(ord("O"), struct.pack(">d", 500.0) + names),
+        codec.frame(ord("S")),
+        *(codec.frame(ord("I"), names + b",") for names in UR_RTDE_IO),
+        codec.frame(ord("U"), struct.pack(">Bi", 1, 22)),
+        codec.frame(ord("U"), struct.pack(">BiIdd", 3, 22, 1, 0.5, 0.0)[:-8]),
+        codec.frame(ord("U"), struct.pack(">BiBB", 2, 13, 4, 4)),
+        codec.frame(ord("P")),
     ]
     return b"".join(stream)
 
@@ -81,7 +81,7 @@ def packages(draw: st.DrawFn) -> bytes:
     elif kind == ord("V"):
         plausible = struct.pack(">H", draw(st.integers(0, 4)))
     payload = draw(st.one_of(st.just(plausible), st.binary(max_size=40)))
-    return protocol.frame(kind, payload)
+    return codec.frame(kind, payload)
 
 
 def chunked(data: bytes, cuts: list[int]) -> list[bytes]:
@@ -90,37 +90,37 @@ def chunked(data: bytes, cuts: list[int]) -> list[bytes]:
 
 
 def check_consistent(session: ServerSession) -> None:
-    assert session.protocol in protocol.SUPPORTED_PROTOCOLS
-    assert 1 <= session.next_input_id <= protocol.MAX_INPUT_RECIPES + 1
+    assert session.protocol in codec.SUPPORTED_PROTOCOLS
+    assert 1 <= session.next_input_id <= codec.MAX_INPUT_RECIPES + 1
     assert all(1 <= rid < session.next_input_id for rid in session.input_recipes)
     assert not session.started or session.output is not None
     if session.output is not None:
         assert 1 <= session.output.divider <= session.base_rate_hz
-        assert session.output.recipe.size + 4 <= protocol.MAX_PACKAGE
+        assert session.output.recipe.size + 4 <= codec.MAX_PACKAGE
     owned = session.ownership.owned_by(session.connection_id)
     for recipe in session.input_recipes.values():
         assert set(recipe.names) <= owned
-    assert session.framer.pending < protocol.MAX_PACKAGE
+    assert session.framer.pending < codec.MAX_PACKAGE
 
 
 def feed(session: ServerSession, chunks: list[bytes]) -> tuple[list[tuple[int, bytes]], bool]:
     """Feed chunks until a close; return the replies framed and whether the session closed."""
-    replies = protocol.Framer()
+    replies = codec.Framer()
     answered: list[tuple[int, bytes]] = []
     for chunk in chunks:
         reply, events = session.receive_data(chunk)
         answered += replies.feed(reply)
         assert replies.pending == 0  # replies are whole packages
         check_consistent(session)
-        if any(isinstance(e, protocol.CloseConnection) for e in events):
-            assert isinstance(events[-1], protocol.CloseConnection)
+        if any(isinstance(e, codec.CloseConnection) for e in events):
+            assert isinstance(events[-1], codec.CloseConnection)
             return answered, True
     return answered, False
 
 
 def bystander(ownership: InputOwnership) -> ServerSession:
     other = ServerSession(2, (5, 15, 0, 0), 500.0, ownership)
-    other.receive_data(protocol.frame(ord("I"), b"input_int_register_30,speed_slider_mask"))
+    other.receive_data(codec.frame(ord("I"), b"input_int_register_30,speed_slider_mask"))
     return other
 
 
@@ -131,7 +131,7 @@ def run_stream(data: bytes, cuts: list[int]) -> None:
     session = ServerSession(1, (5, 15, 0, 0), 500.0, ownership)
     answered, closed = feed(session, chunked(data, cuts))
     requests = (
-        [t for t, _ in protocol.Framer().feed(data[: len(data) - session.framer.pending])]
+        [t for t, _ in codec.Framer().feed(data[: len(data) - session.framer.pending])]
         if not closed
         else []
     )
@@ -184,22 +184,22 @@ class OwnershipMachine(RuleBasedStateMachine):
             if s is not session
             for n in self.ownership.owned_by(s.connection_id)
         }
-        reply, _ = session.receive_data(protocol.frame(ord("I"), ",".join(names).encode()))
-        ((_kind, payload),) = protocol.Framer().feed(reply)
+        reply, _ = session.receive_data(codec.frame(ord("I"), ",".join(names).encode()))
+        ((_kind, payload),) = codec.Framer().feed(reply)
         types = payload[1:].decode().split(",")
         for name, type_name in zip(names, types, strict=True):
             if name == "nope":
-                assert type_name == protocol.NOT_FOUND
+                assert type_name == codec.NOT_FOUND
             elif name in others:
-                assert type_name == protocol.IN_USE
+                assert type_name == codec.IN_USE
             else:
                 assert type_name == variables.input_type(name)
-        assert (payload[0] != 0) == (protocol.NOT_FOUND not in types and protocol.IN_USE not in types)
+        assert (payload[0] != 0) == (codec.NOT_FOUND not in types and codec.IN_USE not in types)
 
     @rule(index=st.integers(0, 2), data=st.binary(max_size=50))
     def send_junk(self, index: int, data: bytes) -> None:
         _, events = self.sessions[index].receive_data(data)
-        if any(isinstance(e, protocol.CloseConnection) for e in events):
+        if any(isinstance(e, codec.CloseConnection) for e in events):
             self.reconnect(index)
 
     @rule(index=st.integers(0, 2))

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from plc_runtime.rtde import protocol
+from plc_runtime.rtde import codec
 from plc_runtime.rtde.client import RtdeClient
 from tests.rtde.support import RawClient, ServeFactory
 
@@ -22,7 +22,7 @@ SLIDER = b"speed_slider_mask,speed_slider_fraction"
 
 
 def frame(kind: str, payload: bytes = b"") -> bytes:
-    return protocol.frame(ord(kind), payload)
+    return codec.frame(ord(kind), payload)
 
 
 def outputs(names: bytes, frequency_hz: float = 125.0) -> bytes:
@@ -89,9 +89,9 @@ async def test_malformed_input_gets_its_documented_reaction_and_spares_the_other
     await bystander.start()
     await bystander.receive()
     hostile = await RawClient.open(server)
-    await hostile.request(protocol.REQUEST_PROTOCOL_VERSION, b"\x00\x02")
+    await hostile.request(codec.REQUEST_PROTOCOL_VERSION, b"\x00\x02")
     if name != "I naming an input another connection owns":
-        assert (await hostile.request(protocol.SETUP_INPUTS, SLIDER))[0] == 1
+        assert (await hostile.request(codec.SETUP_INPUTS, SLIDER))[0] == 1
     else:
         await bystander.send(await bystander.setup_inputs(SLIDER.decode().split(",")), [0, 1.0])
     counted = server.notice_counts[case.kind]
@@ -103,7 +103,7 @@ async def test_malformed_input_gets_its_documented_reaction_and_spares_the_other
         if case.reply is not None:
             kind, payload = case.reply
             assert await hostile.package(ord(kind)) == payload
-        assert await hostile.request(protocol.PAUSE) == b"\x01"  # still served, in order
+        assert await hostile.request(codec.PAUSE) == b"\x01"  # still served, in order
     assert server.notice_counts[case.kind] == counted + 1
     if case.slider_after is not None:
         assert server.controller.inputs.speed_slider == case.slider_after
@@ -130,18 +130,18 @@ async def test_a_size_field_claiming_more_than_arrives_holds_only_that_connectio
     await bystander.setup_outputs(["timestamp"], 500.0)
     await bystander.start()
     hostile = await RawClient.open(server)
-    assert (await hostile.request(protocol.SETUP_INPUTS, SLIDER))[0] == 1
+    assert (await hostile.request(codec.SETUP_INPUTS, SLIDER))[0] == 1
     await hostile.send(b"\x03\xe8U" + b"\x01" * 10)  # claims 1000 bytes, sends 13
     await hostile.send(frame("P"))  # swallowed as part of the claimed payload
     with pytest.raises(TimeoutError):
-        await hostile.package(protocol.PAUSE, timeout_s=0.3)
+        await hostile.package(codec.PAUSE, timeout_s=0.3)
     for _ in range(50):
         await bystander.receive()  # unaffected meanwhile
     session = next(c.session for c in server.connections if c.session and c.session.connection_id == 2)
     assert session.framer.pending == 16
     await hostile.send(b"\x00" * (1000 - 16))  # the claimed package completes: a U of the wrong length
     await hostile.send(frame("P"))
-    assert await hostile.package(protocol.PAUSE) == b"\x01"
+    assert await hostile.package(codec.PAUSE) == b"\x01"
     assert server.notice_counts["wrong_length"] == 1
     hostile.close()
     await bystander.close()

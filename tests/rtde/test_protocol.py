@@ -8,8 +8,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from plc_runtime.rtde import protocol, variables
-from plc_runtime.rtde.protocol import ClientSession, InputOwnership, Recipe, ServerSession
+from plc_runtime.rtde import codec, variables
+from plc_runtime.rtde.codec.client import ClientSession
+from plc_runtime.rtde.codec.recipes import Recipe
+from plc_runtime.rtde.codec.server import InputOwnership, ServerSession
 
 IO_RECIPE_4 = ("input_int_register_23", "speed_slider_mask", "speed_slider_fraction")
 
@@ -45,8 +47,8 @@ def test_setup_outputs_with_trailing_comma_gets_one_type_per_name() -> None:
     session = server()
     session.receive_data(bytes.fromhex("0005560002"))
     payload = struct.pack(">d", 500.0) + b"timestamp,actual_q,speed_scaling,"
-    reply, _ = session.receive_data(protocol.frame(protocol.SETUP_OUTPUTS, payload))
-    assert reply == protocol.frame(protocol.SETUP_OUTPUTS, b"\x01DOUBLE,VECTOR6D,DOUBLE")
+    reply, _ = session.receive_data(codec.frame(codec.SETUP_OUTPUTS, payload))
+    assert reply == codec.frame(codec.SETUP_OUTPUTS, b"\x01DOUBLE,VECTOR6D,DOUBLE")
     assert session.output is not None and session.output.divider == 1
 
 
@@ -54,74 +56,74 @@ def test_unknown_output_name_is_not_found_and_start_refused() -> None:
     session = server()
     session.receive_data(bytes.fromhex("0005560002"))
     reply, events = session.receive_data(
-        protocol.frame(protocol.SETUP_OUTPUTS, struct.pack(">d", 125.0) + b"timestamp,no_such_thing")
+        codec.frame(codec.SETUP_OUTPUTS, struct.pack(">d", 125.0) + b"timestamp,no_such_thing")
     )
-    assert reply == protocol.frame(protocol.SETUP_OUTPUTS, b"\x00DOUBLE,NOT_FOUND")
-    reply, _ = session.receive_data(protocol.frame(protocol.START))
-    assert reply == protocol.frame(protocol.START, b"\x00")
-    assert any(isinstance(e, protocol.Notice) for e in events)
+    assert reply == codec.frame(codec.SETUP_OUTPUTS, b"\x00DOUBLE,NOT_FOUND")
+    reply, _ = session.receive_data(codec.frame(codec.START))
+    assert reply == codec.frame(codec.START, b"\x00")
+    assert any(isinstance(e, codec.Notice) for e in events)
 
 
 def test_input_ids_are_sequential_and_a_failed_recipe_uses_up_its_number() -> None:
     session = server()
     replies = []
     for names in (b"speed_slider_mask", b"not_an_input", b"input_int_register_30,"):
-        reply, _ = session.receive_data(protocol.frame(protocol.SETUP_INPUTS, names))
+        reply, _ = session.receive_data(codec.frame(codec.SETUP_INPUTS, names))
         replies.append(reply)
-    assert replies[0] == protocol.frame(protocol.SETUP_INPUTS, b"\x01UINT32")
-    assert replies[1] == protocol.frame(protocol.SETUP_INPUTS, b"\x00NOT_FOUND")
-    assert replies[2] == protocol.frame(protocol.SETUP_INPUTS, b"\x03INT32")
+    assert replies[0] == codec.frame(codec.SETUP_INPUTS, b"\x01UINT32")
+    assert replies[1] == codec.frame(codec.SETUP_INPUTS, b"\x00NOT_FOUND")
+    assert replies[2] == codec.frame(codec.SETUP_INPUTS, b"\x03INT32")
     assert sorted(session.input_recipes) == [1, 3]
 
 
 def test_second_connection_gets_in_use_until_the_first_closes() -> None:
     ownership = InputOwnership()
     first, second = server(1, ownership), server(2, ownership)
-    first.receive_data(protocol.frame(protocol.SETUP_INPUTS, b"speed_slider_mask,speed_slider_fraction"))
-    reply, _ = second.receive_data(protocol.frame(protocol.SETUP_INPUTS, b"speed_slider_fraction"))
-    assert reply == protocol.frame(protocol.SETUP_INPUTS, b"\x00IN_USE")
+    first.receive_data(codec.frame(codec.SETUP_INPUTS, b"speed_slider_mask,speed_slider_fraction"))
+    reply, _ = second.receive_data(codec.frame(codec.SETUP_INPUTS, b"speed_slider_fraction"))
+    assert reply == codec.frame(codec.SETUP_INPUTS, b"\x00IN_USE")
     first.close()
-    reply, _ = second.receive_data(protocol.frame(protocol.SETUP_INPUTS, b"speed_slider_fraction"))
-    assert reply == protocol.frame(protocol.SETUP_INPUTS, b"\x02DOUBLE")
+    reply, _ = second.receive_data(codec.frame(codec.SETUP_INPUTS, b"speed_slider_fraction"))
+    assert reply == codec.frame(codec.SETUP_INPUTS, b"\x02DOUBLE")
 
 
 def test_input_data_is_accepted_without_outputs_or_start() -> None:
     session = server()
-    session.receive_data(protocol.frame(protocol.SETUP_INPUTS, ",".join(IO_RECIPE_4).encode()))
+    session.receive_data(codec.frame(codec.SETUP_INPUTS, ",".join(IO_RECIPE_4).encode()))
     _, events = session.receive_data(bytes.fromhex("0014550100000016000000013FE0000000000000"))
-    assert events == [protocol.InputsWritten(1, IO_RECIPE_4, (22, 1, 0.5))]
+    assert events == [codec.InputsWritten(1, IO_RECIPE_4, (22, 1, 0.5))]
 
 
 def test_pause_is_always_answered() -> None:
-    reply, _ = server().receive_data(protocol.frame(protocol.PAUSE))
-    assert reply == protocol.frame(protocol.PAUSE, b"\x01")
+    reply, _ = server().receive_data(codec.frame(codec.PAUSE))
+    assert reply == codec.frame(codec.PAUSE, b"\x01")
 
 
 def test_size_field_below_three_closes_the_connection() -> None:
     _, events = server().receive_data(bytes.fromhex("000256"))
-    assert isinstance(events[-1], protocol.CloseConnection)
+    assert isinstance(events[-1], codec.CloseConnection)
 
 
 @pytest.mark.parametrize("cut", [1, 2, 3, 5, 11, 19])
 def test_a_package_split_anywhere_is_reassembled(cut: int) -> None:
     data = bytes.fromhex("0014550100000016000000013FE0000000000000")
-    framer = protocol.Framer()
+    framer = codec.Framer()
     assert framer.feed(data[:cut]) == []
     assert framer.feed(data[cut:]) == [(ord("U"), data[3:])]
     assert framer.pending == 0
 
 
 def test_many_packages_in_one_chunk_come_out_in_order() -> None:
-    data = b"".join(protocol.frame(protocol.PAUSE) for _ in range(5)) + protocol.frame(protocol.START)[:2]
-    framer = protocol.Framer()
-    assert [t for t, _ in framer.feed(data)] == [protocol.PAUSE] * 5
+    data = b"".join(codec.frame(codec.PAUSE) for _ in range(5)) + codec.frame(codec.START)[:2]
+    framer = codec.Framer()
+    assert [t for t, _ in framer.feed(data)] == [codec.PAUSE] * 5
     assert framer.pending == 2
 
 
 def test_client_and_server_sessions_run_the_whole_handshake_in_memory() -> None:
     srv, cli = server(version=(5, 23, 0, 0)), ClientSession()
     names = ("timestamp", "speed_scaling", "safety_mode", "actual_q", "output_bit_register_64")
-    events: list[protocol.ClientEvent] = []
+    events: list[codec.ClientEvent] = []
     for request in (
         cli.request_protocol_version(2),
         cli.get_controller_version(),
@@ -132,13 +134,13 @@ def test_client_and_server_sessions_run_the_whole_handshake_in_memory() -> None:
             request = cli.setup_outputs(names, 500.0)
         reply, _ = srv.receive_data(request)
         events += cli.receive_data(reply)
-    assert events[0] == protocol.ProtocolVersionReply(True)
-    assert events[1] == protocol.ControllerVersionReply(5, 23, 0, 0)
-    assert isinstance(events[2], protocol.SetupReply) and events[2].valid
-    assert events[3] == protocol.StartReply(True)
+    assert events[0] == codec.ProtocolVersionReply(True)
+    assert events[1] == codec.ControllerVersionReply(5, 23, 0, 0)
+    assert isinstance(events[2], codec.SetupReply) and events[2].valid
+    assert events[3] == codec.StartReply(True)
     values = (42.5, 0.5, 2, (0.1, 0.2, 0.3, 0.4, 0.5, 0.6), True)
     received = cli.receive_data(srv.data_package(values))
-    assert received == [protocol.DataReceived(1, values)]
+    assert received == [codec.DataReceived(1, values)]
 
 
 def _value_strategy(type_name: str) -> st.SearchStrategy[object]:
@@ -177,10 +179,10 @@ def test_any_recipe_round_trips(recipe_and_values: tuple[Recipe, tuple[object, .
 
 @given(st.lists(st.binary(max_size=40), max_size=30))
 def test_framer_gives_the_same_packages_however_the_stream_is_cut(chunks: list[bytes]) -> None:
-    packages = [protocol.frame(ord("M"), chunk) for chunk in chunks]
+    packages = [codec.frame(ord("M"), chunk) for chunk in chunks]
     stream = b"".join(packages)
-    whole = protocol.Framer().feed(stream)
-    framer = protocol.Framer()
+    whole = codec.Framer().feed(stream)
+    framer = codec.Framer()
     pieces: list[tuple[int, bytes]] = []
     for i in range(0, len(stream), 7):
         pieces += framer.feed(stream[i : i + 7])
@@ -207,51 +209,51 @@ def test_framer_gives_the_same_packages_however_the_stream_is_cut(chunks: list[b
 def test_output_divider_follows_the_controller_rule(
     frequency_hz: float, base_rate_hz: float, divider: int
 ) -> None:
-    assert protocol.output_divider(frequency_hz, base_rate_hz) == divider
+    assert codec.output_divider(frequency_hz, base_rate_hz) == divider
 
 
 def test_protocol_1_has_no_frequency_and_no_recipe_id_in_outputs() -> None:
     session = server()
-    reply, _ = session.receive_data(protocol.frame(protocol.SETUP_OUTPUTS, b"timestamp,speed_scaling"))
-    assert reply == protocol.frame(protocol.SETUP_OUTPUTS, b"DOUBLE,DOUBLE")
+    reply, _ = session.receive_data(codec.frame(codec.SETUP_OUTPUTS, b"timestamp,speed_scaling"))
+    assert reply == codec.frame(codec.SETUP_OUTPUTS, b"DOUBLE,DOUBLE")
     assert session.output is not None and session.output.divider == 1
-    assert session.data_package([42.0, 1.0]) == protocol.frame(
-        protocol.DATA_PACKAGE, struct.pack(">dd", 42.0, 1.0)
+    assert session.data_package([42.0, 1.0]) == codec.frame(
+        codec.DATA_PACKAGE, struct.pack(">dd", 42.0, 1.0)
     )
     client = ClientSession()
     client.setup_outputs(["timestamp", "speed_scaling"])
     client.receive_data(reply)
-    assert client.receive_data(session.data_package([42.0, 1.0])) == [protocol.DataReceived(1, (42.0, 1.0))]
+    assert client.receive_data(session.data_package([42.0, 1.0])) == [codec.DataReceived(1, (42.0, 1.0))]
 
 
 def test_input_data_carries_its_recipe_id_in_protocol_1_too() -> None:
     session = server()
-    session.receive_data(protocol.frame(protocol.SETUP_INPUTS, b"input_int_register_30"))
-    _, events = session.receive_data(protocol.frame(protocol.DATA_PACKAGE, struct.pack(">Bi", 1, -5)))
-    assert events == [protocol.InputsWritten(1, ("input_int_register_30",), (-5,))]
+    session.receive_data(codec.frame(codec.SETUP_INPUTS, b"input_int_register_30"))
+    _, events = session.receive_data(codec.frame(codec.DATA_PACKAGE, struct.pack(">Bi", 1, -5)))
+    assert events == [codec.InputsWritten(1, ("input_int_register_30",), (-5,))]
 
 
 def test_a_refused_output_recipe_replaces_the_old_one_and_stops_the_stream() -> None:
     session = server()
     session.receive_data(bytes.fromhex("0005560002"))
-    session.receive_data(protocol.frame(protocol.SETUP_OUTPUTS, struct.pack(">d", 500.0) + b"timestamp"))
-    _, events = session.receive_data(protocol.frame(protocol.START))
-    assert events == [protocol.StreamingChanged(True)]
+    session.receive_data(codec.frame(codec.SETUP_OUTPUTS, struct.pack(">d", 500.0) + b"timestamp"))
+    _, events = session.receive_data(codec.frame(codec.START))
+    assert events == [codec.StreamingChanged(True)]
     _, events = session.receive_data(
-        protocol.frame(protocol.SETUP_OUTPUTS, struct.pack(">d", 500.0) + b"nope")
+        codec.frame(codec.SETUP_OUTPUTS, struct.pack(">d", 500.0) + b"nope")
     )
-    assert protocol.StreamingChanged(False) in events
+    assert codec.StreamingChanged(False) in events
     assert session.output is None and not session.started
-    reply, _ = session.receive_data(protocol.frame(protocol.START))
-    assert reply == protocol.frame(protocol.START, b"\x00")
+    reply, _ = session.receive_data(codec.frame(codec.START))
+    assert reply == codec.frame(codec.START, b"\x00")
 
 
 def test_a_valid_output_recipe_while_started_switches_the_layout() -> None:
     session = server()
     session.receive_data(bytes.fromhex("0005560002"))
-    session.receive_data(protocol.frame(protocol.SETUP_OUTPUTS, struct.pack(">d", 500.0) + b"timestamp"))
-    session.receive_data(protocol.frame(protocol.START))
-    session.receive_data(protocol.frame(protocol.SETUP_OUTPUTS, struct.pack(">d", 250.0) + b"safety_mode"))
+    session.receive_data(codec.frame(codec.SETUP_OUTPUTS, struct.pack(">d", 500.0) + b"timestamp"))
+    session.receive_data(codec.frame(codec.START))
+    session.receive_data(codec.frame(codec.SETUP_OUTPUTS, struct.pack(">d", 250.0) + b"safety_mode"))
     assert session.started and session.output is not None
     assert session.output.recipe.names == ("safety_mode",) and session.output.divider == 2
 
@@ -260,7 +262,7 @@ def test_after_255_input_recipes_the_ids_are_refused_but_never_reused() -> None:
     session = server()
     ids = []
     for _ in range(257):
-        reply, _ = session.receive_data(protocol.frame(protocol.SETUP_INPUTS, b"input_int_register_30"))
+        reply, _ = session.receive_data(codec.frame(codec.SETUP_INPUTS, b"input_int_register_30"))
         ids.append(reply[3])
     assert ids[:255] == list(range(1, 256)) and ids[255:] == [0, 0]
 
@@ -268,7 +270,7 @@ def test_after_255_input_recipes_the_ids_are_refused_but_never_reused() -> None:
 def test_the_same_connection_may_put_one_input_in_many_recipes() -> None:
     session = server()
     for _ in range(16):  # ur_rtde IO puts its command register into all 16 recipes
-        session.receive_data(protocol.frame(protocol.SETUP_INPUTS, b"input_int_register_23,"))
+        session.receive_data(codec.frame(codec.SETUP_INPUTS, b"input_int_register_23,"))
     assert sorted(session.input_recipes) == list(range(1, 17))
 
 
@@ -280,10 +282,10 @@ def test_equal_recipes_are_one_object_so_connections_share_their_package() -> No
 def test_the_client_decodes_only_the_newest_of_several_buffered_data_packages() -> None:
     srv, cli = server(), ClientSession()
     cli.setup_outputs(["timestamp"])
-    reply, _ = srv.receive_data(protocol.frame(protocol.SETUP_OUTPUTS, b"timestamp"))
+    reply, _ = srv.receive_data(codec.frame(codec.SETUP_OUTPUTS, b"timestamp"))
     cli.receive_data(reply)
     stream = b"".join(srv.data_package([float(t)]) for t in range(5))
-    assert cli.receive_data(stream) == [protocol.DataReceived(1, (4.0,))]
+    assert cli.receive_data(stream) == [codec.DataReceived(1, (4.0,))]
     assert cli.skipped_packages == 4
 
 

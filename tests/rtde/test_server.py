@@ -13,9 +13,9 @@ import time
 
 import pytest
 
-from plc_runtime.config import RtdeConfig
+from plc_runtime.config.cell import RtdeConfig
 from plc_runtime.image import SafetyMode
-from plc_runtime.rtde import protocol, registers
+from plc_runtime.rtde import codec, registers
 from plc_runtime.rtde.client import RtdeClient, RtdeError
 from plc_runtime.rtde.controller import RobotSample, RtdeInputs
 from tests.rtde.support import ImageSource, RawClient, ServeFactory, image
@@ -168,9 +168,9 @@ async def test_a_client_that_sets_up_nothing_is_closed_after_the_idle_timeout(se
     silent = await RawClient.open(server)
     trickle = await RawClient.open(server)
     version_only = await RawClient.open(server)
-    await version_only.request(protocol.REQUEST_PROTOCOL_VERSION, b"\x00\x02")
+    await version_only.request(codec.REQUEST_PROTOCOL_VERSION, b"\x00\x02")
     started = time.monotonic()
-    for byte in protocol.frame(protocol.SETUP_INPUTS, b"speed_slider_mask")[:6]:
+    for byte in codec.frame(codec.SETUP_INPUTS, b"speed_slider_mask")[:6]:
         await trickle.send(bytes([byte]))  # one byte at a time, never a whole package
         await asyncio.sleep(0.04)
     assert len(server.connections) == 3 and not server.streaming  # waiting costs no cycle work
@@ -183,7 +183,7 @@ async def test_a_client_that_sets_up_nothing_is_closed_after_the_idle_timeout(se
 async def test_a_client_with_a_recipe_is_not_closed_by_the_idle_timeout(serve: ServeFactory) -> None:
     server = await serve(idle_timeout_s=0.2)
     raw = await RawClient.open(server)
-    assert (await raw.request(protocol.SETUP_INPUTS, b"input_int_register_30"))[0] == 1
+    assert (await raw.request(codec.SETUP_INPUTS, b"input_int_register_30"))[0] == 1
     assert not await raw.closed_by_server(0.5)
     raw.close()
 
@@ -192,7 +192,7 @@ async def test_connections_beyond_the_limit_are_refused_and_the_others_go_on(ser
     server = await serve(max_connections=2)
     first = await client_for(server, ["timestamp"])
     second = await RawClient.open(server)
-    await second.request(protocol.PAUSE)
+    await second.request(codec.PAUSE)
     third = await RawClient.open(server)
     assert await third.closed_by_server(2.0)
     assert server.refused["rtde.max_connections=2"] == 1
@@ -200,7 +200,7 @@ async def test_connections_beyond_the_limit_are_refused_and_the_others_go_on(ser
     second.close()
     await asyncio.sleep(0.05)
     fourth = await RawClient.open(server)  # a freed slot can be used again
-    assert await fourth.request(protocol.PAUSE) == b"\x01"
+    assert await fourth.request(codec.PAUSE) == b"\x01"
     fourth.close()
     await first.close()
 
@@ -213,7 +213,7 @@ async def test_clients_outside_the_allow_list_are_refused(serve: ServeFactory) -
     assert await outsider.closed_by_server(2.0)
     assert server.refused["address"] == 1
     insider = await RawClient.open(server, local_host="127.0.0.77")
-    assert await insider.request(protocol.PAUSE) == b"\x01"
+    assert await insider.request(codec.PAUSE) == b"\x01"
     insider.close()
 
 
@@ -224,11 +224,11 @@ async def test_a_client_that_stops_reading_is_closed_while_the_others_keep_their
     good = await client_for(server, ["timestamp"])
     stuck_socket = socket.create_connection(("127.0.0.1", server.port))
     stuck_socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
-    stuck_socket.sendall(protocol.frame(protocol.REQUEST_PROTOCOL_VERSION, b"\x00\x02"))
+    stuck_socket.sendall(codec.frame(codec.REQUEST_PROTOCOL_VERSION, b"\x00\x02"))
     stuck_socket.sendall(
-        protocol.frame(protocol.SETUP_OUTPUTS, struct.pack(">d", 500.0) + BIG_RECIPE.encode())
+        codec.frame(codec.SETUP_OUTPUTS, struct.pack(">d", 500.0) + BIG_RECIPE.encode())
     )
-    stuck_socket.sendall(protocol.frame(protocol.START))
+    stuck_socket.sendall(codec.frame(codec.START))
     # it never reads again: about 0.5 s of its data (1.2 MB/s) queues, then it is closed
     started = time.monotonic()
     longest_gap_s, last = 0.0, time.monotonic()
@@ -248,7 +248,7 @@ async def test_a_client_that_stops_reading_is_closed_while_the_others_keep_their
 async def test_input_ownership_is_per_connection_and_released_on_reset(serve: ServeFactory) -> None:
     server = await serve()
     owner = await RawClient.open(server)
-    assert (await owner.request(protocol.SETUP_INPUTS, b"speed_slider_mask,speed_slider_fraction"))[0] == 1
+    assert (await owner.request(codec.SETUP_INPUTS, b"speed_slider_mask,speed_slider_fraction"))[0] == 1
     other = RtdeClient("127.0.0.1", server.port)
     await other.connect()
     with pytest.raises(RtdeError, match="speed_slider_mask=IN_USE"):

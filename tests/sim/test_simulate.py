@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from plc_runtime.cli import main
-from plc_runtime.io.scenario import load_with_cell
-from plc_runtime.sim.runner import kinematic_cycle, simulate
+from plc_runtime.app.cli import main
+from plc_runtime.config.scenario import load_with_cell
+from plc_runtime.sim.runner import simulate, standin_robot
 from plc_runtime.sim.trace import COLUMNS
 from tests.conftest import CONFIGS, ROOT
 
@@ -24,7 +24,7 @@ SHORT = ("--set", "duration_s=8")  # the person enters the warning field at abou
 
 def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "plc_runtime.cli", "simulate", *args],
+        [sys.executable, "-m", "plc_runtime.app.cli", "simulate", *args],
         cwd=cwd,
         capture_output=True,
         text=True,
@@ -73,7 +73,7 @@ def test_progress_bar_goes_to_stderr_only(tmp_path: Path) -> None:
 def test_the_trace_has_one_row_per_scan_with_the_documented_columns(tmp_path: Path) -> None:
     scenario, cfg = load_with_cell(INTRUSION)
     # the stand-in follows the scenario's own task path, which the reach is drawn against
-    result = simulate(scenario, cfg, tmp_path, factory=kinematic_cycle)
+    result = simulate(scenario, cfg, tmp_path, robot=standin_robot)
     with (tmp_path / "trace.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert tuple(rows[0]) == COLUMNS
@@ -173,7 +173,7 @@ def test_shift_units_make_a_longer_shift(tmp_path: Path) -> None:
 def test_simulate_runs_the_real_robot_client_and_ends_with_units_and_parts_done(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from plc_runtime.cli import main
+    from plc_runtime.app.cli import main
 
     scenario = CONFIGS / "scenarios" / "assembly_shift.yaml"
     code = main(["simulate", str(scenario), "--out", str(tmp_path), "--no-progress"])

@@ -8,20 +8,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plc_runtime.clock import VirtualClock
-from plc_runtime.config import load_cell
-from plc_runtime.cycle import CellCycle
+from plc_runtime.config.cell import Point3
+from plc_runtime.config.faults import FaultConfig, FaultPlan
+from plc_runtime.config.load import load_cell
+from plc_runtime.config.scenario import StandInTaskConfig, TaskPhase
+from plc_runtime.faults.injection import FaultInjector
+from plc_runtime.faults.link_loss import LinkLossController
 from plc_runtime.image import OutputImage, SafetyMode, Zone
 from plc_runtime.io.devices import DeviceSet
-from plc_runtime.io.faults import FaultConfig, FaultPlan
-from plc_runtime.io.person import Point3
-from plc_runtime.io.scenario import TaskConfig, TaskPhase
 from plc_runtime.journal import JournalWriter
 from plc_runtime.logic.program import CellProgram
 from plc_runtime.rtde import registers
 from plc_runtime.rtde.controller import ControllerState
-from plc_runtime.scan import ScanExecutor
-from plc_runtime.sim.injection import FaultInjector, InjectingCycle, LinkLossController
+from plc_runtime.scan.clock import VirtualClock
+from plc_runtime.scan.cycle import CellCycle, ObservedCycle
+from plc_runtime.scan.executor import ScanExecutor
 from plc_runtime.sim.standin import UPPER_ARM_M, KinematicRobot
 from tests.conftest import CONFIGS
 
@@ -36,7 +37,7 @@ RUNNING = OutputImage(
     zones=(Zone.NORMAL, Zone.NORMAL),
     robot_quadrant=0,
 )
-LINE = TaskConfig(speed_mps=0.5, left=(Point3(0.4, 0.2, 1.0), Point3(0.4, 0.6, 1.0)))
+LINE = StandInTaskConfig(speed_mps=0.5, left=(Point3(0.4, 0.2, 1.0), Point3(0.4, 0.6, 1.0)))
 
 
 def test_the_tcp_moves_at_fraction_times_speed_along_its_path_and_holds_on_stop() -> None:
@@ -102,9 +103,9 @@ def test_an_injected_overrun_takes_virtual_time_and_trips_the_watchdog(tmp_path:
     journal = JournalWriter(tmp_path / "j.jsonl", threaded=False, fsync=False)
     plan = FaultPlan([FaultConfig(kind="scan_overrun", start_s=0.1, overrun_s=0.08)])
     devices = DeviceSet(CELL, faults=plan)
-    cycle = InjectingCycle(
+    cycle = ObservedCycle(
         CellCycle(CellProgram(CELL), devices, ControllerState(), journal),
-        FaultInjector(plan, journal, clock.advance),
+        [FaultInjector(plan, journal, clock.advance)],
     )
     executor = ScanExecutor(
         clock, cycle, CELL.scan.period_s, CELL.scan.watchdog_s, CELL.scan.watchdog_sensitivity

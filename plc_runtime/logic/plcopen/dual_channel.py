@@ -5,115 +5,118 @@ SF_EmergencyStop). The output is TRUE only while both channels are active; it dr
 when either drops. After leaving the enabled state both channels must return to inactive
 (Init) before the output can come back, and an error clears the same way.
 
-Transitions (reference/safety.md 4.3, v1.0 order of evaluation, v2.01 codes):
-  8801 Init:    A AND NOT B -> 8802; B AND NOT A -> 8804; A AND B -> 8000
-  8802 wait B:  elapsed -> C010; NOT A -> 8801; B -> 8000
-  8804 wait A:  elapsed -> C020; NOT B -> 8801; A -> 8000
-  8000:         NOT A AND NOT B -> 8801; A <> B -> 8806
-  8806:         NOT A AND NOT B -> 8801; elapsed -> C030
-  C010/20/30:   NOT A AND NOT B -> 8801
-The discrepancy timer starts at 0 in the scan that enters 8802, 8804 or 8806 and counts the
-``dt`` of later scans (logic/standard.py's timer convention).
+The state machine is ``TRANSITIONS`` (PLCopen v1.0 order of evaluation, v2.01 codes), evaluated
+by the rule of ``safety_block.py``: the first row of the current state whose condition holds
+fires. ``TIMER_STATES`` (the two waits for the second channel and the wait after leaving the
+enabled state) run the discrepancy timer: it starts at 0 in the scan that enters one of them and
+counts the ``dt`` of later scans (logic/standard.py's timer convention); "DiscrepancyTime
+elapsed" is that timer reaching DiscrepancyTime.
 """
 
 from __future__ import annotations
 
 from enum import IntEnum
+from typing import ClassVar, Final
 
-from plc_runtime.logic.plcopen.safety_block import ENABLED, IDLE, SafetyBlock
+from plc_runtime.logic.plcopen import safety_block as common
+from plc_runtime.logic.plcopen.safety_block import (
+    ACTIVATE,
+    ANY,
+    ENABLED,
+    NOT_ACTIVATE,
+    Condition,
+    SafetyBlock,
+    StateTable,
+    Transition,
+)
 from plc_runtime.logic.standard import TIME_EPSILON_S
 
 
 class EquivalentDiag(IntEnum):
-    IDLE = 0x0000
+    IDLE = common.IDLE
     INIT = 0x8801
     WAIT_FOR_B = 0x8802
     WAIT_FOR_A = 0x8804
-    ENABLED = 0x8000
+    ENABLED = common.ENABLED
     FROM_ACTIVE_WAIT = 0x8806
     DISCREPANCY_WAITING_FOR_B = 0xC010
     DISCREPANCY_WAITING_FOR_A = 0xC020
     DISCREPANCY_FROM_ACTIVE = 0xC030
 
 
-_INIT = 0x8801
-_WAIT_B = 0x8802
-_WAIT_A = 0x8804
-_FROM_ACTIVE = 0x8806
-_ERROR_B = 0xC010
-_ERROR_A = 0xC020
-_ERROR_ACTIVE = 0xC030
+E = EquivalentDiag
+
+CHANNEL_A: Final[Condition[Equivalent]] = Condition("S_ChannelA", lambda b: b.channel_a)
+CHANNEL_B: Final[Condition[Equivalent]] = Condition("S_ChannelB", lambda b: b.channel_b)
+NOT_CHANNEL_A: Final[Condition[Equivalent]] = Condition("NOT S_ChannelA", lambda b: not b.channel_a)
+NOT_CHANNEL_B: Final[Condition[Equivalent]] = Condition("NOT S_ChannelB", lambda b: not b.channel_b)
+BOTH_ACTIVE: Final[Condition[Equivalent]] = Condition(
+    "S_ChannelA AND S_ChannelB", lambda b: b.channel_a and b.channel_b
+)
+BOTH_INACTIVE: Final[Condition[Equivalent]] = Condition(
+    "NOT S_ChannelA AND NOT S_ChannelB", lambda b: not b.channel_a and not b.channel_b
+)
+ONLY_A: Final[Condition[Equivalent]] = Condition(
+    "S_ChannelA AND NOT S_ChannelB", lambda b: b.channel_a and not b.channel_b
+)
+ONLY_B: Final[Condition[Equivalent]] = Condition(
+    "S_ChannelB AND NOT S_ChannelA", lambda b: b.channel_b and not b.channel_a
+)
+CHANNELS_DIFFER: Final[Condition[Equivalent]] = Condition(
+    "S_ChannelA <> S_ChannelB", lambda b: b.channel_a != b.channel_b
+)
+DISCREPANCY_ELAPSED: Final[Condition[Equivalent]] = Condition(
+    "DiscrepancyTime elapsed", lambda b: b.waited_s >= b.discrepancy_s - TIME_EPSILON_S
+)
+
+TRANSITIONS: Final[tuple[Transition[Equivalent], ...]] = (
+    Transition(ANY, NOT_ACTIVATE, E.IDLE),
+    Transition(E.IDLE, ACTIVATE, E.INIT),
+    Transition(E.INIT, BOTH_ACTIVE, E.ENABLED),
+    Transition(E.INIT, ONLY_A, E.WAIT_FOR_B),
+    Transition(E.INIT, ONLY_B, E.WAIT_FOR_A),
+    Transition(E.WAIT_FOR_B, DISCREPANCY_ELAPSED, E.DISCREPANCY_WAITING_FOR_B),
+    Transition(E.WAIT_FOR_B, NOT_CHANNEL_A, E.INIT),
+    Transition(E.WAIT_FOR_B, CHANNEL_B, E.ENABLED),
+    Transition(E.WAIT_FOR_A, DISCREPANCY_ELAPSED, E.DISCREPANCY_WAITING_FOR_A),
+    Transition(E.WAIT_FOR_A, NOT_CHANNEL_B, E.INIT),
+    Transition(E.WAIT_FOR_A, CHANNEL_A, E.ENABLED),
+    Transition(E.ENABLED, BOTH_INACTIVE, E.INIT),
+    Transition(E.ENABLED, CHANNELS_DIFFER, E.FROM_ACTIVE_WAIT),
+    Transition(E.FROM_ACTIVE_WAIT, BOTH_INACTIVE, E.INIT),
+    Transition(E.FROM_ACTIVE_WAIT, DISCREPANCY_ELAPSED, E.DISCREPANCY_FROM_ACTIVE),
+    Transition(E.DISCREPANCY_WAITING_FOR_B, BOTH_INACTIVE, E.INIT),
+    Transition(E.DISCREPANCY_WAITING_FOR_A, BOTH_INACTIVE, E.INIT),
+    Transition(E.DISCREPANCY_FROM_ACTIVE, BOTH_INACTIVE, E.INIT),
+)
+TIMER_STATES: Final = frozenset({E.WAIT_FOR_B, E.WAIT_FOR_A, E.FROM_ACTIVE_WAIT})
 
 
 class Equivalent(SafetyBlock):
     """SF_Equivalent: S_ChannelA and S_ChannelB both TRUE = active (e.g. an OSSD pair)."""
 
     TYPE_NAME = "SF_Equivalent"
-    __slots__ = ("discrepancy_s", "waited_s")
+    TABLE: ClassVar[StateTable[Equivalent]] = StateTable(EquivalentDiag, TRANSITIONS, TIMER_STATES)
+    __slots__ = ("channel_a", "channel_b", "discrepancy_s")
 
     def __init__(self, discrepancy_s: float):
         super().__init__()
-        self.discrepancy_s = discrepancy_s
-        self.waited_s = 0.0
+        self.discrepancy_s: float = discrepancy_s
+        self.channel_a: bool = False
+        self.channel_b: bool = False
 
     def __call__(self, activate: bool, channel_a: bool, channel_b: bool, dt_s: float) -> bool:
-        state = self.state
-        if not activate:
-            self.state = IDLE
-            return False
-        if state == IDLE:
-            self.state = _INIT
-            return False
-        if state == ENABLED:
-            if not channel_a and not channel_b:
-                self.state = _INIT
-            elif channel_a != channel_b:
-                self.state = _FROM_ACTIVE
-                self.waited_s = 0.0
-            return self.state == ENABLED
-        if state == _INIT:
-            if channel_a and channel_b:
-                self.state = ENABLED
-            elif channel_a:
-                self.state = _WAIT_B
-                self.waited_s = 0.0
-            elif channel_b:
-                self.state = _WAIT_A
-                self.waited_s = 0.0
-            return self.state == ENABLED
-        if state in (_WAIT_B, _WAIT_A, _FROM_ACTIVE):
-            self.waited_s += dt_s
-            elapsed = self.waited_s >= self.discrepancy_s - TIME_EPSILON_S
-            if state == _FROM_ACTIVE:
-                if not channel_a and not channel_b:
-                    self.state = _INIT
-                elif elapsed:
-                    self.state = _ERROR_ACTIVE
-            elif state == _WAIT_B:
-                if elapsed:
-                    self.state = _ERROR_B
-                elif not channel_a:
-                    self.state = _INIT
-                elif channel_b:
-                    self.state = ENABLED
-            else:
-                if elapsed:
-                    self.state = _ERROR_A
-                elif not channel_b:
-                    self.state = _INIT
-                elif channel_a:
-                    self.state = ENABLED
-            return self.state == ENABLED
-        # an error state: cleared only by both channels returning to inactive
-        if not channel_a and not channel_b:
-            self.state = _INIT
-        return False
+        self.activate = activate
+        self.channel_a = channel_a
+        self.channel_b = channel_b
+        self.TABLE.step(self, dt_s)
+        return self.state == ENABLED
 
 
 class Antivalent(Equivalent):
     """SF_Antivalent: S_ChannelNC TRUE and S_ChannelNO FALSE = active (one NC plus one NO contact).
 
-    The same state machine as SF_Equivalent with channel A = NC and channel B = NOT NO, so
+    The same state table as SF_Equivalent with channel A = NC and channel B = NOT NO, so
     8802 waits for NO to drop and 8804 for NC to rise.
     """
 

@@ -1,0 +1,136 @@
+"""``plc-runtime kpi SCENARIO``: the seed's comparison, autonomous vs traditional HRC vs proposed.
+
+Runs the scenario's workflow in every mode, R runs each (seeds S, S+1, ...), on every core, and
+writes kpi.csv, kpi.md, the figures and report.html to DIR; ``--sweep KEY=V1,V2`` (one or two
+keys) reruns the comparison for every value and plots each KPI against it. docs/kpi.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from plc_runtime.app.commands.common import EXIT_INVALID, EXIT_OK, add_set_argument
+
+
+def register(commands: Any) -> None:
+    parser: argparse.ArgumentParser = commands.add_parser(
+        "kpi",
+        help="run a workflow scenario in the three modes; write the KPI table, figures and report.html",
+    )
+    parser.add_argument(
+        "scenario", help="scenario with a workflow, e.g. configs/scenarios/stent_gun_kpi.yaml"
+    )
+    parser.add_argument("--units", type=int, help="units per run (default: the scenario's workflow.units)")
+    parser.add_argument(
+        "--runs", type=int, default=1, help="runs per mode, each with its own seed (default 1)"
+    )
+    parser.add_argument(
+        "--seed", type=int, help="seed of run 0; run r uses seed + r (default: the scenario's)"
+    )
+    parser.add_argument("--out", help="output folder (default: out/kpi/NAME/ of the scenario)")
+    add_set_argument(parser, "override a scenario key, or a cell key as cell.KEY; repeatable")
+    parser.add_argument(
+        "--sweep",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="rerun the comparison for each value (one or two keys: every combination)",
+    )
+    parser.add_argument(
+        "--modes",
+        default="proposed,traditional,autonomous",
+        help="modes to run, comma-separated (default all three)",
+    )
+    parser.add_argument("--jobs", type=int, default=0, help="worker processes (default 0: one per core)")
+    parser.add_argument(
+        "--reaction",
+        metavar="FILE",
+        help="the controller reaction time measured over real sockets (benchmarks/robot_reaction.py writes "
+        "out/bench_reaction.json), shown beside the simulated one",
+    )
+    parser.add_argument(
+        "--traces", action="store_true", help="also write every run's trace.csv (one row per scan)"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    parser.set_defaults(handler=run)
+
+
+def _arguments(args: argparse.Namespace) -> list[str]:
+    """The problems with the numbers and lists of the command line (ConfigError lines)."""
+    from plc_runtime.study.study import MODES
+
+    problems = []
+    for name, value, low in (("--units", args.units, 1), ("--runs", args.runs, 1), ("--jobs", args.jobs, 0)):
+        if value is not None and value < low:
+            problems.append(f"{name}: must be >= {low}, got {value}")
+    modes = [m.strip() for m in args.modes.split(",")]
+    for mode in modes:
+        if mode not in MODES:
+            problems.append(f"--modes: {mode!r} is not one of {', '.join(MODES)}")
+    if len(set(modes)) != len(modes):
+        problems.append(f"--modes: each mode once, got {args.modes}")
+    if len(args.sweep) > 2:
+        problems.append(f"--sweep: one or two keys, got {len(args.sweep)}")
+    return problems
+
+
+def run(args: argparse.Namespace) -> int:
+    from plc_runtime.config.scenario import load_scenario, split_cell_overrides
+    from plc_runtime.config.schema import ConfigError
+
+    try:
+        import matplotlib  # noqa: F401  (the figures and the report need the report extra)
+    except ImportError:
+        print(
+            "plc-runtime kpi: the figures need matplotlib, which the 'report' extra installs: "
+            "pip install 'plc_runtime[report]'",
+            file=sys.stderr,
+        )
+        return EXIT_INVALID
+    from plc_runtime.study.publish import command_line, publish
+    from plc_runtime.study.study import Study, parse_sweep, run_study
+    from plc_runtime.study.summary import load_measured
+
+    problems = _arguments(args)
+    if problems:
+        raise ConfigError(problems)
+    sweep = tuple((key, tuple(values)) for key, values in map(parse_sweep, args.sweep))
+    keys = [key for key, _ in sweep]
+    if len(set(keys)) != len(keys):
+        raise ConfigError([f"--sweep: each key once, got {', '.join(keys)}"])
+    scenario = load_scenario(args.scenario, split_cell_overrides(args.overrides)[0])
+    out = args.out or str(Path("out") / "kpi" / scenario.name)
+    study = Study(
+        scenario=args.scenario,
+        overrides=tuple(args.overrides),
+        modes=tuple(m.strip() for m in args.modes.split(",")),
+        units=args.units,
+        runs=args.runs,
+        seed=args.seed,
+        out=out,
+        sweep=sweep,
+        jobs=args.jobs,
+        traces=args.traces,
+    )
+    measured = load_measured(args.reaction, scenario.cell_path.name) if args.reaction else None
+    result = run_study(study, sys.stderr, show_progress=not args.no_progress)
+    typed = getattr(args, "argv", [])
+    after = typed[typed.index("kpi") + 1 :] if "kpi" in typed else [args.scenario]
+    written = publish(result, command_line(after), measured)
+    for point in result.points:
+        label = (" at " + ", ".join(study.point_items(point.point))) if point.point else ""
+        for m in point.modes:
+            print(
+                f"{m.mode:<12}{label}: CT {m.ct_mean_s:.1f} s (+- {m.ct_std_s:.1f}), OEE {m.oee.oee:.3f}, "
+                f"FR {m.fr:.3f}, RT controller {m.rt_controller_ms:.2f} ms, stops {m.stops:.1f} per run, "
+                f"units {m.units_done_mean:g}/{m.units}"
+            )
+    print(
+        f"{len([r for p in result.points for runs in p.runs.values() for r in runs])} runs, "
+        f"{result.simulated_s:.0f} s simulated in {result.wall_s:.1f} s"
+    )
+    print("wrote " + ", ".join(str(path) for path in written))
+    return EXIT_OK

@@ -1,0 +1,54 @@
+"""``plc-runtime run CELL [--scenario S]``: the real-time daemon, until SIGINT/SIGTERM."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from plc_runtime.app import log
+from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_OK, add_cell_argument
+
+
+def register(commands: Any) -> None:
+    parser: argparse.ArgumentParser = commands.add_parser(
+        "run", help="run the real-time daemon until SIGINT/SIGTERM"
+    )
+    add_cell_argument(parser)
+    parser.add_argument("--scenario", help="scenario file: the people in the cell (and its faults), run live")
+    parser.add_argument("--journal", help="journal path (default: journal.path of the config)")
+    parser.add_argument(
+        "--duration", type=float, help="stop after this many seconds (default: the scenario's, else never)"
+    )
+    parser.add_argument(
+        "--robot",
+        action="store_true",
+        help="also run the UR5 kinematic client (plc-runtime robot) against this daemon, as a child process",
+    )
+    parser.add_argument("--log", choices=("json", "console"), default="json", help="log format on stderr")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from plc_runtime.app.daemon import Daemon, DaemonError
+    from plc_runtime.config.load import load_cell
+    from plc_runtime.config.scenario import check_against_cell, load_scenario
+
+    scenario = load_scenario(args.scenario) if args.scenario else None
+    # the scenario's own cell overrides apply to the cell given here, before --set
+    cfg = load_cell(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
+    if scenario is not None:
+        check_against_cell(scenario, cfg)
+    log.configure(args.log)
+    robot = None
+    if args.robot:
+        from plc_runtime.app.robot_process import RobotProcess
+
+        robot = RobotProcess(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
+    daemon = Daemon(cfg, scenario, journal_path=args.journal, duration_s=args.duration, robot=robot)
+    try:
+        daemon.run()
+    except DaemonError as exc:
+        print(f"plc-runtime run: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK

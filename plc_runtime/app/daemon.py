@@ -1,0 +1,202 @@
+"""The real-time daemon's composition root: scan thread, RTDE server thread, journal, signals.
+
+The scan runs on the main thread against the monotonic clock; the RTDE server runs an asyncio
+loop on a second thread and only reads the image the scan published last; the journal writes
+on a third. SIGINT / SIGTERM end the scan loop, then RTDE clients get an orderly close, the
+journal is flushed and fsync'd, and the summary is printed.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import gc
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TextIO
+
+from plc_runtime.app import log
+from plc_runtime.app.robot_process import RobotProcess
+from plc_runtime.app.status import status_line, summary_lines
+from plc_runtime.config.cell import CellConfig
+from plc_runtime.config.scenario import ScenarioConfig
+from plc_runtime.faults.link_loss import LinkLossController
+from plc_runtime.image import OutputImage
+from plc_runtime.journal import JournalWriter
+from plc_runtime.robot.mirror import RobotMirror, controller_constants
+from plc_runtime.rtde.controller import ControllerState
+from plc_runtime.rtde.server import LoopThread, RtdeServer
+from plc_runtime.scan.clock import MonotonicClock
+from plc_runtime.scan.cycle import CellCycle
+from plc_runtime.scan.executor import ScanExecutor
+from plc_runtime.scan.stats import ScanStats
+from plc_runtime.wiring import build_scan
+
+_log = log.get("daemon")
+
+
+@dataclass
+class DaemonResult:
+    stats: ScanStats
+    transitions: dict[str, int]
+    journal_path: Path
+
+
+class Daemon:
+    """One cell, live: ``run()`` blocks until the duration ends or a signal arrives."""
+
+    def __init__(
+        self,
+        cfg: CellConfig,
+        scenario: ScenarioConfig | None = None,
+        journal_path: str | None = None,
+        duration_s: float | None = None,
+        out: TextIO | None = None,
+        status_interval_s: float = 0.25,
+        executor_class: type[ScanExecutor] = ScanExecutor,
+        robot: RobotProcess | None = None,
+    ):
+        self.cfg = cfg
+        self.scenario = scenario
+        self.journal_path = Path(journal_path or cfg.journal.path)
+        self.duration_s = duration_s if duration_s is not None else (scenario.length_s if scenario else None)
+        self.out = out if out is not None else sys.stdout
+        self.status_interval_s = status_interval_s
+        self.executor_class = executor_class
+        self.robot = robot  # started once the daemon serves, stopped before RTDE closes
+        # with a scenario, robot_link_loss freezes the heartbeat the scan reads (faults/link_loss.py)
+        constants = controller_constants(cfg)
+        self.controller: ControllerState = (
+            LinkLossController(constants) if scenario else ControllerState(constants)
+        )
+        self.mirror = RobotMirror(cfg)  # forward kinematics of the robot client's joints
+        self.journal: JournalWriter | None = None
+        self.cycle: CellCycle | None = None
+        self.executor: ScanExecutor | None = None
+        self.server: RtdeServer | None = None
+        self.serving = threading.Event()
+
+    def _latest(self) -> OutputImage:
+        assert self.cycle is not None and self.cycle.latest is not None
+        return self.cycle.latest
+
+    def stop(self) -> None:
+        if self.executor is not None:
+            self.executor.stop()
+
+    @staticmethod
+    def _raise_priority(priority: int) -> None:
+        """SCHED_FIFO for the scan thread only: called after the helper threads exist, so they keep
+        normal scheduling (a helper inheriting FIFO would compete with the scan)."""
+        if priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            _log.info("scan thread real-time", policy="SCHED_FIFO", priority=priority)
+        except (OSError, AttributeError) as exc:
+            _log.warning("scan thread keeps normal scheduling", reason=str(exc), wanted=priority)
+
+    async def _status_loop(self) -> None:
+        tty = self.out.isatty()
+        last_plain = 0.0
+        while True:
+            await asyncio.sleep(self.status_interval_s)
+            assert self.cycle is not None and self.executor is not None
+            line = status_line(
+                self.cycle.latest,
+                self.executor.stats.scans,
+                self.cycle.latest_input,
+                self.controller.inputs.speed_slider,
+            )
+            if tty:
+                self.out.write("\r\033[K" + line)
+                self.out.flush()
+            elif time.monotonic() - last_plain >= 1.0:
+                last_plain = time.monotonic()
+                self.out.write(line + "\n")
+                self.out.flush()
+
+    def run(
+        self, install_signals: bool = True, on_serving: Callable[[int], None] | None = None
+    ) -> DaemonResult:
+        cfg = self.cfg
+        sys.setswitchinterval(cfg.scan.switch_interval_s)
+        self.journal = JournalWriter(self.journal_path, threaded=True)
+        controller = self.controller
+        # a scenario's faults are journalled, scan_overrun really takes long, robot_link_loss cuts the link
+        scan = build_scan(
+            cfg,
+            self.scenario,
+            clock=MonotonicClock(spin_ns=round(cfg.scan.spin_s * 1e9)),
+            journal=self.journal,
+            stall=time.sleep,
+            controller=controller,
+            on_link=controller.set_link_lost if isinstance(controller, LinkLossController) else None,
+            geometry=self.mirror.geometry,
+            executor_class=self.executor_class,
+        )
+        self.cycle = scan.cell
+        self.executor = scan.executor
+        self.executor.run(max_scans=1)  # the first image exists before anyone can connect
+
+        loop_thread = LoopThread("rtde")
+        loop_thread.start()
+        self.server = RtdeServer(
+            cfg.rtde, self.controller, self._latest, robot_mirror=self.mirror.sample, paced_by_scan=True
+        )
+        self.cycle.on_publish = self.server.notify_scan
+        try:
+            loop_thread.run(self.server.start())
+        except OSError as exc:
+            loop_thread.stop()
+            self.journal.close()
+            raise DaemonError(
+                f"cannot serve RTDE on {cfg.rtde.host}:{cfg.rtde.port}: {exc.strerror or exc}"
+            ) from None
+        status_task = asyncio.run_coroutine_threadsafe(self._status_loop(), loop_thread.loop)
+        self.serving.set()
+        if on_serving is not None:
+            on_serving(self.server.port)
+        if self.robot is not None:
+            self.robot.start(cfg.rtde.host, self.server.port)
+        previous_handlers = {}
+        if install_signals:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                previous_handlers[sig] = signal.signal(sig, lambda signum, frame: self.stop())
+        self._raise_priority(cfg.scan.realtime_priority)
+        gc.collect()
+        gc.freeze()  # objects built so far never need collecting; keeps GC pauses short
+        try:
+            self.executor.run(until_t_s=self.duration_s)
+        finally:
+            for sig, handler in previous_handlers.items():
+                signal.signal(sig, handler)
+            status_task.cancel()
+            if self.robot is not None:
+                self.robot.stop()
+            try:
+                loop_thread.run(self.server.close())
+            finally:
+                loop_thread.stop()
+                self.journal.close()
+                gc.unfreeze()
+        if self.out.isatty():
+            self.out.write("\n")
+        lines = summary_lines(
+            self.executor.stats, self.cycle.transitions, cfg.scan.period_s, self.cycle.time_at_level_s
+        )
+        if self.robot is not None:
+            lines += [f"robot client: {line}" for line in self.robot.summary_lines()]
+        for line in lines:
+            self.out.write(line + "\n")
+        self.out.flush()
+        return DaemonResult(self.executor.stats, dict(self.cycle.transitions), self.journal_path)
+
+
+class DaemonError(Exception):
+    """The daemon cannot start (e.g. the RTDE port is taken)."""

@@ -1,0 +1,77 @@
+"""The robot client as a child process of the daemon (``plc-runtime run CELL --robot``).
+
+``make demo`` shows the whole cell from one command: the daemon starts ``plc-runtime robot``
+against its own RTDE address once it serves, keeps the client's summary lines, and stops it
+(SIGTERM: the client holds the arm, prints its summary and exits) before it closes RTDE, so the
+client never reports a lost link on an orderly shutdown.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import threading
+from collections.abc import Sequence
+
+
+class RobotProcess:
+    """``plc-runtime robot CELL --host H --port P`` in a child process; its stdout is collected."""
+
+    def __init__(self, cell: str, overrides: Sequence[str] = ()):
+        self.cell = cell
+        self.overrides = list(overrides)
+        self.lines: list[str] = []
+        self._proc: subprocess.Popen[str] | None = None
+        self._reader: threading.Thread | None = None
+
+    def start(self, host: str, port: int) -> None:
+        command = [
+            sys.executable,
+            "-m",
+            "plc_runtime.app.cli",
+            "robot",
+            self.cell,
+            "--host",
+            host,
+            "--port",
+            str(port),
+        ]
+        for item in self.overrides:
+            command += ["--set", item]
+        self._proc = subprocess.Popen(command, stdout=subprocess.PIPE, text=True, bufsize=1)
+        self._reader = threading.Thread(target=self._read, name="robot-client-output", daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self._proc is not None and self._proc.stdout is not None
+        for line in self._proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    @property
+    def returncode(self) -> int | None:
+        return None if self._proc is None else self._proc.poll()
+
+    def stop(self, timeout_s: float = 5.0) -> int | None:
+        """SIGTERM, wait, then kill if it must; returns the exit code."""
+        proc = self._proc
+        if proc is None:
+            return None
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        if self._reader is not None:
+            self._reader.join(timeout_s)
+        return proc.returncode
+
+    def summary_lines(self) -> list[str]:
+        """The client's own summary (parts sorted, time at each speed level, Lyapunov), as printed."""
+        start = next((i for i, line in enumerate(self.lines) if line.startswith("robot steps")), None)
+        tail = (
+            self.lines[start:] if start is not None else [line for line in self.lines if "link lost" in line]
+        )
+        return tail

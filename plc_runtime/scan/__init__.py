@@ -1,0 +1,1 @@
+"""The scan: the executor (deadlines, overrun, watchdog), clocks, the cell's cycle, statistics."""
