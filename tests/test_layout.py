@@ -45,7 +45,10 @@ def _imported_parts(path: Path) -> set[str]:
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         names: list[str] = []
         if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "plc_runtime":
-            names = [node.module] if node.module != "plc_runtime" else [f"plc_runtime.{a.name}" for a in node.names]
+            if node.module == "plc_runtime":
+                names = [f"plc_runtime.{a.name}" for a in node.names]
+            else:
+                names = [node.module]
         elif isinstance(node, ast.Import):
             names = [a.name for a in node.names if a.name.split(".")[0] == "plc_runtime"]
         parts.update(name.split(".")[1] for name in names if "." in name)
