@@ -49,7 +49,9 @@ class StaleTreatedAsFresh(CellProgram):
 class SwappedQuadrant(CellProgram):
     """The robot's quadrants mirrored: left read as right."""
 
-    def _robot_quadrants(self, robot: RobotInputs, points: FloatArray | None) -> tuple[tuple[int, ...], int, bool]:
+    def _robot_quadrants(
+        self, robot: RobotInputs, points: FloatArray | None
+    ) -> tuple[tuple[int, ...], int, bool]:
         quadrants, reported, target_only = super()._robot_quadrants(robot, points)
         return tuple(1 - q for q in quadrants), 1 - reported, target_only
 
@@ -61,7 +63,9 @@ def cfg() -> CellConfig:
 
 def test_the_shipped_program_passes(cfg: CellConfig) -> None:
     result = verify(cfg, plan=SMALL_PLAN)
-    assert result.verdict == "PASS", [(c.invariant, c.detail) for r in result.results for c in r.result.counterexamples]
+    assert result.verdict == "PASS", [
+        (c.invariant, c.detail) for r in result.results for c in r.result.counterexamples
+    ]
     assert result.states > 100 and result.transitions > result.states
     document = result.as_json()
     assert list(document) == ["verdict", "invariants", "states", "transitions", "depth", "fixpoint"]
@@ -76,7 +80,10 @@ def test_a_part_reaches_its_fixpoint(cfg: CellConfig) -> None:
     assert result.depth < 40
     # from a running cell (power-up is healthy): enabled, demand, the wait for Reset, static Reset
     assert result.block_states["estop"] == {
-        EStopDiag.ENABLED, EStopDiag.DEMAND, EStopDiag.WAIT_FOR_RESET_2, EStopDiag.STATIC_RESET_2
+        EStopDiag.ENABLED,
+        EStopDiag.DEMAND,
+        EStopDiag.WAIT_FOR_RESET_2,
+        EStopDiag.STATIC_RESET_2,
     }
 
 
@@ -118,7 +125,9 @@ def test_the_counterexample_scenario_plays_its_inputs_as_faults(cfg: CellConfig)
     shortest = result.shortest()
     assert shortest is not None
     part, counterexample = shortest
-    document = scenario(Explorer(cfg, LatchClearsWithoutReset, part.vary), counterexample, "../cell.yaml", "x")
+    document = scenario(
+        Explorer(cfg, LatchClearsWithoutReset, part.vary), counterexample, "../cell.yaml", "x"
+    )
     assert document["faults"], document
     assert {f["kind"] for f in document["faults"]} <= set(FAULT_KINDS)
     assert document["duration_s"] > max(f["start_s"] + f["duration_s"] for f in document["faults"])
@@ -164,7 +173,15 @@ def test_time_steps_pass_every_preset(cfg: CellConfig) -> None:
 
 # -- the abstraction merges only what the program cannot tell apart ------------------------------
 def _discrete(out: OutputImage) -> tuple[object, ...]:
-    return (out.stop, out.stop_category, out.safety_mode, out.zones, out.mode_cause, out.active_faults, out.diag)
+    return (
+        out.stop,
+        out.stop_category,
+        out.safety_mode,
+        out.zones,
+        out.mode_cause,
+        out.active_faults,
+        out.diag,
+    )
 
 
 def test_camera_bands_come_from_the_cells_thresholds() -> None:
@@ -194,13 +211,20 @@ def test_perturbing_a_distance_within_its_band_never_changes_the_discrete_output
     for band in a.bands:
         high = band.high_m if band.high_m != math.inf else band.low_m + 3.0
         samples = np.sort(rng.uniform(band.low_m, high, 12))
-        midpoint_value = next(v for v in a.groups[camera].values if a.camera_distance_m(v) == 0.5 * (band.low_m + min(high, band.low_m + 2.0)))
+        midpoint_value = next(
+            v
+            for v in a.groups[camera].values
+            if a.camera_distance_m(v) == 0.5 * (band.low_m + min(high, band.low_m + 2.0))
+        )
         letter = (*state[1][:camera], a.groups[camera].values.index(midpoint_value), *state[1][camera + 1 :])
         _, reference, _ = explorer.step(state, (letter, 0))
         fractions = []
         for d_m in samples:
             skeleton = a.skeleton(midpoint_value, None)
-            moved = replace(skeleton, joints_m=skeleton.joints_m + np.array([d_m - a.camera_distance_m(midpoint_value), 0.0, 0.0]))
+            moved = replace(
+                skeleton,
+                joints_m=skeleton.joints_m + np.array([d_m - a.camera_distance_m(midpoint_value), 0.0, 0.0]),
+            )
             explorer.snap.restore(state[0])
             image = a.image(letter, a.period_s, explorer.snap.last_pulses())
             out = explorer.program.scan(replace(image, skeleton=moved))

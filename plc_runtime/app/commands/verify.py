@@ -32,17 +32,23 @@ CHUNK = 64  # states per task sent to a worker
 
 def register(commands: Any) -> None:
     parser: argparse.ArgumentParser = commands.add_parser(
-        "verify", help="explore every input sequence of the safety program's abstraction; prove its invariants"
+        "verify",
+        help="explore every input sequence of the safety program's abstraction; prove its invariants",
     )
     add_cell_argument(parser)
     parser.add_argument(
-        "--depth", type=int, default=DEFAULT_DEPTH, help=f"scans of the whole product (default {DEFAULT_DEPTH})"
+        "--depth",
+        type=int,
+        default=DEFAULT_DEPTH,
+        help=f"scans of the whole product (default {DEFAULT_DEPTH})",
     )
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
     parser.add_argument(
         "--max-states", type=int, default=DEFAULT_MAX_STATES, help="state budget per part of the search"
     )
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes (default: every core)")
+    parser.add_argument(
+        "--workers", type=int, default=os.cpu_count() or 1, help="processes (default: every core)"
+    )
     parser.add_argument("--out", default="out/verify", help="where a counterexample's scenario and trace go")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     parser.set_defaults(handler=run)
@@ -95,14 +101,22 @@ def run(args: argparse.Namespace) -> int:
         filled = int(20 * min(share, 1.0))
         line.show(
             share,
-            lambda: f"verify {part.name:<24} [{'#' * filled}{'.' * (20 - filled)}] depth {level}/{depth} "
-            f"states {states} transitions {transitions} {time.monotonic() - started:.0f} s",
+            lambda: (
+                f"verify {part.name:<24} [{'#' * filled}{'.' * (20 - filled)}] depth {level}/{depth} "
+                f"states {states} transitions {transitions} {time.monotonic() - started:.0f} s"
+            ),
             time.monotonic(),
         )
 
     if args.workers > 1:
         with ProcessPoolExecutor(args.workers, initializer=_init, initargs=(cfg,)) as pool:
-            result = verify(cfg, args.depth, max_states=args.max_states, map_for=lambda p: _pooled(pool, p.vary), progress=progress)
+            result = verify(
+                cfg,
+                args.depth,
+                max_states=args.max_states,
+                map_for=lambda p: _pooled(pool, p.vary),
+                progress=progress,
+            )
     else:
         result = verify(cfg, args.depth, max_states=args.max_states, progress=progress)
     elapsed_s = time.monotonic() - started
@@ -139,11 +153,15 @@ def run(args: argparse.Namespace) -> int:
         for name, verdict in result.verdicts.items():
             print(f"  {name:<26} {verdict}")
         print(
-            f"{result.verdict}: {result.states} states, {result.transitions} transitions, depth {result.depth}, "
+            f"{result.verdict}: {result.states} states, {result.transitions} transitions, "
+            f"depth {result.depth}, "
             f"fixpoint {'reached' if result.fixpoint else 'not reached'} ({elapsed_s:.1f} s)"
         )
         if shortest is not None:
-            print(f"counterexample: {scenario_path} (replay: plc-runtime simulate {scenario_path}), trace {trace_path}")
+            print(
+                f"counterexample: {scenario_path} (replay: plc-runtime simulate {scenario_path}), "
+                f"trace {trace_path}"
+            )
             for text in trace_lines(explorer, counterexample):
                 print("  " + text)
     return EXIT_FAILED if result.verdict == "FAIL" else EXIT_OK

@@ -169,7 +169,9 @@ class Alphabet:
         self._skeletons: dict[tuple[str, int], SkeletonFrame] = {}
         self._images: dict[tuple[tuple[int, ...], int, tuple[int | None, ...]], InputImage] = {}
 
-    def cached_image(self, letter: tuple[int, ...], dt_index: int, last_pulses: tuple[int | None, ...]) -> InputImage:
+    def cached_image(
+        self, letter: tuple[int, ...], dt_index: int, last_pulses: tuple[int | None, ...]
+    ) -> InputImage:
         """``image`` with scan 0, built once per (letter, time step, counters seen): images are frozen."""
         key = (letter, dt_index, last_pulses)
         image = self._images.get(key)
@@ -236,7 +238,9 @@ class Alphabet:
                 joints[:] = (base.x_m + envelope_m + d_m, base.y_m, 1.0)
             else:
                 joints[:] = self._geometry[quadrant].points_m[0] + np.array([d_m, 0.0, 0.0])
-        frame = SkeletonFrame(frame=len(self._skeletons), capture_t_s=capture_t_s, joints_m=joints, valid=valid)
+        frame = SkeletonFrame(
+            frame=len(self._skeletons), capture_t_s=capture_t_s, joints_m=joints, valid=valid
+        )
         self._skeletons[key] = frame
         return frame
 
@@ -250,7 +254,10 @@ class Alphabet:
             value = self.groups[s].values[letter[s]]
             pairs = []
             for p in range(OSSD_PAIRS):
-                seen_a, seen_b = last_pulses[2 * (s * OSSD_PAIRS + p)], last_pulses[2 * (s * OSSD_PAIRS + p) + 1]
+                seen_a, seen_b = (
+                    last_pulses[2 * (s * OSSD_PAIRS + p)],
+                    last_pulses[2 * (s * OSSD_PAIRS + p) + 1],
+                )
                 frozen = value in ("pulses_missing", "stale")
                 pulses_a = (seen_a or 0) if frozen else 1 - (seen_a or 0)
                 pulses_b = (seen_b or 0) if frozen else 1 - (seen_b or 0)
@@ -286,10 +293,13 @@ class Alphabet:
             dt_s=dt_s,
             scanners=tuple(frames),
             skeleton=self.skeleton(self.value(letter, "camera"), tcp if connected else None),
-            estop=EStopFrame(channel_a=estop not in ("a_open", "both_open"), channel_b=estop not in ("b_open", "both_open")),
+            estop=EStopFrame(
+                channel_a=estop not in ("a_open", "both_open"), channel_b=estop not in ("b_open", "both_open")
+            ),
             robot=robot,
             commands=OperatorCommands(
-                reset=self.value(letter, "reset") == "high", stop_request=self.value(letter, "stop_request") == "high"
+                reset=self.value(letter, "reset") == "high",
+                stop_request=self.value(letter, "stop_request") == "high",
             ),
         )
 

@@ -126,7 +126,9 @@ class Invariants:
             reset_high=a.value(letter, "reset") == "high",
             estop_open="" if estop == "closed" else estop,
             robot_quadrants=quadrants,
-            protective=tuple(n for n, v, r in zip(names, values, in_robot, strict=True) if r and v == "protective"),
+            protective=tuple(
+                n for n, v, r in zip(names, values, in_robot, strict=True) if r and v == "protective"
+            ),
             stale=tuple(n for n, v, r in zip(names, values, in_robot, strict=True) if r and v == "stale"),
             causes=frozenset(causes),
         )
@@ -147,7 +149,9 @@ class Invariants:
         found: list[Violation] = []
         fraction = out.safe_fraction
         if not fraction <= now.allowed + _SLACK:
-            found.append(Violation("never_faster_than_zones", f"fraction {fraction:g} > {now.allowed:g} allowed"))
+            found.append(
+                Violation("never_faster_than_zones", f"fraction {fraction:g} > {now.allowed:g} allowed")
+            )
 
         if last_faults:
             reset_edge = now.reset_high and not was.reset_high
@@ -157,7 +161,9 @@ class Invariants:
                 if not reset_edge:
                     found.append(Violation("fault_latches", f"fault {name} cleared without a Reset edge"))
                 elif name in now.causes:
-                    found.append(Violation("fault_latches", f"fault {name} cleared while its cause is present"))
+                    found.append(
+                        Violation("fault_latches", f"fault {name} cleared while its cause is present")
+                    )
 
         if now.camera_stale:
             held = min(self.camera_allows(fresh_camera), self.stale_bound)
@@ -171,7 +177,10 @@ class Invariants:
                 )
         if now.stale and fraction > 0.0:
             found.append(
-                Violation("stale_never_speeds_up", f"{now.stale[0]} stale in the robot's quadrant: fraction {fraction:g}")
+                Violation(
+                    "stale_never_speeds_up",
+                    f"{now.stale[0]} stale in the robot's quadrant: fraction {fraction:g}",
+                )
             )
 
         if now.estop_open and was.estop_open and (not out.stop or out.stop_category not in (0, 1)):

@@ -19,7 +19,6 @@ from plc_runtime.logic.verify.search import (
     Result,
     search,
 )
-from plc_runtime.logic.program import CellProgram
 
 DEFAULT_DEPTH = 2  # the whole product: every pair of one-group changes, and every part to its fixpoint
 PART_DEPTH = 60  # a part's depth limit (the shipped cell's parts reach their fixpoint well before)
@@ -36,12 +35,16 @@ class Part:
 def parts(cfg: CellConfig, depth: int = DEFAULT_DEPTH) -> list[Part]:
     """Each scanner with Reset; the e-stop with Reset and the stop request; the camera with the
     robot's position; the robot side with Reset and the stop request; then everything to ``depth``."""
-    plan = [Part(f"scanner:{s.name}", frozenset({f"scanner:{s.name}", "reset"}), PART_DEPTH) for s in cfg.scanners]
+    plan = [
+        Part(f"scanner:{s.name}", frozenset({f"scanner:{s.name}", "reset"}), PART_DEPTH) for s in cfg.scanners
+    ]
     plan.append(Part("estop", frozenset({"estop", "reset", "stop_request"}), PART_DEPTH))
     if cfg.camera.enabled and cfg.cell.mode != "traditional":
         plan.append(Part("camera", frozenset({"camera", "robot_link", "robot_tcp"}), PART_DEPTH))
     plan.append(
-        Part("robot", frozenset({"robot_link", "standstill", "lyapunov", "stop_request", "reset"}), PART_DEPTH)
+        Part(
+            "robot", frozenset({"robot_link", "standstill", "lyapunov", "stop_request", "reset"}), PART_DEPTH
+        )
     )
     plan.append(Part("all", None, depth))
     return plan
@@ -109,7 +112,7 @@ class Verification:
 def verify(
     cfg: CellConfig,
     depth: int = DEFAULT_DEPTH,
-    factory: ProgramFactory = CellProgram,
+    factory: ProgramFactory | None = None,
     max_states: int = DEFAULT_MAX_STATES,
     map_for: Callable[[Part], MapFunction | None] | None = None,
     progress: Callable[[Part, int, int, int, int], None] | None = None,

@@ -12,7 +12,10 @@ SETTLE_S = 2.0  # simulate's cell comes up (robot client connected, frames flowi
 _SCANNER_FAULTS: dict[str, list[dict[str, Any]]] = {
     "ossd_a_only": [{"kind": "ossd_stuck_low", "channel": "b"}],
     "ossd_b_only": [{"kind": "ossd_stuck_low", "channel": "a"}],
-    "protective": [{"kind": "ossd_stuck_low", "channel": "a"}, {"kind": "discrepancy", "channel": "b", "lag_s": 0.0}],
+    "protective": [
+        {"kind": "ossd_stuck_low", "channel": "a"},
+        {"kind": "discrepancy", "channel": "b", "lag_s": 0.0},
+    ],
     "pulses_missing": [{"kind": "test_pulse_missing"}],
     "stale": [{"kind": "scanner_frozen"}],
     "field_set_wrong": [{"kind": "field_set_wrong"}],
@@ -24,7 +27,13 @@ _OTHER_FAULTS: dict[tuple[str, str], list[dict[str, Any]]] = {
     ("reset", "high"): [{"kind": "reset_edge"}],
     ("robot_link", "heartbeat_frozen"): [{"kind": "robot_link_loss"}],
 }
-_HEALTHY_ELSEWHERE = {"robot_link": "disconnected", "robot_tcp": "", "robot_target": "", "standstill": "", "lyapunov": "low"}
+_HEALTHY_ELSEWHERE = {
+    "robot_link": "disconnected",
+    "robot_tcp": "",
+    "robot_target": "",
+    "standstill": "",
+    "lyapunov": "low",
+}
 
 
 def trace_lines(explorer: Explorer, counterexample: Counterexample) -> list[str]:
@@ -34,7 +43,10 @@ def trace_lines(explorer: Explorer, counterexample: Counterexample) -> list[str]
     lines = [f"violation: {counterexample.invariant}: {counterexample.detail}"]
     _, _, first = explorer.initial()
     held = a.healthy()
-    lines.append(f"scan 0 t=0.000 s power-up, healthy inputs: fraction {first.safe_fraction:g} {first.safety_mode.name}")
+    lines.append(
+        f"scan 0 t=0.000 s power-up, healthy inputs: "
+        f"fraction {first.safe_fraction:g} {first.safety_mode.name}"
+    )
     diag = dict(first.diag)
     t_s = 0.0
     for scan, (step, out, found) in enumerate(replay(explorer, counterexample.steps), start=1):
@@ -47,7 +59,9 @@ def trace_lines(explorer: Explorer, counterexample: Counterexample) -> list[str]
         ]
         if dt_index:
             changed.append(f"time +{a.steps_s[dt_index]:g} s")
-        blocks = [f"{name} {diag.get(name, 0):04X}->{code:04X}" for name, code in out.diag if diag.get(name) != code]
+        blocks = [
+            f"{name} {diag.get(name, 0):04X}->{code:04X}" for name, code in out.diag if diag.get(name) != code
+        ]
         lines.append(
             f"scan {scan} t={t_s:.3f} s inputs: {', '.join(changed) or 'held'}; "
             f"blocks: {', '.join(blocks) or 'unchanged'}; fraction {out.safe_fraction:g}, "
@@ -73,18 +87,25 @@ def scenario(explorer: Explorer, counterexample: Counterexample, cell: str, name
     faults: list[dict[str, Any]] = []
     not_played: list[str] = []
     for g, group in enumerate(a.groups):
-        run_value, run_start = group.values[letters[0][g]], 0
+        run_value: str | None = group.values[letters[0][g]]
+        run_start = 0
         for i in range(1, len(letters) + 1):
             value = group.values[letters[i][g]] if i < len(letters) else None
             if value == run_value:
                 continue
-            if i > 1 or run_value != group.values[a.healthy()[g]]:
+            if run_value is not None and (i > 1 or run_value != group.values[a.healthy()[g]]):
                 start_s, end_s = times[run_start], times[i] if i < len(times) else times[-1] + a.period_s
                 entries = _entries(group.name, run_value)
                 if entries is None:
                     not_played.append(f"{group.name} {run_value} from {start_s:.3f} s to {end_s:.3f} s")
                 for entry in entries or []:
-                    faults.append({**entry, "start_s": round(start_s, 6), "duration_s": round(max(end_s - start_s, a.period_s), 6)})
+                    faults.append(
+                        {
+                            **entry,
+                            "start_s": round(start_s, 6),
+                            "duration_s": round(max(end_s - start_s, a.period_s), 6),
+                        }
+                    )
             run_value, run_start = value, i
     faults.sort(key=lambda f: (f["start_s"], f["kind"]))
     return {

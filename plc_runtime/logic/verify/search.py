@@ -8,7 +8,6 @@ passes a process pool's; the default is the built-in serial one).
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -29,14 +28,16 @@ RECOVERY_SCANS = 8  # healthy scans after the Reset in which no_deadlock wants f
 class Explorer:
     """One program instance, stepped from any snapshot: what a worker process holds."""
 
-    def __init__(self, cfg: CellConfig, factory: ProgramFactory = CellProgram, vary: frozenset[str] | None = None):
+    def __init__(
+        self, cfg: CellConfig, factory: ProgramFactory | None = None, vary: frozenset[str] | None = None
+    ):
         if cfg.camera.enabled and cfg.camera.measured_human_speed and cfg.cell.mode != "traditional":
             raise ValueError(
                 "camera.measured_human_speed: true: the measured approach speed is a continuous state "
                 "between frames that the verifier does not abstract; verify with false"
             )
         self.cfg = cfg
-        self.program = factory(cfg)
+        self.program = (factory or CellProgram)(cfg)  # looked up at the call: a test may replace it
         self.snap = Snapshotter(self.program)
         self.alphabet = Alphabet(cfg, self.program.instances, vary)
         self.invariants = Invariants(cfg, self.alphabet)
@@ -59,7 +60,9 @@ class Explorer:
         self.snap.restore(key)
         last_faults = self.program._active
         if scan:
-            image = self.alphabet.image(letter, self.alphabet.steps_s[dt_index], self.snap.last_pulses(), scan)
+            image = self.alphabet.image(
+                letter, self.alphabet.steps_s[dt_index], self.snap.last_pulses(), scan
+            )
         else:
             image = self.alphabet.cached_image(letter, dt_index, self.snap.last_pulses())
         out = self.program.scan(image)
@@ -126,7 +129,9 @@ class Explorer:
             path.append(current)
         return True
 
-    def expand(self, state: State, successors: bool) -> tuple[list[tuple[Step, State]], list[tuple[str, str, Step | None]]]:
+    def expand(
+        self, state: State, successors: bool
+    ) -> tuple[list[tuple[Step, State]], list[tuple[str, str, Step | None]]]:
         """(children, violations) of one state: every successor step checked, and no_deadlock."""
         problems: list[tuple[str, str, Step | None]] = []
         self.snap.restore(state[0])
@@ -156,7 +161,6 @@ class Result:
     depth: int
     fixpoint: bool
     budget_hit: bool
-    elapsed_s: float
     counterexamples: list[Counterexample] = field(default_factory=list)
     block_states: dict[str, set[int]] = field(default_factory=dict)
 
@@ -177,8 +181,8 @@ def search(
     progress: Callable[[int, int, int, int], None] | None = None,
 ) -> Result:
     """Breadth-first to ``depth`` scans after power-up; stops at the first level with a violation
-    (each invariant's counterexample is then a shortest one), at a fixpoint, or at ``max_states``."""
-    started = time.perf_counter()
+    (each invariant's counterexample is then a shortest one), at a fixpoint, or at ``max_states``
+    (the states found up to the budget are still checked, no_deadlock included)."""
     mapper: MapFunction = expand_map or (lambda items: [explorer.expand(s, more) for s, more in items])
     root, found, _ = explorer.initial()
     parents: dict[State, tuple[State, Step] | None] = {root: None}
@@ -201,6 +205,9 @@ def search(
                     counterexamples[invariant] = Counterexample(invariant, detail, path)
             for step, child in children:
                 if child not in parents:
+                    if len(parents) >= max_states:
+                        budget_hit = True  # the budget: no new state from here on
+                        break
                     parents[child] = (state, step)
                     next_frontier.append(child)
         if not more:
@@ -209,11 +216,10 @@ def search(
         if progress is not None:
             progress(level, depth, len(parents), transitions)
         if not next_frontier:
-            fixpoint = True
+            fixpoint = not budget_hit
             level -= 1  # the last level added nothing: the reachable set is complete at the one before
             break
         frontier = next_frontier
-        budget_hit = len(parents) >= max_states
     blocks: dict[str, set[int]] = {}
     names = [name for name, _ in explorer.program._safety_blocks]
     safety_index = [i for i, (name, block) in enumerate(explorer.program.instances.items()) if name in names]
@@ -229,7 +235,6 @@ def search(
         level,
         fixpoint,
         budget_hit,
-        time.perf_counter() - started,
         sorted(counterexamples.values(), key=lambda c: (len(c.steps), INVARIANTS.index(c.invariant))),
         blocks,
     )

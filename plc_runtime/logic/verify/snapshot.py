@@ -47,6 +47,15 @@ def _phase(elapsed_s: float, period_s: float, limit: int) -> int:
     return limit if scans >= limit else 1
 
 
+def _preset_s(block: SafetyBlock) -> float:
+    """The time a PLCopen block's timer is compared with (0: the block has no timer)."""
+    for name in ("discrepancy_s", "monitoring_s"):
+        value = getattr(block, name, None)
+        if isinstance(value, float):
+            return value
+    return 0.0
+
+
 def _slots(obj: object) -> list[str]:
     names: list[str] = []
     for cls in type(obj).__mro__:
@@ -76,14 +85,19 @@ class Snapshotter:
                     "state", "waited_s", "_last_reset", "_last_process"
                 }  # fmt: skip
                 if unknown:
-                    raise TypeError(f"verify: block {name} has state {sorted(unknown)} the snapshot does not know")
+                    raise TypeError(
+                        f"verify: block {name} has state {sorted(unknown)} the snapshot does not know"
+                    )
             elif not isinstance(block, TON | SR | RTrig):
-                raise TypeError(f"verify: block {name} is a {type(block).__name__}, which the snapshot does not know")
-        # (kind, block, timer limit in scans): 0/1 a PLCopen block with/without ProcessControl, 2 TON, 3 SR, 4 R_TRIG
+                raise TypeError(
+                    f"verify: block {name} is a {type(block).__name__}, which the snapshot does not know"
+                )
+        # (kind, block, timer limit in scans): 0 / 1 a PLCopen block with / without ProcessControl,
+        # 2 TON, 3 SR, 4 R_TRIG
         self._plan: list[tuple[int, Any, int]] = []
         for _, block in self._blocks:
             if isinstance(block, SafetyBlock):
-                preset = getattr(block, "discrepancy_s", None) or getattr(block, "monitoring_s", 0.0)
+                preset = _preset_s(block)
                 self._plan.append((0 if hasattr(block, "_last_process") else 1, block, self._limit(preset)))
             elif isinstance(block, TON):
                 self._plan.append((2, block, self._limit(block.pt_s)))
@@ -109,7 +123,14 @@ class Snapshotter:
         parts: list[Any] = []
         for kind, block, limit in self._plan:
             if kind == 0:
-                parts.append((block.state, _phase(block.waited_s, period, limit), block._last_reset, block._last_process))
+                parts.append(
+                    (
+                        block.state,
+                        _phase(block.waited_s, period, limit),
+                        block._last_reset,
+                        block._last_process,
+                    )
+                )
             elif kind == 1:
                 parts.append((block.state, _phase(block.waited_s, period, limit), block._last_reset, False))
             elif kind == 2:
