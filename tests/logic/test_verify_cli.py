@@ -60,3 +60,36 @@ def test_fail_writes_the_shortest_counterexample_as_a_scenario_and_a_trace(
     scenario = load_scenario(scenario_path)  # a valid scenario: simulate accepts it
     assert scenario.faults and scenario.cell_path == Path(CELL).resolve()
     assert scenario.length_s > max(f.start_s for f in scenario.faults)
+
+
+def _journal(path: Path) -> list[dict[str, object]]:
+    return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+def test_simulate_replays_the_counterexample_to_the_same_violation(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The defective program run by simulate on the written scenario clears the latched fault
+    without any Reset press; the shipped program keeps it latched."""
+    from plc_runtime.config.scenario import load_with_cell
+    from plc_runtime.sim.runner import ROBOTS, simulate
+
+    with monkeypatch.context() as patch:
+        patch.setattr("plc_runtime.logic.verify.search.CellProgram", LatchClearsWithoutReset)
+        assert main(["verify", CELL, *SMALL, "--workers", "1", "--out", str(tmp_path)]) == 1
+    capsys.readouterr()
+    scenario, cfg = load_with_cell(tmp_path / "fault_latches.yaml", (), None, ["camera.enabled=false"])
+
+    def cleared(name: str) -> list[dict[str, object]]:
+        journal = _journal(
+            simulate(scenario, cfg, tmp_path / name, robot=ROBOTS["standin"], write_trace=False).journal_path
+        )
+        assert not [e for e in journal if e.get("event") == "fault" and e.get("kind") == "reset_edge"]
+        latched = [e for e in journal if e.get("what") == "fault:scanner_stale" and e.get("new") == "active"]
+        assert latched, "the scenario makes the scanner stale"
+        return [e for e in journal if e.get("what") == "fault:scanner_stale" and e.get("new") == "clear"]
+
+    with monkeypatch.context() as patch:
+        patch.setattr("plc_runtime.wiring.CellProgram", LatchClearsWithoutReset)
+        assert cleared("defective")  # cleared without a Reset: the same violation
+    assert not cleared("shipped")

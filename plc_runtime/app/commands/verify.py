@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         explorer = Explorer(cfg, vary=part.vary)
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        cell_path = os.path.relpath(Path(args.cell).resolve(), out.resolve())
+        cell_path = str(Path(args.cell).resolve())
         document = scenario(explorer, counterexample, cell_path, f"verify_{counterexample.invariant}")
         not_played = document.pop("not_played")
         header = [f"# plc-runtime verify: shortest counterexample of {counterexample.invariant}", "#"]

@@ -27,13 +27,6 @@ _OTHER_FAULTS: dict[tuple[str, str], list[dict[str, Any]]] = {
     ("reset", "high"): [{"kind": "reset_edge"}],
     ("robot_link", "heartbeat_frozen"): [{"kind": "robot_link_loss"}],
 }
-_HEALTHY_ELSEWHERE = {
-    "robot_link": "disconnected",
-    "robot_tcp": "",
-    "robot_target": "",
-    "standstill": "",
-    "lyapunov": "low",
-}
 
 
 def trace_lines(explorer: Explorer, counterexample: Counterexample) -> list[str]:
@@ -93,17 +86,19 @@ def scenario(explorer: Explorer, counterexample: Counterexample, cell: str, name
             value = group.values[letters[i][g]] if i < len(letters) else None
             if value == run_value:
                 continue
-            if run_value is not None and (i > 1 or run_value != group.values[a.healthy()[g]]):
+            if run_value is not None and run_value != group.values[a.healthy()[g]]:
                 start_s, end_s = times[run_start], times[i] if i < len(times) else times[-1] + a.period_s
                 entries = _entries(group.name, run_value)
                 if entries is None:
                     not_played.append(f"{group.name} {run_value} from {start_s:.3f} s to {end_s:.3f} s")
                 for entry in entries or []:
+                    # a device shows some faults only after a while: start them that much earlier
+                    begin_s = max(0.0, start_s - _lead_s(explorer, group.name, entry["kind"]))
                     faults.append(
                         {
                             **entry,
-                            "start_s": round(start_s, 6),
-                            "duration_s": round(max(end_s - start_s, a.period_s), 6),
+                            "start_s": round(begin_s, 6),
+                            "duration_s": round(max(end_s - begin_s, a.period_s), 6),
                         }
                     )
             run_value, run_start = value, i
@@ -118,6 +113,19 @@ def scenario(explorer: Explorer, counterexample: Counterexample, cell: str, name
     }
 
 
+def _lead_s(explorer: Explorer, group: str, kind: str) -> float:
+    """How long before the program sees it a fault must start: a frozen scanner's last frame must
+    be older than ``safety.max_frame_age_s``, a camera without frames older than its max age."""
+    cfg = explorer.cfg
+    if kind == "scanner_frozen":
+        name = group.split(":", 1)[1]
+        frame_s = next(s.frame_period_s for s in cfg.scanners if s.name == name)
+        return cfg.safety.max_frame_age_s + frame_s + cfg.scan.period_s
+    if kind == "camera_dropout":
+        return cfg.camera.max_frame_age_s + 1.0 / cfg.camera.rate_hz + cfg.scan.period_s
+    return 0.0
+
+
 def _entries(group: str, value: str) -> list[dict[str, Any]] | None:
     """The fault plan entries for one abstract value held over a run of scans ([] = healthy)."""
     if group.startswith("scanner:"):
@@ -126,7 +134,5 @@ def _entries(group: str, value: str) -> list[dict[str, Any]] | None:
         entries = _SCANNER_FAULTS.get(value)
         return None if entries is None else [{**e, "device": group.split(":", 1)[1]} for e in entries]
     if value in ("nobody", "closed", "low", "heartbeat_changing"):
-        return []
-    if group in _HEALTHY_ELSEWHERE and value == _HEALTHY_ELSEWHERE[group]:
         return []
     return _OTHER_FAULTS.get((group, value))
