@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.common import machine, table  # noqa: E402
 from plc_runtime.app.commands.verify import _init, _pooled  # noqa: E402
 from plc_runtime.config.load import load_cell  # noqa: E402
-from plc_runtime.logic.verify.plan import DEFAULT_MAX_STATES, parts  # noqa: E402
+from plc_runtime.logic.verify.plan import DEFAULT_DEPTH, DEFAULT_MAX_STATES, parts  # noqa: E402
 from plc_runtime.logic.verify.search import Explorer, search  # noqa: E402
 
 
@@ -42,7 +42,7 @@ def scans_per_s(cell: str, seconds: float = 2.0) -> float:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cell", default=str(ROOT / "configs" / "cell.yaml"))
-    parser.add_argument("--depth", type=int, default=2, help="depth of the whole product")
+    parser.add_argument("--depth", type=int, default=DEFAULT_DEPTH, help="depth of the whole product")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args()
     cfg = load_cell(args.cell)

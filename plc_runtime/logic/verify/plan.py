@@ -20,7 +20,7 @@ from plc_runtime.logic.verify.search import (
     search,
 )
 
-DEFAULT_DEPTH = 2  # the whole product: every pair of one-group changes, and every part to its fixpoint
+DEFAULT_DEPTH = 3  # the whole product: every sequence of three one-group changes or time steps
 PART_DEPTH = 60  # a part's depth limit (the shipped cell's parts reach their fixpoint well before)
 DEFAULT_MAX_STATES = 200_000  # per part
 
