@@ -6,11 +6,19 @@
 # y to the robot's left, z up. Lengths in m, times in s.
 #
 # Field sizing (ISO 13855, parallel approach; `plc-runtime check` shows every term):
-#   T = 0.062 scanner + 2 x 0.002 scan + 0.008 RTDE + 0.05 robot reaction + 0.35 robot stop = 0.474 s
-#   S = 1600 mm/s x T + C (1200 - 0.4 x 400 = 1040 mm) + Z (100 mm) = 1898 mm beyond the hazard
-#   zone's boundary, which lies 0.85 m reach + 0.15 m tool = 1.0 m from the base: 2.90 m.
-#   The protective fields reach 3.0 m: `plc-runtime check` PASS by 102 mm (the seed's own MSD
-#   rule, with the robot's 10 mm position uncertainty added: 92 mm). docs/safety.md has the details.
+#   the robot stops from full speed (category 2) in the larger of its specified 0.35 s and the
+#   0.432 s measured from its own model (the stopping table `plc-runtime check` prints): 0.432 s.
+#   T = 0.062 scanner + 2 x 0.002 scan + 0.008 RTDE + 0.05 robot reaction + 0.432 robot stop = 0.556 s
+#   S = 1600 mm/s x T + C (1200 - 0.4 x 400 = 1040 mm) + Z (100 mm) = 2030 mm beyond the hazard
+#   zone's boundary, which lies 0.85 m reach + 0.15 m tool = 1.0 m from the base: 3.03 m.
+#   The protective fields reach 3.2 m (3.0 m before the measured stopping table: 3.0 m fails):
+#   `plc-runtime check` PASS by 170 mm (the seed's own MSD rule, with the robot's 10 mm position
+#   uncertainty added: 160 mm). docs/safety.md has the details.
+# Quadrants: the seed splits its 900 mm wide zones into two halves at the robot base (450 mm each)
+#   and also calls a quadrant 425 mm, half the UR5's 850 mm reach; the two do not agree. This
+#   cell keeps the 900 mm corridor, so each quadrant is 450 mm wide.
+# The split line between the quadrants: `plc-runtime check` FAILS it (split_line): nothing keeps
+#   the arm out of the occupied quadrant (docs/safety.md "Split line").
 cell:
   name: seed_cell
   mode: proposed
@@ -75,7 +83,7 @@ scanners:
     multiple_evaluation: 2      # 2 x 30 ms + 2 ms output = the 62 ms response time
     test_pulse_period_s: 0.040  # OSSD self-test pulses while high, channel b 20 ms after a
     switch_over_delay_s: 0.120  # field-set switch-over ("input delay"), 30 ms steps, > 90 ms
-    protective_field: {depth_m: 3.0}
+    protective_field: {depth_m: 3.2}
     warning_field: {depth_m: 4.0}
   - name: scanner_right
     quadrant: right
@@ -89,7 +97,7 @@ scanners:
     multiple_evaluation: 2      # 2 x 30 ms + 2 ms output = the 62 ms response time
     test_pulse_period_s: 0.040  # OSSD self-test pulses while high, channel b 20 ms after a
     switch_over_delay_s: 0.120  # field-set switch-over ("input delay"), 30 ms steps, > 90 ms
-    protective_field: {depth_m: 3.0}
+    protective_field: {depth_m: 3.2}
     warning_field: {depth_m: 4.0}
 
 safety:
@@ -118,10 +126,13 @@ camera:
   max_range_m: 6.0
   noise_m: 0.02               # per axis at 2 m, grows with distance squared
   dropout_probability: 0.0
-  # the secondary loop (DESIGN 5): the seed's warning 1.2 m, stop 0.3 m, cap 0.3
+  # the secondary loop (docs/safety.md "Camera loop"): the cap 0.3 is the seed's (it lowers the
+  # speed to 30 % in the warning zone); warning 1.2 m and stop 0.3 m are this project's choice,
+  # not values of the seed (which gives no distances for the camera)
   warning_distance_m: 1.2
   stop_distance_m: 0.3
   cap: 0.3
+  hysteresis_m: 0.05          # once inside 1.2 m, the bound holds until 1.25 m
   intrusion_m: 0.1
   measured_human_speed: false
   human_speed_floor_mps: 0.3

@@ -110,7 +110,8 @@ camera:
   max_range_m: 6.0
   noise_m: 0.02               # per axis at 2 m, grows with distance squared
   dropout_probability: 0.0
-  # the secondary loop (DESIGN 5): the seed's warning 1.2 m, stop 0.3 m, cap 0.3
+  # the secondary loop (docs/safety.md "Camera loop"): cap 0.3 is the seed's 30 %; warning 1.2 m and
+  # stop 0.3 m are this project's choice (the seed gives no camera distances)
   warning_distance_m: 1.2
   stop_distance_m: 0.3
   cap: 0.3

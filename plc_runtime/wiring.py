@@ -21,6 +21,7 @@ from plc_runtime.faults.injection import FaultInjector
 from plc_runtime.io.devices import DeviceSet
 from plc_runtime.journal import JournalWriter
 from plc_runtime.logic.program import CellProgram
+from plc_runtime.logic.stopping import StoppingTable
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.scan.clock import Clock
 from plc_runtime.scan.cycle import CellCycle, GeometrySource, ObservedCycle, ScanObserver
@@ -70,11 +71,12 @@ def build_scan(
     geometry: GeometrySource | None = None,
     observers: ObserverFactory | None = None,
     executor_class: type[ScanExecutor] = ScanExecutor,
+    stopping: StoppingTable | None = None,
 ) -> Scan:
     """Compose the scan of ``cfg`` (with ``scenario``'s people and fault plan, if any)."""
     devices = DeviceSet.for_scenario(cfg, scenario) if scenario is not None else DeviceSet(cfg)
     controller = controller if controller is not None else ControllerState()
-    program = CellProgram(cfg)
+    program = CellProgram(cfg, stopping)
     injector = FaultInjector(devices.plan, journal, stall, on_link)
     cell = CellCycle(program, devices, controller, journal, geometry=geometry)
     parts = ScanParts(cfg, scenario, clock, devices, controller, program, journal, injector, cell)

@@ -22,7 +22,7 @@ ALLOWED: dict[str, set[str]] = {
     "io": {"config"},
     "logic": {"config"},
     "rtde": {"config"},
-    "robot": {"config", "rtde"},
+    "robot": {"config", "logic", "rtde"},
     "scan": {"config", "io", "logic", "rtde"},
     "faults": {"config", "rtde", "scan"},
     "wiring": {"config", "faults", "io", "logic", "rtde", "scan"},

@@ -28,11 +28,21 @@ Mode = Literal["proposed", "traditional", "autonomous"]
 
 
 @dataclass(frozen=True, slots=True)
+class DividerConfig:
+    """A fixed partition on the line between the quadrants (docs/safety.md "Split line")."""
+
+    height_m: float = field(
+        default=0.0, metadata=rule(ge=0, doc="Top of the partition above the floor; 0 = no divider")
+    )
+
+
+@dataclass(frozen=True, slots=True)
 class CellInfo:
     name: str = field(default="cell", metadata=rule(doc="A name for reports"))
     mode: Mode = field(
         default="proposed", metadata=rule(doc="proposed | traditional | autonomous (docs/safety.md)")
     )
+    divider: DividerConfig = field(default_factory=DividerConfig)
 
 
 @dataclass(frozen=True, slots=True)
@@ -408,6 +418,10 @@ class CameraConfig:
     stop_distance_m: float = field(default=0.3, metadata=rule(ge=0, doc="k_s(d) reaches 0 here"))
     cap: float = field(
         default=0.3, metadata=rule(ge=0, le=1, doc="Inside the warning distance: at most this fraction")
+    )
+    hysteresis_m: float = field(
+        default=0.05,
+        metadata=rule(ge=0, doc="Once inside the warning distance, the bound holds until d >= warning + this"),
     )
     intrusion_m: float = field(
         default=0.1, metadata=rule(ge=0, doc="C of the ISO/TS 15066 bound for the camera")

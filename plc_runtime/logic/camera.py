@@ -20,7 +20,8 @@ import numpy as np
 
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.image import FloatArray, RobotGeometry, SkeletonFrame
-from plc_runtime.logic.distances import SeparationModel
+from plc_runtime.logic.distances import SeparationModel, approach_speed_mps
+from plc_runtime.logic.stopping import ZONE_STOP_CATEGORY, StoppingTable
 
 JOINTS = 32
 PLAUSIBLE_M = 1000.0  # a joint or robot point farther than this from the cell origin is a bad value
@@ -73,10 +74,13 @@ def robot_points_of(geometry: RobotGeometry | None) -> FloatArray | None:
 class CameraStage:
     """Per-scan camera bound; keeps the last frame and the last measured approach speed."""
 
-    def __init__(self, cfg: CellConfig):
+    def __init__(self, cfg: CellConfig, stopping: StoppingTable | None = None):
         camera = cfg.camera
         self.enabled = camera.enabled
         self.warning_m = camera.warning_distance_m
+        self.hysteresis_m = camera.hysteresis_m
+        self._inside = False  # inside the warning distance (left only at warning + hysteresis)
+        self._bound_of: tuple[float, float, float] = (math.nan, math.nan, 1.0)  # (d, v_h, bound) memo
         self.stop_m = camera.stop_distance_m
         self.cap = camera.cap
         self.collaborative = cfg.speeds.warning_fraction
@@ -97,6 +101,7 @@ class CameraStage:
             c_m=camera.intrusion_m,  # the camera's own intrusion distance, not the scanner's 1.04 m
             z_m=camera.position_uncertainty_m + cfg.safety.robot_position_uncertainty_m,
             model=camera.stopping_model,
+            rows=separation_rows(stopping),
         )
         base = cfg.robot.base
         self.base_xy = np.array([base.x_m, base.y_m])
@@ -230,7 +235,7 @@ class CameraStage:
             return self._unusable(CameraView.INVALID, human_mps)
         if self._usable is not self._closest_of[0] or points is not self._closest_of[1]:
             self._closest_of = (self._usable, points, self.closest_m(self._usable, points))
-        result = self._bound(self._closest_of[2], human_mps)
+        result = self._bound(self._closest_of[2], human_mps, self.measured and self._measured_mps is not None)
         self._held_bound = result.fraction_bound
         return result
 
@@ -239,20 +244,44 @@ class CameraStage:
         cause = "camera.stale" if view is CameraView.STALE else "camera.invalid"
         return CameraResult(view, min(self.stale_bound, self._held_bound), cause, math.inf, 1.0, human_mps)
 
-    def _bound(self, closest_m: float, human_mps: float) -> CameraResult:
+    def _bound(self, closest_m: float, human_mps: float, measured: bool = False) -> CameraResult:
         k_s = min(1.0, max(0.0, (closest_m - self.stop_m) / (self.warning_m - self.stop_m)))
         bound, cause = 1.0, ""
-        if closest_m < self.warning_m and self.stop_on_detection:
-            return CameraResult(CameraView.PERSON, 0.0, "camera.detection", closest_m, k_s, human_mps)
+        # hysteresis (docs/safety.md): in below the warning distance, out only at warning + band
         if closest_m < self.warning_m:
+            self._inside = True
+        elif closest_m >= self.warning_m + self.hysteresis_m:
+            self._inside = False
+        if self._inside and self.stop_on_detection:
+            return CameraResult(CameraView.PERSON, 0.0, "camera.detection", closest_m, k_s, human_mps)
+        if self._inside:
             bound, cause = self.collaborative * k_s, "camera.k_s"
             if self.cap < bound:
                 bound, cause = self.cap, "camera.cap"
-        safe_mps = self.separation.largest_safe_speed_mps(closest_m, human_mps)
-        separation_bound = min(1.0, safe_mps / self.full_mps)
+        if not measured:  # the default speed: ISO 13855's 2.0 m/s within 500 mm (a measured one is the person's)
+            human_mps = approach_speed_mps(closest_m, human_mps)
+        separation_bound = self._separation_bound(closest_m, human_mps)
         if separation_bound < bound:
             bound, cause = separation_bound, "camera.separation"
         return CameraResult(CameraView.PERSON, bound, cause, closest_m, k_s, human_mps)
+
+
+    def _separation_bound(self, closest_m: float, human_mps: float) -> float:
+        """min(1, the largest safe speed / full speed), kept while d and v_h stay the same (a frame
+        lasts about 16 scans; with a measured table the speed is found by bisection)."""
+        last_m, last_mps, last_bound = self._bound_of
+        if closest_m == last_m and human_mps == last_mps:
+            return last_bound
+        bound = min(1.0, self.separation.largest_safe_speed_mps(closest_m, human_mps) / self.full_mps)
+        self._bound_of = (closest_m, human_mps, bound)
+        return bound
+
+
+def separation_rows(stopping: StoppingTable | None) -> tuple[tuple[float, float, float], ...]:
+    """The zone stop's rows of the stopping table as ``SeparationModel`` takes them."""
+    if stopping is None:
+        return ()
+    return tuple((row.speed_mps, row.time_s, row.distance_m) for row in stopping.of(ZONE_STOP_CATEGORY))
 
 
 def reaction_time_s(cfg: CellConfig) -> float:

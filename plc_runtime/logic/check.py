@@ -18,22 +18,28 @@ access (the cell's other sides guarded); docs/safety.md says what that leaves ou
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
-from plc_runtime.config.cell import CellConfig, ScannerConfig
+from plc_runtime.config.cell import CellConfig, Quadrant, ScannerConfig
 from plc_runtime.config.fields import scanner_field_sets
 from plc_runtime.logic.camera import reaction_time_s as camera_reaction_time_s
+from plc_runtime.logic.camera import separation_rows
 from plc_runtime.logic.distances import (
     K_WALK_MM_S,
     Iso13855Distance,
+    SeparationModel,
     StoppingModel,
+    SeparationTerms,
+    approach_speed_mps,
     horizontal_intrusion_mm,
     horizontal_minimum_distance,
     largest_passing_time_s,
-    separation_terms,
+    normal_approach_distance_mm,
     stopping_performance_s,
-    stopping_time_at_s,
 )
+from plc_runtime.logic.reach import reach_across_mm
+from plc_runtime.logic.stopping import ZONE_STOP_CATEGORY, GoverningStop, StoppingTable, governing_stop
 
 MODELS: tuple[StoppingModel, ...] = ("braking", "constant_speed")
 
@@ -45,16 +51,34 @@ class CheckResult:
     passed: bool
     verdict: str
     informative: bool = False  # printed, never fails the cell
+    # machine-readable (check --json): what was checked, where, the two distances, every term
+    name: str = ""
+    quadrant: Quadrant | None = None
+    required_mm: float | None = None
+    available_mm: float | None = None
+    terms: dict[str, Any] = field(default_factory=dict)
 
 
-def stopping_parts(cfg: CellConfig, scanner: ScannerConfig) -> list[tuple[str, float]]:
-    """T of ISO 13855 for a scanner: its response, 2 scans, 1 RTDE period, the robot's reaction and stop."""
+def full_stop(cfg: CellConfig, table: StoppingTable | None, speed_mps: float | None = None) -> GoverningStop:
+    """The zone stop (category 2) at ``speed_mps`` (default: full speed) that every distance takes:
+    the larger of ``robot.stopping_time_s`` (scaled, braking) and the measured table's row."""
+    full = cfg.speeds.full_tcp_mps
+    speed = full if speed_mps is None else speed_mps
+    return governing_stop(table, speed, full, cfg.robot.stopping_time_s, "braking", ZONE_STOP_CATEGORY)
+
+
+def stopping_parts(
+    cfg: CellConfig, scanner: ScannerConfig, table: StoppingTable | None = None
+) -> list[tuple[str, float]]:
+    """T of ISO 13855 for a scanner: its response, 2 scans, 1 RTDE period, the robot's reaction and stop
+    (from full speed: the larger of the specified and the measured stopping time)."""
+    stop = full_stop(cfg, table)
     return [
         ("scanner response", scanner.response_time_s),
         ("2 scan periods", 2.0 * cfg.scan.period_s),
         ("1 RTDE period", 1.0 / cfg.rtde.base_rate_hz),
         ("robot reaction", cfg.robot.reaction_time_s),
-        ("robot stopping", cfg.robot.stopping_time_s),
+        (f"robot stopping ({stop.governs})", stop.time_s),
     ]
 
 
@@ -140,13 +164,19 @@ def _t_line(parts: list[tuple[str, float]], total_s: float) -> str:
     return "T = " + " + ".join(f"{_ms(s)} {label}" for label, s in parts) + f" = {_ms(total_s)}"
 
 
-def _verdict(distance: Iso13855Distance, available_mm: float, stopping_s: float) -> tuple[bool, str]:
+def _verdict(
+    distance: Iso13855Distance, available_mm: float, stopping_s: float, governs: str = "specified"
+) -> tuple[bool, str]:
     passed = not distance.problems and distance.s_mm <= available_mm + 1e-6
     others_s = distance.t_s - stopping_s
     largest_t = largest_passing_time_s(available_mm, distance.k_mm_s, distance.c_mm, distance.z_mm)
     largest_stop = largest_t - others_s
     if largest_stop >= 0.0:
         stop_text = f"robot.stopping_time_s up to {largest_stop:.3f} s would pass"
+        if governs == "measured":
+            stop_text = (
+                f"the measured stop ({stopping_s:.3f} s) governs; a stop of up to {largest_stop:.3f} s would pass"
+            )
     else:
         fixed_mm = distance.c_mm + distance.z_mm + distance.k_mm_s * others_s
         stop_text = (
@@ -160,8 +190,8 @@ def _verdict(distance: Iso13855Distance, available_mm: float, stopping_s: float)
     return False, f"FAIL  short by {distance.s_mm - available_mm:.0f} mm; {stop_text}"
 
 
-def iso13855_check(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
-    parts = stopping_parts(cfg, scanner)
+def iso13855_check(cfg: CellConfig, scanner: ScannerConfig, table: StoppingTable | None = None) -> CheckResult:
+    parts = stopping_parts(cfg, scanner, table)
     t_s = stopping_performance_s(parts)
     safety = cfg.safety
     z_mm = (safety.supplement_general_m + safety.supplement_reflection_m) * 1e3
@@ -186,20 +216,40 @@ def iso13855_check(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
         f"tool): {available_mm:.0f} mm",
         *(f"note: {note}" for note in distance.notes),
     ]
-    passed, verdict = _verdict(distance, available_mm, cfg.robot.stopping_time_s)
+    passed, verdict = _verdict(distance, available_mm, parts[-1][1], _governs(parts))
     return CheckResult(
         f"ISO 13855 minimum distance, {scanner.name} ({scanner.quadrant} quadrant), horizontal field, "
         "parallel approach",
         tuple(lines),
         passed,
         verdict,
+        name="iso13855",
+        quadrant=scanner.quadrant,
+        required_mm=distance.s_mm,
+        available_mm=available_mm,
+        terms=_iso_terms(distance, parts),
     )
 
 
-def seed_rule_check(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
+def _governs(parts: list[tuple[str, float]]) -> str:
+    return "measured" if parts[-1][0].endswith("(measured)") else "specified"
+
+
+def _iso_terms(distance: Iso13855Distance, parts: list[tuple[str, float]]) -> dict[str, Any]:
+    return {
+        "T_s": distance.t_s,
+        "T_parts_s": dict(parts),
+        "K_mm_s": distance.k_mm_s,
+        "C_mm": distance.c_mm,
+        "Z_mm": distance.z_mm,
+        "S_mm": distance.s_mm,
+    }
+
+
+def seed_rule_check(cfg: CellConfig, scanner: ScannerConfig, table: StoppingTable | None = None) -> CheckResult:
     """The seed's MSD = K T + C + delta, from the TCP of the fully extended arm to the warning field's
     inner edge (= the protective field's outer edge); delta = the uncertainties of person and robot."""
-    parts = stopping_parts(cfg, scanner)
+    parts = stopping_parts(cfg, scanner, table)
     t_s = stopping_performance_s(parts)
     safety = cfg.safety
     delta_mm = (
@@ -220,9 +270,48 @@ def seed_rule_check(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
         f"configured: extended TCP at x = {tcp_x:.3f} m, warning field inner edge at "
         f"{_entry_text(cfg, scanner, tcp_x, base.y_m)}: {available_mm:.0f} mm",
     ]
-    passed, verdict = _verdict(distance, available_mm, cfg.robot.stopping_time_s)
+    passed, verdict = _verdict(distance, available_mm, parts[-1][1], _governs(parts))
     return CheckResult(
-        f"seed rule (MSD, Katyara et al. eq. 1), {scanner.name}", tuple(lines), passed, verdict
+        f"seed rule (MSD, Katyara et al. eq. 1), {scanner.name}",
+        tuple(lines),
+        passed,
+        verdict,
+        name="seed_rule",
+        quadrant=scanner.quadrant,
+        required_mm=distance.s_mm,
+        available_mm=available_mm,
+        terms=_iso_terms(distance, parts),
+    )
+
+
+def separation_at(
+    cfg: CellConfig,
+    fraction: float,
+    v_h_mps: float,
+    t_r_s: float,
+    c_m: float,
+    z_d_m: float,
+    model: StoppingModel,
+    table: StoppingTable | None,
+) -> SeparationTerms:
+    """The terms of S_p at a fraction of full speed, T_s and S_s the larger of specified and measured."""
+    full = cfg.speeds.full_tcp_mps
+    v_r = fraction * full
+    separation = SeparationModel(
+        t_r_s, full, cfg.robot.stopping_time_s, c_m, z_d_m, model, rows=separation_rows(table)
+    )
+    t_s_s, s_s_m = separation.stop_at(v_r)
+    return SeparationTerms(
+        v_r,
+        v_h_mps,
+        t_r_s,
+        t_s_s,
+        v_h_mps * (t_r_s + t_s_s),
+        v_r * t_r_s,
+        s_s_m,
+        c_m,
+        z_d_m,
+        cfg.safety.robot_position_uncertainty_m,
     )
 
 
@@ -235,22 +324,30 @@ def _separation_line(
     c_m: float,
     z_d_m: float,
     model: StoppingModel,
+    table: StoppingTable | None = None,
+    hand_rule: bool = False,
 ) -> str:
-    full = cfg.speeds.full_tcp_mps
-    v_r = fraction * full
-    t_s_s = stopping_time_at_s(v_r, full, cfg.robot.stopping_time_s, model)
-    terms = separation_terms(
-        v_r, v_h_mps, t_r_s, t_s_s, c_m, z_d_m, cfg.safety.robot_position_uncertainty_m, model
-    )
+    terms = separation_at(cfg, fraction, v_h_mps, t_r_s, c_m, z_d_m, model, table)
+    speed_note = ""
+    if hand_rule:
+        # ISO 13855's normal approach: 2.0 m/s where S_p is 500 mm or less, the given speed beyond
+        hand = separation_at(cfg, fraction, approach_speed_mps(0.0, v_h_mps), t_r_s, c_m, z_d_m, model, table)
+        if hand.total_m <= 0.5:
+            terms, speed_note = hand, f", v_h = {hand.v_h_mps:.1f} m/s (S_p <= 500 mm)"
+        else:
+            speed_note = f", v_h = {v_h_mps:.1f} m/s (S_p with 2.0 m/s > 500 mm)"
+    v_r, t_s_s = terms.v_r_mps, terms.t_s_s
     return (
-        f"{label} v_r = {v_r:.2f} m/s, {model}: T_s = {t_s_s:.3f} s, "
+        f"{label} v_r = {v_r:.2f} m/s, {model}{speed_note}: T_s = {t_s_s:.3f} s, "
         f"S_h {terms.s_h_m:.3f} + S_r {terms.s_r_m:.3f}"
         f" + S_s {terms.s_s_m:.3f} + C {terms.c_m:.3f} + Z_d {terms.z_d_m:.3f} + Z_r {terms.z_r_m:.3f}"
         f" = S_p {terms.total_m:.3f} m"
     )
 
 
-def scanner_separation_info(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
+def scanner_separation_info(
+    cfg: CellConfig, scanner: ScannerConfig, table: StoppingTable | None = None
+) -> CheckResult:
     t_r_s = (
         scanner.response_time_s
         + 2.0 * cfg.scan.period_s
@@ -262,11 +359,11 @@ def scanner_separation_info(cfg: CellConfig, scanner: ScannerConfig) -> CheckRes
     v_h = K_WALK_MM_S / 1e3  # the ISO 13855 walking speed
     lines = [
         f"T_r = {t_r_s:.3f} s (scanner, 2 scans, RTDE, robot reaction), T_s = "
-        f"{cfg.robot.stopping_time_s:.3f} s from full speed, v_h = {v_h} m/s, C = {c_m:.3f} m"
+        f"{full_stop(cfg, table).time_s:.3f} s from full speed, v_h = {v_h} m/s, C = {c_m:.3f} m"
     ]
     for label, fraction in (("V_f", cfg.speeds.normal_fraction), ("V_c", cfg.speeds.warning_fraction)):
         for model in MODELS:
-            lines.append(_separation_line(label, fraction, cfg, v_h, t_r_s, c_m, z_d_m, model))
+            lines.append(_separation_line(label, fraction, cfg, v_h, t_r_s, c_m, z_d_m, model, table))
     lines.append(
         "measured from the robot's moving part where it is; the ISO 13855 distance above is measured from "
         "the envelope, which already holds the robot's own travel S_r + S_s"
@@ -277,10 +374,12 @@ def scanner_separation_info(cfg: CellConfig, scanner: ScannerConfig) -> CheckRes
         True,
         "INFO",
         informative=True,
+        name="separation_scanner",
+        quadrant=scanner.quadrant,
     )
 
 
-def camera_separation_info(cfg: CellConfig) -> CheckResult:
+def camera_separation_info(cfg: CellConfig, table: StoppingTable | None = None) -> CheckResult:
     camera = cfg.camera
     t_r_s = camera_reaction_time_s(cfg)
     z_d_m = camera.position_uncertainty_m
@@ -305,6 +404,8 @@ def camera_separation_info(cfg: CellConfig) -> CheckResult:
                 camera.intrusion_m,
                 z_d_m,
                 camera.stopping_model,
+                table,
+                hand_rule=True,
             )
         )
     lines.append(
@@ -312,35 +413,45 @@ def camera_separation_info(cfg: CellConfig) -> CheckResult:
         "S_p fits the measured distance"
     )
     return CheckResult(
-        "ISO/TS 15066 protective separation, camera loop", tuple(lines), True, "INFO", informative=True
+        "ISO/TS 15066 protective separation, camera loop",
+        tuple(lines),
+        True,
+        "INFO",
+        informative=True,
+        name="separation_camera",
     )
 
 
-def monitoring_check(cfg: CellConfig) -> CheckResult:
-    needed_s = (
-        cfg.robot.reaction_time_s
-        + cfg.robot.stopping_time_s
-        + 1.0 / cfg.rtde.base_rate_hz
-        + 2 * cfg.scan.period_s
-    )
+def monitoring_check(cfg: CellConfig, table: StoppingTable | None = None) -> CheckResult:
+    stop = full_stop(cfg, table)
+    needed_s = cfg.robot.reaction_time_s + stop.time_s + 1.0 / cfg.rtde.base_rate_hz + 2 * cfg.scan.period_s
     have_s = cfg.safety.stop_monitoring_s
     lines = (
-        f"robot reaction {_ms(cfg.robot.reaction_time_s)} + stopping {_ms(cfg.robot.stopping_time_s)} + "
+        f"robot reaction {_ms(cfg.robot.reaction_time_s)} + stopping {_ms(stop.time_s)} ({stop.governs}) + "
         f"1 RTDE period + 2 scans = {_ms(needed_s)}; safety.stop_monitoring_s = {_ms(have_s)}",
     )
+    machine: dict[str, Any] = {
+        "name": "stop_monitoring",
+        "required_mm": None,
+        "available_mm": None,
+        "terms": {"needed_s": needed_s, "stop_monitoring_s": have_s, "stopping_governs": stop.governs},
+    }
     if have_s >= needed_s:
         return CheckResult(
-            "SF_SafetyRequest monitoring time", lines, True, f"PASS  margin {_ms(have_s - needed_s)}"
+            "SF_SafetyRequest monitoring time", lines, True, f"PASS  margin {_ms(have_s - needed_s)}", **machine
         )
     return CheckResult(
         "SF_SafetyRequest monitoring time",
         lines,
         False,
         f"FAIL  a robot that stops as configured would raise stop_monitoring; needs >= {needed_s:.3f} s",
+        **machine,
     )
 
 
-def runtime_latency_info(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult:
+def runtime_latency_info(
+    cfg: CellConfig, scanner: ScannerConfig, table: StoppingTable | None = None
+) -> CheckResult:
     """ISO 13855 again with this soft runtime's own worst-case logic latency instead of the PLC's.
 
     The counted check takes 2 scan periods: the logic latency of the safety PLC the runtime
@@ -350,7 +461,7 @@ def runtime_latency_info(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult
     stopped by the RTDE server's stall fallback within about the same). Not safety-rated either
     way; shown so a user sees what the mirror itself would need as the logic in the loop.
     """
-    parts = stopping_parts(cfg, scanner)
+    parts = stopping_parts(cfg, scanner, table)
     logic_s = cfg.scan.period_s + 2.0 * cfg.scan.watchdog_s
     parts = [
         ("1 scan period + 2 x scan.watchdog_s", logic_s) if label == "2 scan periods" else (label, s)
@@ -361,7 +472,7 @@ def runtime_latency_info(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult
     z_mm = (safety.supplement_general_m + safety.supplement_reflection_m) * 1e3
     distance = horizontal_minimum_distance(t_s, scanner.height_m * 1e3, scanner.resolution_m * 1e3, z_mm)
     available_mm = available_distance_m(cfg, scanner) * 1e3
-    _, verdict = _verdict(distance, available_mm, cfg.robot.stopping_time_s)
+    _, verdict = _verdict(distance, available_mm, parts[-1][1], _governs(parts))
     lines = (
         _t_line(parts, t_s),
         f"S = K T + C + Z = {distance.k_mm_s * t_s:.0f} + {distance.c_mm:.0f} + {z_mm:.0f} = "
@@ -381,21 +492,173 @@ def runtime_latency_info(cfg: CellConfig, scanner: ScannerConfig) -> CheckResult
         True,
         "INFO",
         informative=True,
+        name="runtime_latency",
+        quadrant=scanner.quadrant,
     )
 
 
-def cell_checks(cfg: CellConfig) -> list[CheckResult]:
+def _other(quadrant: Quadrant) -> Quadrant:
+    return "right" if quadrant == "left" else "left"
+
+
+def robot_extent_into_m(cfg: CellConfig, quadrant: Quadrant) -> float:
+    """How far across the split line into ``quadrant`` the robot can be while that quadrant is occupied.
+
+    The robot's region is its envelope (reach + tool around the base axis) cut by nothing: this
+    runtime's robot has no safety planes yet (docs/safety.md "Split line"), so the whole envelope
+    counts. Positive: the envelope reaches into the quadrant by that much; negative: it stays that
+    far short of the line."""
+    base_y, centre = cfg.robot.base.y_m, cfg.area.centre_y_m
+    # signed distance from the line to the base axis, positive on the other quadrant's side
+    away_m = (centre - base_y) if quadrant == "left" else (base_y - centre)
+    return envelope_m(cfg) - away_m
+
+
+def split_line_check(cfg: CellConfig, quadrant: Quadrant, table: StoppingTable | None = None) -> CheckResult:
+    """ISO 13855 S = K T + C across the split line for a person in ``quadrant`` (docs/safety.md).
+
+    The line is an entry edge: a person in the quadrant reaches across it (C: ISO 13857's reach, or
+    the reach over ``cell.divider``), or steps across it into the other quadrant, which its
+    scanner sees only after its response. T: the quadrant's scanner response, 2 scans, 1 RTDE period,
+    the robot's reaction and its stop from the speed it may have while the quadrant is occupied (the
+    normal fraction: in ``proposed`` the robot works on in the other quadrant). K: ISO 13855's rule
+    for an approach normal to the line (2000 mm/s where S <= 500 mm, else 1600 mm/s). Available: from
+    the line to where the robot can be while the quadrant is occupied."""
+    scanners = [scanner for scanner in cfg.scanners if scanner.quadrant == quadrant]
+    response_s = max((scanner.response_time_s for scanner in scanners), default=0.0)
+    speed_mps = cfg.speeds.full_tcp_mps * cfg.speeds.normal_fraction
+    stop = full_stop(cfg, table, speed_mps)
+    parts = [
+        (f"{quadrant} scanner response", response_s),
+        ("2 scan periods", 2.0 * cfg.scan.period_s),
+        ("1 RTDE period", 1.0 / cfg.rtde.base_rate_hz),
+        ("robot reaction", cfg.robot.reaction_time_s),
+        (f"robot stopping from {speed_mps:.2f} m/s ({stop.governs})", stop.time_s),
+    ]
+    t_s = stopping_performance_s(parts)
+    hazard_top_mm = (cfg.robot.base.z_m + envelope_m(cfg)) * 1e3
+    divider_mm = cfg.cell.divider.height_m * 1e3
+    c_mm, c_rule = reach_across_mm(hazard_top_mm, divider_mm)
+    s_mm, k_mm_s, k_rule = normal_approach_distance_mm(t_s, c_mm)
+    extent_m = robot_extent_into_m(cfg, quadrant)
+    available_mm = -extent_m * 1e3
+    other = _other(quadrant)
+    region = (
+        f"while the {quadrant} quadrant is occupied the robot may be anywhere in its envelope "
+        f"({envelope_m(cfg):.3f} m around the base axis; no safety planes)"
+    )
+    if extent_m > 0:
+        region += f": it reaches {extent_m * 1e3:.0f} mm across the split line into the {quadrant} quadrant"
+    else:
+        region += f": it stays {-extent_m * 1e3:.0f} mm on the {other} side of the split line"
+    lines = [
+        f"split line y = {cfg.area.centre_y_m:.3f} m, a person in the {quadrant} quadrant, the robot working "
+        f"in the {other}",
+        _t_line(parts, t_s),
+        f"C = {c_mm:.0f} mm: {c_rule}",
+        k_rule,
+        f"S = K T + C = {k_mm_s * t_s:.0f} + {c_mm:.0f} = {s_mm:.0f} mm",
+        f"{region}: available {available_mm:.0f} mm",
+    ]
+    passed = s_mm <= available_mm + 1e-6
+    verdict = (
+        f"PASS  margin {available_mm - s_mm:.0f} mm"
+        if passed
+        else f"FAIL  short by {s_mm - available_mm:.0f} mm"
+    )
+    return CheckResult(
+        f"split line, {quadrant} quadrant occupied (ISO 13855 normal approach, ISO 13857 reach)",
+        tuple(lines),
+        passed,
+        verdict,
+        name="split_line",
+        quadrant=quadrant,
+        required_mm=s_mm,
+        available_mm=available_mm,
+        terms={
+            "T_s": t_s,
+            "T_parts_s": dict(parts),
+            "K_mm_s": k_mm_s,
+            "C_mm": c_mm,
+            "S_mm": s_mm,
+            "hazard_top_mm": hazard_top_mm,
+            "divider_mm": divider_mm,
+            "robot_extent_mm": extent_m * 1e3,
+            "stopping_governs": stop.governs,
+        },
+    )
+
+
+def stopping_table_info(cfg: CellConfig, table: StoppingTable) -> CheckResult:
+    """The measured table, and which of specified and measured governs at full speed."""
+    lines = ["category  speed m/s  time s  distance m   (measured from the robot model, monotone in speed)"]
+    for row in table.rows:
+        lines.append(f"{row.category:>8}  {row.speed_mps:9.2f}  {row.time_s:6.3f}  {row.distance_m:10.4f}")
+    stop = full_stop(cfg, table)
+    collaborative = full_stop(cfg, table, cfg.speeds.full_tcp_mps * cfg.speeds.warning_fraction)
+    lines.append(
+        f"zone stop (category {ZONE_STOP_CATEGORY}) from full speed: specified robot.stopping_time_s "
+        f"{stop.specified_time_s:.3f} s, measured {stop.measured_time_s:.3f} s: the {stop.governs} governs"
+    )
+    lines.append(
+        f"at V_c = {collaborative_speed(cfg):.2f} m/s: specified (braking) {collaborative.specified_time_s:.3f} s, "
+        f"measured {collaborative.measured_time_s:.3f} s: the {collaborative.governs} governs"
+    )
+    return CheckResult(
+        "Stopping table (ISO 10218-1 Annex B), the robot model with its payload",
+        tuple(lines),
+        True,
+        "INFO",
+        informative=True,
+        name="stopping_table",
+    )
+
+
+def collaborative_speed(cfg: CellConfig) -> float:
+    return cfg.speeds.full_tcp_mps * cfg.speeds.warning_fraction
+
+
+def cell_checks(cfg: CellConfig, table: StoppingTable | None = None) -> list[CheckResult]:
+    """Every check of the cell; ``table`` is the measured stopping table (``robot/stopping.py``)."""
     results: list[CheckResult] = []
+    if table is not None:
+        results.append(stopping_table_info(cfg, table))
     for scanner in cfg.scanners:
-        results.append(iso13855_check(cfg, scanner))
+        results.append(iso13855_check(cfg, scanner, table))
     for scanner in cfg.scanners:
-        results.append(seed_rule_check(cfg, scanner))
-    results.append(monitoring_check(cfg))
+        results.append(seed_rule_check(cfg, scanner, table))
+    results.append(monitoring_check(cfg, table))
+    quadrants = sorted({scanner.quadrant for scanner in cfg.scanners}, key=("left", "right").index)
+    for quadrant in quadrants:
+        results.append(split_line_check(cfg, quadrant, table))
     for scanner in cfg.scanners:
-        results.append(scanner_separation_info(cfg, scanner))
-    results.append(camera_separation_info(cfg))
-    results += [runtime_latency_info(cfg, scanner) for scanner in cfg.scanners]
+        results.append(scanner_separation_info(cfg, scanner, table))
+    results.append(camera_separation_info(cfg, table))
+    results += [runtime_latency_info(cfg, scanner, table) for scanner in cfg.scanners]
     return results
+
+
+def json_report(results: list[CheckResult], table: StoppingTable | None) -> dict[str, Any]:
+    """``check --json``: the verdicts and the stopping table, machine-readable (docs/safety.md)."""
+    counted = [r for r in results if not r.informative]
+    return {
+        "verdict": "PASS" if all(r.passed for r in counted) else "FAIL",
+        "checks": [
+            {
+                "name": r.name,
+                "quadrant": r.quadrant,
+                "required_mm": r.required_mm,
+                "available_mm": r.available_mm,
+                "verdict": "INFO" if r.informative else ("PASS" if r.passed else "FAIL"),
+                "terms": r.terms,
+            }
+            for r in results
+        ],
+        "stopping": [
+            {"category": row.category, "speed_mps": row.speed_mps, "time_s": row.time_s, "distance_m": row.distance_m}
+            for row in (table.rows if table is not None else ())
+        ],
+    }
 
 
 def report_lines(results: list[CheckResult]) -> list[str]:

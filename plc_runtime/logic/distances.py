@@ -131,6 +131,24 @@ def orthogonal_minimum_distance(t_s: float, resolution_mm: float, z_mm: float = 
     return Iso13855Distance(t_s, K_WALK_MM_S, "K = 1600 mm/s", c_mm, c_rule, z_mm, s_mm)
 
 
+def normal_approach_distance_mm(t_s: float, c_mm: float) -> tuple[float, float, str]:
+    """(S, K, rule) of ISO 13855 for an approach normal to a detection zone: S = 2000 T + C where that
+    is 500 mm or less, else S = 1600 T + C, but not below 500 mm."""
+    s_hand_mm = K_HAND_MM_S * t_s + c_mm
+    if s_hand_mm <= S_HAND_LIMIT_MM:
+        return s_hand_mm, K_HAND_MM_S, f"K = 2000 mm/s (2000 T + C = {s_hand_mm:.0f} mm <= 500 mm)"
+    s_mm = max(S_HAND_LIMIT_MM, K_WALK_MM_S * t_s + c_mm)
+    return s_mm, K_WALK_MM_S, f"K = 1600 mm/s (2000 T + C = {s_hand_mm:.0f} mm > 500 mm)"
+
+
+def approach_speed_mps(distance_m: float, v_h_mps: float) -> float:
+    """The human speed of an S_p that must fit ``distance_m``: ISO 13855's hand speed 2.0 m/s where
+    the distance is 500 mm or less, the given speed (1.6 m/s, or measured) beyond; never below it."""
+    if distance_m <= S_HAND_LIMIT_MM / 1e3:
+        return max(v_h_mps, K_HAND_MM_S / 1e3)
+    return v_h_mps
+
+
 def largest_passing_time_s(available_mm: float, k_mm_s: float, c_mm: float, z_mm: float) -> float:
     """The largest T with K T + C + Z <= available (negative: no T passes)."""
     return (available_mm - c_mm - z_mm) / k_mm_s
@@ -205,12 +223,28 @@ class SeparationModel:
     c_m: float
     z_m: float
     model: StoppingModel
+    # the measured stopping table of the zone stop: (speed, time, distance) rows, speeds ascending,
+    # monotone; where a row exceeds the specified T_s or S_s, the row counts (docs/safety.md)
+    rows: tuple[tuple[float, float, float], ...] = ()
+
+    def stop_at(self, v_r_mps: float) -> tuple[float, float]:
+        """(T_s, S_s) at robot speed v_r: the specified model's, raised to the measured row of the
+        next faster speed (above the table: the last row, time scaled with v, distance with v^2)."""
+        t_s_s = stopping_time_at_s(v_r_mps, self.full_speed_mps, self.full_stopping_s, self.model)
+        s_s_m = (0.5 if self.model == "braking" else 1.0) * v_r_mps * t_s_s
+        if not self.rows or v_r_mps <= 0.0:
+            return t_s_s, s_s_m
+        for speed, time_s, distance_m in self.rows:
+            if speed >= v_r_mps - 1e-12:
+                return max(t_s_s, time_s), max(s_s_m, distance_m)
+        speed, time_s, distance_m = self.rows[-1]
+        ratio = v_r_mps / speed
+        return max(t_s_s, time_s * ratio), max(s_s_m, distance_m * ratio * ratio)
 
     def separation_m(self, v_r_mps: float, v_h_mps: float) -> float:
-        """S_p at robot speed v_r, with T_s from the stopping model."""
-        t_s_s = stopping_time_at_s(v_r_mps, self.full_speed_mps, self.full_stopping_s, self.model)
-        s_h_m, s_r_m, s_s_m = _terms(v_r_mps, v_h_mps, self.t_r_s, t_s_s, self.model)
-        return s_h_m + s_r_m + s_s_m + self.c_m + self.z_m
+        """S_p at robot speed v_r, with T_s and S_s from ``stop_at``."""
+        t_s_s, s_s_m = self.stop_at(v_r_mps)
+        return v_h_mps * (self.t_r_s + t_s_s) + v_r_mps * self.t_r_s + s_s_m + self.c_m + self.z_m
 
     def largest_safe_speed_mps(self, distance_m: float, v_h_mps: float) -> float:
         """The largest robot speed v >= 0 with S_p(v) <= distance (0 if even a standing robot is too close).
@@ -218,8 +252,27 @@ class SeparationModel:
         ``constant_speed``: S_p(v) = (v_h + v)(T_r + T_s) + C + Z is linear in v. ``braking``: with the
         deceleration a = full speed / full stopping time, T_s(v) = v / a and S_p(v) = v^2 / (2a) +
         v (T_r + v_h / a) + v_h T_r + C + Z, a quadratic whose positive root is the answer. Not capped
-        at full speed: the caller turns it into a fraction.
+        at full speed: the caller turns it into a fraction. With measured rows S_p only grows, so the
+        answer lies below the specified model's: bisection on the monotone S_p(v) (to 0.1 mm/s).
         """
+        bound = self._specified_largest_mps(distance_m, v_h_mps)
+        if not self.rows or bound <= 0.0:
+            return bound
+        if self.separation_m(0.0, v_h_mps) > distance_m:
+            return 0.0
+        low, high = 0.0, min(bound, 10.0 * self.full_speed_mps)
+        if self.separation_m(high, v_h_mps) <= distance_m:
+            return high
+        while high - low > 1e-4:
+            middle = 0.5 * (low + high)
+            if self.separation_m(middle, v_h_mps) <= distance_m:
+                low = middle
+            else:
+                high = middle
+        return low
+
+    def _specified_largest_mps(self, distance_m: float, v_h_mps: float) -> float:
+        """``largest_safe_speed_mps`` in closed form, for the specified stopping model alone."""
         if not math.isfinite(distance_m):
             return math.inf if distance_m > 0 else 0.0
         t_r_s, full_stopping_s = self.t_r_s, self.full_stopping_s

@@ -45,6 +45,7 @@ from plc_runtime.logic.plcopen import (
 )
 from plc_runtime.logic.plcopen.safety_block import STATIC_RESET_ERRORS, SafetyBlock
 from plc_runtime.logic.standard import SR, TON, RTrig
+from plc_runtime.logic.stopping import StoppingTable
 
 __all__ = ["FAULT_BITS", "CellProgram", "instantiate"]
 
@@ -136,7 +137,7 @@ def _worst(zone: Zone, cause: str, other: Zone, other_cause: str) -> tuple[Zone,
 class CellProgram:
     """The zone program of the seed cell: ``scan(InputImage) -> OutputImage`` once per scan."""
 
-    def __init__(self, cfg: CellConfig):
+    def __init__(self, cfg: CellConfig, stopping: StoppingTable | None = None):
         self.cfg = cfg
         self.diagram = cell_diagram(cfg)
         self.instances = instantiate(self.diagram)
@@ -185,7 +186,7 @@ class CellProgram:
         speeds = cfg.speeds
         self._fraction = (speeds.normal_fraction, speeds.warning_fraction, speeds.danger_fraction)
         self._normal_fraction = speeds.normal_fraction
-        self._camera = CameraStage(cfg)
+        self._camera = CameraStage(cfg, stopping)
         self._camera_applies = cfg.cell.mode != "traditional"  # the PFL baseline has no camera loop
         self._working_quadrant = QUADRANTS.index(cfg.robot.working_quadrant)
         self._centre_y_m = cfg.area.centre_y_m

@@ -31,6 +31,7 @@ from plc_runtime.image import InputImage, OutputImage
 from plc_runtime.io.devices import DeviceSet
 from plc_runtime.journal import JournalWriter
 from plc_runtime.robot.step import RobotStep
+from plc_runtime.robot.stopping import stopping_table
 from plc_runtime.scan.clock import VirtualClock
 from plc_runtime.scan.cycle import CellCycle, ScanObserver
 from plc_runtime.scan.stats import ScanStats
@@ -168,7 +169,15 @@ def simulate(
         # after the injector, before the robot side: a row sees the robot's step and the scan's faults
         return [*recorder, *side.observers]
 
-    scan = build_scan(cfg, scenario, clock=clock, journal=journal, stall=clock.advance, observers=observers)
+    scan = build_scan(
+        cfg,
+        scenario,
+        clock=clock,
+        journal=journal,
+        stall=clock.advance,
+        observers=observers,
+        stopping=stopping_table(cfg),
+    )
     executor, side = scan.executor, sides[0]
     period_s = cfg.scan.period_s
     recorder = side.recorder

@@ -52,7 +52,7 @@ CASES = [
     ),
     (
         "negative_length",
-        "    protective_field: {depth_m: 3.0}\n    warning_field: {depth_m: 4.0}\n\nsafety",
+        "    protective_field: {depth_m: 3.2}\n    warning_field: {depth_m: 4.0}\n\nsafety",
         "    protective_field: {depth_m: -0.2}\n    warning_field: {depth_m: 4.0}\n\nsafety",
         "scanners[1].protective_field.depth_m: must be > 0, got -0.2",
         None,
@@ -61,7 +61,7 @@ CASES = [
         "warning_smaller_than_protective",
         "    warning_field: {depth_m: 4.0}",
         "    warning_field: {depth_m: 2.5}",
-        "scanners[0].warning_field.depth_m: must be larger than protective_field.depth_m (3), got 2.5",
+        "scanners[0].warning_field.depth_m: must be larger than protective_field.depth_m (3.2), got 2.5",
         None,
     ),
 ]
@@ -90,8 +90,9 @@ def test_bad_config_gets_one_clear_message_and_exit_code_2(
 
 
 def test_set_overrides_a_key_on_every_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["check", str(CONFIGS / "cell.yaml"), "--set", "robot.stopping_time_s=0.4"]) == 0
-    assert "stopping 400 ms" in capsys.readouterr().out
+    # the shipped cell fails its split line (exit 1, docs/safety.md); the override still shows
+    assert main(["check", str(CONFIGS / "cell.yaml"), "--set", "robot.stopping_time_s=0.5"]) == 1
+    assert "stopping 500 ms (specified)" in capsys.readouterr().out
     cfg = load_cell(CONFIGS / "cell.yaml", ["scanners[1].warning_field.depth_m=4.4", "scanners.0.name=front"])
     assert cfg.scanners[1].warning_field.depth_m == 4.4
     assert cfg.scanners[0].name == "front"
@@ -114,13 +115,14 @@ def test_missing_file_is_a_clear_error(capsys: pytest.CaptureFixture[str]) -> No
 
 
 def test_check_prints_quadrants_fields_speeds_and_period(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["check", str(CONFIGS / "cell.yaml")]) == 0
+    assert main(["check", str(CONFIGS / "cell.yaml")]) == 1  # valid, fails its split line
     out = capsys.readouterr().out
     for text in (
+        "config valid",
         "scan period 2 ms",
         "left: scanner_left",
         "right: scanner_right",
-        "protective 0..3 m",
+        "protective 0..3.2 m",
         "warning 0.5",
     ):
         assert text in out

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from plc_runtime.logic.camera import CameraStage, CameraView, reaction_time_s
+from plc_runtime.logic.distances import approach_speed_mps
 from tests.logic.bench import cell, geometry_at, skeleton_at
 
 ENABLED = ("camera.enabled=true",)
@@ -74,16 +75,35 @@ def test_the_cap_bounds_inside_the_warning_distance() -> None:
 def test_the_separation_bound_takes_over_close_to_s_p_of_a_standing_robot() -> None:
     cfg = cell(*ENABLED)
     camera = CameraStage(cfg)
-    result = bound_at(camera, 0.40)
-    expected = camera.separation.largest_safe_speed_mps(0.40, 1.6)
+    result = bound_at(camera, 0.47)
+    # within 500 mm ISO 13855's hand speed counts: 2.0 m/s, not the configured 1.6 m/s
+    expected = camera.separation.largest_safe_speed_mps(0.47, 2.0)
     assert camera.separation.t_r_s == pytest.approx(reaction_time_s(cfg)) and camera.separation.c_m == 0.1
     assert result.cause == "camera.separation"  # type: ignore[attr-defined]
     assert result.fraction_bound == pytest.approx(expected)  # type: ignore[attr-defined]
     assert 0.0 < expected < 0.05
 
 
+def test_the_hand_speed_switches_from_2_0_to_1_6_m_s_at_500_mm() -> None:
+    camera = stage()
+    # S_p(0) with 2.0 m/s = 2.0 x 0.145 + 0.1 + 0.05 + 0.01 = 0.4507 m; with 1.6 m/s 0.3926 m
+    t_r_s = 1 / 30 + 0.05 + 0.004 + 0.008 + 0.05
+    assert camera.separation_m(0.0, 2.0) == pytest.approx(2.0 * t_r_s + 0.16)
+    assert approach_speed_mps(0.5, 1.6) == 2.0 and approach_speed_mps(0.5001, 1.6) == 1.6
+    # at 0.42 m a standing robot's S_p with 2.0 m/s (0.451 m) does not fit: stop; with 1.6 it would
+    assert bound_at(stage(), 0.42).fraction_bound == 0.0  # type: ignore[attr-defined]
+    assert camera.separation.largest_safe_speed_mps(0.42, 1.6) > 0.0
+    # just beyond 500 mm the walking speed counts again: the bound jumps up, as the standard's rule does
+    inside = bound_at(stage("camera.cap=1.0", "camera.warning_distance_m=0.31"), 0.4999)
+    outside = bound_at(stage("camera.cap=1.0", "camera.warning_distance_m=0.31"), 0.5001)
+    assert inside.fraction_bound < outside.fraction_bound  # type: ignore[attr-defined]
+    assert outside.fraction_bound == pytest.approx(  # type: ignore[attr-defined]
+        camera.separation.largest_safe_speed_mps(0.5001, 1.6), rel=1e-6
+    )
+
+
 def test_closer_than_s_p_of_a_standing_robot_stops() -> None:
-    assert bound_at(stage(), 0.35).fraction_bound == 0.0  # type: ignore[attr-defined]  # S_p(0) = 0.393 m
+    assert bound_at(stage(), 0.35).fraction_bound == 0.0  # type: ignore[attr-defined]  # S_p(0) = 0.451 m
 
 
 def test_beyond_the_warning_distance_only_the_separation_bound_remains() -> None:
@@ -226,3 +246,55 @@ def test_with_several_people_the_approach_speed_is_the_default() -> None:
     two = replace(person_at(1.0, frame=3, t_s=1.2), other_bodies=(body(2.0),))  # type: ignore[type-var]
     camera(1.2, two, points)  # type: ignore[arg-type]
     assert camera(1.202, None, points).human_speed_mps == 1.6  # type: ignore[arg-type]
+
+
+def test_a_hand_held_at_the_warning_distance_makes_one_transition_per_crossing() -> None:
+    """Noise of +-20 mm around the 1.2 m warning distance: without the band the bound would chatter
+    between the cap and the separation bound every frame; with the 50 mm band it enters once, and
+    leaves only when the hand is withdrawn past 1.25 m."""
+    camera = stage()
+    rng = np.random.default_rng(7)
+    causes = []
+    t_s = 1.0
+    for frame in range(1, 200):
+        t_s += 1 / 30
+        distance = 1.2 + float(rng.uniform(-0.02, 0.02))
+        causes.append(camera(t_s, person_at(distance, frame, t_s), points_at(TCP)).cause)  # type: ignore[arg-type]
+    for frame in range(200, 210):  # withdrawn to 1.26 m
+        t_s += 1 / 30
+        causes.append(camera(t_s, person_at(1.26, frame, t_s), points_at(TCP)).cause)  # type: ignore[arg-type]
+    capped = [cause == "camera.cap" for cause in causes]
+    transitions = sum(a != b for a, b in zip(capped, capped[1:], strict=False))
+    first = capped.index(True)
+    assert all(capped[first:199]) and not any(capped[200:])
+    assert transitions <= 2  # in once, out once
+    # without the band the same hand chatters
+    chatter = stage("camera.hysteresis_m=0.0")
+    rng = np.random.default_rng(7)
+    flags = []
+    t_s = 1.0
+    for frame in range(1, 200):
+        t_s += 1 / 30
+        distance = 1.2 + float(rng.uniform(-0.02, 0.02))
+        result = chatter(t_s, person_at(distance, frame, t_s), points_at(TCP))  # type: ignore[arg-type]
+        flags.append(result.cause == "camera.cap")
+    assert sum(a != b for a, b in zip(flags, flags[1:], strict=False)) > 20
+
+
+def test_the_measured_stopping_table_raises_t_s_and_s_s_where_it_exceeds_the_specified() -> None:
+    from plc_runtime.logic.distances import SeparationModel
+
+    rows = ((0.2, 0.144, 0.0054), (0.5, 0.216, 0.0267), (1.0, 0.432, 0.131))
+    plain = SeparationModel(0.145, 1.0, 0.35, 0.1, 0.06, "braking")
+    measured = SeparationModel(0.145, 1.0, 0.35, 0.1, 0.06, "braking", rows=rows)
+    # at 0.48 m/s: specified T_s = 0.35 x 0.48 = 0.168 s; the next faster row (0.5 m/s) says 0.216 s
+    t_s, s_s = measured.stop_at(0.48)
+    assert t_s == pytest.approx(0.216) and s_s == pytest.approx(max(0.0267, 0.5 * 0.48 * 0.168))
+    # S_p by hand: 1.6 (0.145 + 0.216) + 0.48 x 0.145 + 0.0403 + 0.1 + 0.06
+    expected = 1.6 * (0.145 + 0.216) + 0.48 * 0.145 + max(0.0267, 0.5 * 0.48 * 0.168) + 0.16
+    assert measured.separation_m(0.48, 1.6) == pytest.approx(expected)
+    assert measured.separation_m(0.48, 1.6) > plain.separation_m(0.48, 1.6)
+    # the largest safe speed with the table is the boundary of S_p <= d, below the plain one
+    v = measured.largest_safe_speed_mps(1.0, 1.6)
+    assert 0.0 < v < plain.largest_safe_speed_mps(1.0, 1.6)
+    assert measured.separation_m(v, 1.6) <= 1.0 < measured.separation_m(v + 1e-3, 1.6)

@@ -10,6 +10,7 @@ from plc_runtime.app.cli import main
 from plc_runtime.config.load import load_cell
 from plc_runtime.logic.check import available_distance_m, cell_checks
 from plc_runtime.logic.diagram import cell_diagram
+from plc_runtime.robot.stopping import stopping_table
 from tests.conftest import CONFIGS
 from tests.logic.bench import cell
 
@@ -23,10 +24,25 @@ def check(capsys: pytest.CaptureFixture[str], name: str, *overrides: str) -> tup
 
 
 @pytest.mark.parametrize("name", ["cell.yaml", "cell_ur5e.yaml"])
-def test_the_shipped_cells_pass(capsys: pytest.CaptureFixture[str], name: str) -> None:
+def test_the_shipped_cells_pass_every_check_but_the_split_line(capsys: pytest.CaptureFixture[str], name: str) -> None:
+    """Their fields, MSD and monitoring time pass with the measured stopping table; the split line
+    between the quadrants fails (docs/safety.md "Split line": nothing keeps the arm out of the
+    occupied quadrant), so the cell as a whole fails: exit 1."""
     code, out = check(capsys, name)
-    assert code == 0
-    assert "result: PASS (5 checks)" in out and "FAIL" not in out
+    assert code == 1
+    assert "result: FAIL (2 of 7 checks failed)" in out
+    results = cell_checks(load_cell(CONFIGS / name), stopping_table(load_cell(CONFIGS / name)))
+    failed = {r.name for r in results if not r.informative and not r.passed}
+    assert failed == {"split_line"}
+
+
+def test_the_unguarded_quadrant_layout_fails_the_split_line_and_says_by_how_much(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    code, out = check(capsys, "cell_quadrants_unguarded.yaml")
+    assert code == 1
+    assert out.count("FAIL  short by 2740 mm") == 2  # left and right
+    assert "it reaches 1000 mm across the split line into the left quadrant: available -1000 mm" in out
 
 
 def test_the_check_prints_every_iso_13855_term(capsys: pytest.CaptureFixture[str]) -> None:
@@ -35,18 +51,21 @@ def test_the_check_prints_every_iso_13855_term(capsys: pytest.CaptureFixture[str
         "ISO 13855 minimum distance, scanner_left (left quadrant)",
         "ISO 13855 minimum distance, scanner_right (right quadrant)",
         "T = 62 ms scanner response + 4 ms 2 scan periods + 8 ms 1 RTDE period + 50 ms robot reaction + "
-        "350 ms robot stopping = 474 ms",
+        "432 ms robot stopping (measured) = 556 ms",
         "K = 1600 mm/s (parallel approach to a horizontal field)",
         "C = 1200 - 0.4 H = 1200 - 0.4 x 400 = 1040 mm (>= 850)",
         "Z = 100 mm general + 0 mm reflection = 100 mm",
-        "S = K T + C + Z = 758 + 1040 + 100 = 1898 mm",
+        "S = K T + C + Z = 890 + 1040 + 100 = 2030 mm",
         "hazard zone boundary 1.000 m from the base axis",
-        ": 2000 mm",
-        "PASS  margin 102 mm; robot.stopping_time_s up to 0.413 s would pass",
+        ": 2200 mm",
+        "PASS  margin 170 mm; the measured stop (0.432 s) governs; a stop of up to 0.538 s would pass",
         "seed rule (MSD, Katyara et al. eq. 1), scanner_left",
-        "MSD = K T + C + delta = 758 + 1040 + 110 = 1908 mm",
+        "MSD = K T + C + delta = 890 + 1040 + 110 = 2040 mm",
         "ISO/TS 15066 protective separation, camera loop",
-        "S_p 2.207 m",
+        "S_p 2.339 m",
+        "Stopping table (ISO 10218-1 Annex B)",
+        "zone stop (category 2) from full speed: specified robot.stopping_time_s 0.350 s, measured 0.432 s: "
+        "the measured governs",
     ):
         assert text in out, text
 
@@ -56,23 +75,33 @@ def test_the_seed_literal_layout_fails_and_no_stopping_time_saves_it(
 ) -> None:
     code, out = check(capsys, "cell_seed_literal.yaml")
     assert code == 1
-    assert "FAIL  short by 1898 mm; no stopping time passes" in out
-    assert "result: FAIL (4 of 5 checks failed)" in out
+    assert "FAIL  short by 2030 mm; no stopping time passes" in out
+    assert "result: FAIL (6 of 7 checks failed)" in out
 
 
 def test_a_slower_robot_fails_and_the_check_says_by_how_much(capsys: pytest.CaptureFixture[str]) -> None:
-    code, out = check(capsys, "cell.yaml", "robot.stopping_time_s=0.5")
+    code, out = check(capsys, "cell.yaml", "robot.stopping_time_s=0.6")
     assert code == 1
-    assert "S = K T + C + Z = 998 + 1040 + 100 = 2138 mm" in out
-    assert "FAIL  short by 138 mm; robot.stopping_time_s up to 0.413 s would pass" in out
+    # the specified 0.6 s exceeds the measured 0.432 s: the specified governs
+    assert "600 ms robot stopping (specified) = 724 ms" in out
+    assert "S = K T + C + Z = 1158 + 1040 + 100 = 2298 mm" in out
+    assert "FAIL  short by 98 mm; robot.stopping_time_s up to 0.538 s would pass" in out
+    _, out = check(capsys, "cell.yaml", "robot.stopping_time_s=3.0")
+    assert "FAIL  short by 3938 mm" in out  # 1600 x 3.124 + 1140 - 2200
+
+
+def _field_verdicts(*overrides: str) -> set[bool]:
+    cfg = load_cell(CONFIGS / "cell.yaml", list(overrides))
+    results = cell_checks(cfg, stopping_table(cfg))
+    return {r.passed for r in results if r.name in ("iso13855", "seed_rule")}
 
 
 def test_the_largest_passing_stopping_time_is_the_boundary(capsys: pytest.CaptureFixture[str]) -> None:
     _, out = check(capsys, "cell.yaml")
     largest = min(float(value) for value in re.findall(r"up to (\d\.\d+) s would pass", out))
-    assert largest == 0.407  # the seed rule's delta (110 mm) is 10 mm more than ISO 13855's Z
-    assert check(capsys, "cell.yaml", f"robot.stopping_time_s={largest - 0.001}")[0] == 0
-    assert check(capsys, "cell.yaml", f"robot.stopping_time_s={largest + 0.001}")[0] == 1
+    assert largest == 0.532  # the seed rule's delta (110 mm) is 10 mm more than ISO 13855's Z
+    assert _field_verdicts(f"robot.stopping_time_s={largest - 0.001}") == {True}
+    assert False in _field_verdicts(f"robot.stopping_time_s={largest + 0.001}")
 
 
 def test_a_scan_plane_too_low_for_the_resolution_fails(capsys: pytest.CaptureFixture[str]) -> None:
@@ -94,7 +123,7 @@ def test_a_monitoring_time_shorter_than_the_robots_stop_fails(capsys: pytest.Cap
 def test_distance_is_measured_from_the_field_edge_to_the_envelope_across_the_quadrant() -> None:
     cfg = cell("robot.base.y_m=0.8", "robot.reach_m=0.85")  # the base beside the left strip (y 0..0.45)
     left = cfg.scanners[0]
-    expected = ((3.0 - 0.0) ** 2 + (0.8 - 0.45) ** 2) ** 0.5 - 1.0
+    expected = ((3.2 - 0.0) ** 2 + (0.8 - 0.45) ** 2) ** 0.5 - 1.0
     assert available_distance_m(cfg, left) == pytest.approx(expected)
 
 
@@ -151,7 +180,7 @@ def _polygon_cell(*points: tuple[float, float]):  # type: ignore[no-untyped-def]
 
 
 def test_a_polygon_field_like_the_shorthand_gives_the_same_distance() -> None:
-    rectangle = _polygon_cell((0.0, 0.0), (3.0, 0.0), (3.0, 0.45), (0.0, 0.45))
+    rectangle = _polygon_cell((0.0, 0.0), (3.2, 0.0), (3.2, 0.45), (0.0, 0.45))
     shorthand = load_cell(CONFIGS / "cell.yaml")
     assert available_distance_m(rectangle, rectangle.scanners[0]) == pytest.approx(
         available_distance_m(shorthand, shorthand.scanners[0])
@@ -174,9 +203,12 @@ def test_the_runtimes_own_latency_is_shown_with_its_watchdog_and_never_fails_the
     from plc_runtime.logic.check import runtime_latency_info
 
     cfg = load_cell(CONFIGS / "cell.yaml")
-    info = runtime_latency_info(cfg, cfg.scanners[0])
+    info = runtime_latency_info(cfg, cfg.scanners[0], stopping_table(cfg))
     assert info.informative
     assert "102 ms 1 scan period + 2 x scan.watchdog_s" in info.lines[0]  # 2 + 2 x 50 ms
-    assert "would be short by 55 mm" in info.lines[-1]
-    tight = runtime_latency_info(load_cell(CONFIGS / "cell.yaml", ["scan.watchdog_s=0.02"]), cfg.scanners[0])
-    assert "would pass by 41 mm" in tight.lines[-1]
+    assert "would pass by 14 mm" in info.lines[-1]  # T 654 ms: 1046 + 1040 + 100 = 2186 of 2200 mm
+    tight_cfg = load_cell(CONFIGS / "cell.yaml", ["scan.watchdog_s=0.02"])
+    tight = runtime_latency_info(tight_cfg, cfg.scanners[0], stopping_table(tight_cfg))
+    assert "would pass by 110 mm" in tight.lines[-1]
+    slow = load_cell(CONFIGS / "cell.yaml", ["robot.stopping_time_s=0.5"])
+    assert "would be short by 95 mm" in runtime_latency_info(slow, slow.scanners[0]).lines[-1]

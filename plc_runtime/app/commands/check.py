@@ -2,19 +2,21 @@
 
 Prints the config summary, then per scanner and quadrant every term of ISO 13855 (and the seed's
 own MSD rule, the ISO/TS 15066 separations for information) with PASS or FAIL. ``--program``
-prints the program's block diagram instead. Exit codes: 0 all checks pass, 1 any check fails,
+prints the program's block diagram instead; ``--json`` the same verdicts machine-readable. Exit codes: 0 all checks pass, 1 any check fails,
 2 invalid config (``commands/common.py``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 from typing import Any
 
 from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_OK, add_cell_argument, load
 from plc_runtime.config.summary import summary_lines
-from plc_runtime.logic.check import cell_checks, report_lines
+from plc_runtime.logic.check import cell_checks, json_report, report_lines
 from plc_runtime.logic.diagram import diagram_lines
+from plc_runtime.robot.stopping import stopping_table
 
 
 def register(commands: Any) -> None:
@@ -25,6 +27,9 @@ def register(commands: Any) -> None:
     parser.add_argument(
         "--program", action="store_true", help="print the program's block diagram (instances, types, wiring)"
     )
+    parser.add_argument(
+        "--json", action="store_true", help="print the verdicts, every term and the stopping table as JSON"
+    )
     parser.set_defaults(handler=run)
 
 
@@ -34,12 +39,16 @@ def run(args: argparse.Namespace) -> int:
         for line in diagram_lines(cfg):
             print(line)
         return EXIT_OK
-    for line in summary_lines(cfg):
-        print(line)
-    print("config valid")
-    print()
-    results = cell_checks(cfg)
-    for line in report_lines(results):
-        print(line)
+    table = stopping_table(cfg)
+    results = cell_checks(cfg, table)
+    if args.json:
+        print(json.dumps(json_report(results, table), indent=2))
+    else:
+        for line in summary_lines(cfg):
+            print(line)
+        print("config valid")
+        print()
+        for line in report_lines(results):
+            print(line)
     counted = [r for r in results if not r.informative]
     return EXIT_OK if all(r.passed for r in counted) else EXIT_FAILED
