@@ -421,7 +421,7 @@ class CameraConfig:
     )
     hysteresis_m: float = field(
         default=0.05,
-        metadata=rule(ge=0, doc="Once inside the warning distance, the bound holds until d >= warning + this"),
+        metadata=rule(ge=0, doc="Once inside the warning distance, the bound holds until d >= warning + it"),
     )
     intrusion_m: float = field(
         default=0.1, metadata=rule(ge=0, doc="C of the ISO/TS 15066 bound for the camera")

@@ -235,7 +235,8 @@ class CameraStage:
             return self._unusable(CameraView.INVALID, human_mps)
         if self._usable is not self._closest_of[0] or points is not self._closest_of[1]:
             self._closest_of = (self._usable, points, self.closest_m(self._usable, points))
-        result = self._bound(self._closest_of[2], human_mps, self.measured and self._measured_mps is not None)
+        measured = self.measured and self._measured_mps is not None
+        result = self._bound(self._closest_of[2], human_mps, measured)
         self._held_bound = result.fraction_bound
         return result
 
@@ -258,7 +259,7 @@ class CameraStage:
             bound, cause = self.collaborative * k_s, "camera.k_s"
             if self.cap < bound:
                 bound, cause = self.cap, "camera.cap"
-        if not measured:  # the default speed: ISO 13855's 2.0 m/s within 500 mm (a measured one is the person's)
+        if not measured:  # the default speed: 2.0 m/s within 500 mm (ISO 13855); a measured one is kept
             human_mps = approach_speed_mps(closest_m, human_mps)
         separation_bound = self._separation_bound(closest_m, human_mps)
         if separation_bound < bound:

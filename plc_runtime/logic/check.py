@@ -29,8 +29,8 @@ from plc_runtime.logic.distances import (
     K_WALK_MM_S,
     Iso13855Distance,
     SeparationModel,
-    StoppingModel,
     SeparationTerms,
+    StoppingModel,
     approach_speed_mps,
     horizontal_intrusion_mm,
     horizontal_minimum_distance,
@@ -175,7 +175,8 @@ def _verdict(
         stop_text = f"robot.stopping_time_s up to {largest_stop:.3f} s would pass"
         if governs == "measured":
             stop_text = (
-                f"the measured stop ({stopping_s:.3f} s) governs; a stop of up to {largest_stop:.3f} s would pass"
+                f"the measured stop ({stopping_s:.3f} s) governs; "
+                f"a stop of up to {largest_stop:.3f} s would pass"
             )
     else:
         fixed_mm = distance.c_mm + distance.z_mm + distance.k_mm_s * others_s
@@ -190,7 +191,9 @@ def _verdict(
     return False, f"FAIL  short by {distance.s_mm - available_mm:.0f} mm; {stop_text}"
 
 
-def iso13855_check(cfg: CellConfig, scanner: ScannerConfig, table: StoppingTable | None = None) -> CheckResult:
+def iso13855_check(
+    cfg: CellConfig, scanner: ScannerConfig, table: StoppingTable | None = None
+) -> CheckResult:
     parts = stopping_parts(cfg, scanner, table)
     t_s = stopping_performance_s(parts)
     safety = cfg.safety
@@ -246,7 +249,9 @@ def _iso_terms(distance: Iso13855Distance, parts: list[tuple[str, float]]) -> di
     }
 
 
-def seed_rule_check(cfg: CellConfig, scanner: ScannerConfig, table: StoppingTable | None = None) -> CheckResult:
+def seed_rule_check(
+    cfg: CellConfig, scanner: ScannerConfig, table: StoppingTable | None = None
+) -> CheckResult:
     """The seed's MSD = K T + C + delta, from the TCP of the fully extended arm to the warning field's
     inner edge (= the protective field's outer edge); delta = the uncertainties of person and robot."""
     parts = stopping_parts(cfg, scanner, table)
@@ -438,7 +443,11 @@ def monitoring_check(cfg: CellConfig, table: StoppingTable | None = None) -> Che
     }
     if have_s >= needed_s:
         return CheckResult(
-            "SF_SafetyRequest monitoring time", lines, True, f"PASS  margin {_ms(have_s - needed_s)}", **machine
+            "SF_SafetyRequest monitoring time",
+            lines,
+            True,
+            f"PASS  margin {_ms(have_s - needed_s)}",
+            **machine,
         )
     return CheckResult(
         "SF_SafetyRequest monitoring time",
@@ -601,7 +610,8 @@ def stopping_table_info(cfg: CellConfig, table: StoppingTable) -> CheckResult:
         f"{stop.specified_time_s:.3f} s, measured {stop.measured_time_s:.3f} s: the {stop.governs} governs"
     )
     lines.append(
-        f"at V_c = {collaborative_speed(cfg):.2f} m/s: specified (braking) {collaborative.specified_time_s:.3f} s, "
+        f"at V_c = {collaborative_speed(cfg):.2f} m/s: specified (braking) "
+        f"{collaborative.specified_time_s:.3f} s, "
         f"measured {collaborative.measured_time_s:.3f} s: the {collaborative.governs} governs"
     )
     return CheckResult(
@@ -655,7 +665,12 @@ def json_report(results: list[CheckResult], table: StoppingTable | None) -> dict
             for r in results
         ],
         "stopping": [
-            {"category": row.category, "speed_mps": row.speed_mps, "time_s": row.time_s, "distance_m": row.distance_m}
+            {
+                "category": row.category,
+                "speed_mps": row.speed_mps,
+                "time_s": row.time_s,
+                "distance_m": row.distance_m,
+            }
             for row in (table.rows if table is not None else ())
         ],
     }

@@ -60,6 +60,9 @@ def reach_over_mm(hazard_height_mm: float, structure_height_mm: float) -> tuple[
 def reach_across_mm(hazard_height_mm: float, divider_height_mm: float) -> tuple[float, str]:
     """C of the split line: how far a hand reaches across it, with or without a divider."""
     if divider_height_mm <= 0.0:
-        return REACH_ACROSS_MM, f"no divider: ISO 13857 Table 4, arm up to the shoulder, s_r = {REACH_ACROSS_MM:.0f} mm"
+        return (
+            REACH_ACROSS_MM,
+            f"no divider: ISO 13857 Table 4, arm up to the shoulder, s_r = {REACH_ACROSS_MM:.0f} mm",
+        )
     c_mm, rule = reach_over_mm(hazard_height_mm, divider_height_mm)
     return min(c_mm, REACH_ACROSS_MM), rule

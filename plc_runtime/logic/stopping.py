@@ -1,4 +1,4 @@
-"""The robot's stopping table (ISO 10218-1 Annex B): stopping time and distance per stop category and TCP speed.
+"""The robot's stopping table (ISO 10218-1 Annex B): stopping time and distance per stop category and speed.
 
 Pure data and its look-up: ``robot/stopping.py`` measures the rows from the robot model, and
 every distance of ``check`` and of the camera stage takes its T_s and S_s from here, the larger
@@ -87,5 +87,7 @@ def governing_stop(
         return GoverningStop(specified_s, specified_m, specified_s, 0.0, "specified")
     row = table.row_at(category, speed_mps)
     if row.time_s > specified_s:
-        return GoverningStop(row.time_s, max(row.distance_m, specified_m), specified_s, row.time_s, "measured")
+        return GoverningStop(
+            row.time_s, max(row.distance_m, specified_m), specified_s, row.time_s, "measured"
+        )
     return GoverningStop(specified_s, max(row.distance_m, specified_m), specified_s, row.time_s, "specified")

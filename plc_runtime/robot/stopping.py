@@ -63,9 +63,7 @@ def measure_row(cfg: CellConfig, category: int, speed_mps: float) -> StoppingRow
     step = RobotStep(cfg, check_reach=False)
     arm = step.arm
     if category == 0:
-        arm.ramp = dataclasses.replace(
-            arm.ramp, category_1_deceleration_mps2=_CATEGORY_0_DECELERATION_MPS2
-        )
+        arm.ramp = dataclasses.replace(arm.ramp, category_1_deceleration_mps2=_CATEGORY_0_DECELERATION_MPS2)
     dt = step.period_s
     direction = _line_direction(step)
     start = step.model.tcp(arm.q)
@@ -85,7 +83,10 @@ def measure_row(cfg: CellConfig, category: int, speed_mps: float) -> StoppingRow
     time_s = distance_m = 0.0
     while time_s < _LIMIT_S:
         report = arm.step(
-            Setpoint(start.translation + velocity * path_s, start.rotation, velocity, True), 0.0, robot_category, dt
+            Setpoint(start.translation + velocity * path_s, start.rotation, velocity, True),
+            0.0,
+            robot_category,
+            dt,
         )
         path_s += report.path_rate * dt
         time_s += dt

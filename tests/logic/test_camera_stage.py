@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import replace
 
@@ -264,7 +265,7 @@ def test_a_hand_held_at_the_warning_distance_makes_one_transition_per_crossing()
         t_s += 1 / 30
         causes.append(camera(t_s, person_at(1.26, frame, t_s), points_at(TCP)).cause)  # type: ignore[arg-type]
     capped = [cause == "camera.cap" for cause in causes]
-    transitions = sum(a != b for a, b in zip(capped, capped[1:], strict=False))
+    transitions = sum(a != b for a, b in itertools.pairwise(capped))
     first = capped.index(True)
     assert all(capped[first:199]) and not any(capped[200:])
     assert transitions <= 2  # in once, out once
@@ -278,7 +279,7 @@ def test_a_hand_held_at_the_warning_distance_makes_one_transition_per_crossing()
         distance = 1.2 + float(rng.uniform(-0.02, 0.02))
         result = chatter(t_s, person_at(distance, frame, t_s), points_at(TCP))  # type: ignore[arg-type]
         flags.append(result.cause == "camera.cap")
-    assert sum(a != b for a, b in zip(flags, flags[1:], strict=False)) > 20
+    assert sum(a != b for a, b in itertools.pairwise(flags)) > 20
 
 
 def test_the_measured_stopping_table_raises_t_s_and_s_s_where_it_exceeds_the_specified() -> None:

@@ -24,7 +24,9 @@ def check(capsys: pytest.CaptureFixture[str], name: str, *overrides: str) -> tup
 
 
 @pytest.mark.parametrize("name", ["cell.yaml", "cell_ur5e.yaml"])
-def test_the_shipped_cells_pass_every_check_but_the_split_line(capsys: pytest.CaptureFixture[str], name: str) -> None:
+def test_the_shipped_cells_pass_every_check_but_the_split_line(
+    capsys: pytest.CaptureFixture[str], name: str
+) -> None:
     """Their fields, MSD and monitoring time pass with the measured stopping table; the split line
     between the quadrants fails (docs/safety.md "Split line": nothing keeps the arm out of the
     occupied quadrant), so the cell as a whole fails: exit 1."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -35,7 +36,7 @@ def test_the_table_is_monotone_and_the_larger_of_specified_and_measured_governs(
     for category in (0, 1, 2):
         rows = table.of(category)
         assert len(rows) >= 6
-        assert all(b.time_s >= a.time_s and b.distance_m >= a.distance_m for a, b in zip(rows, rows[1:], strict=False))
+        assert all(b.time_s >= a.time_s and b.distance_m >= a.distance_m for a, b in itertools.pairwise(rows))
     # 0.48 m/s takes the 0.5 m/s row (the next faster): measured 0.216 s > specified 0.35 x 0.48
     stop = governing_stop(table, 0.48, 1.0, 0.35, "braking")
     assert stop.governs == "measured" and stop.time_s == table.row_at(2, 0.5).time_s

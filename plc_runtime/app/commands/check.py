@@ -2,7 +2,8 @@
 
 Prints the config summary, then per scanner and quadrant every term of ISO 13855 (and the seed's
 own MSD rule, the ISO/TS 15066 separations for information) with PASS or FAIL. ``--program``
-prints the program's block diagram instead; ``--json`` the same verdicts machine-readable. Exit codes: 0 all checks pass, 1 any check fails,
+prints the program's block diagram instead; ``--json`` the same verdicts machine-readable.
+Exit codes: 0 all checks pass, 1 any check fails,
 2 invalid config (``commands/common.py``).
 """
 
