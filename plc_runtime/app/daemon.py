@@ -29,7 +29,7 @@ from plc_runtime.faults.link_loss import LinkLossController
 from plc_runtime.image import OutputImage
 from plc_runtime.journal import JournalWriter
 from plc_runtime.robot.mirror import RobotMirror, controller_constants
-from plc_runtime.robot.stopping import stopping_table
+from plc_runtime.robot.stopping import zone_stop_table
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.rtde.server import LoopThread, RtdeServer
 from plc_runtime.scan.clock import MonotonicClock
@@ -140,7 +140,7 @@ class Daemon:
             on_link=controller.set_link_lost if isinstance(controller, LinkLossController) else None,
             geometry=self.mirror.geometry,
             executor_class=self.executor_class,
-            stopping=stopping_table(cfg),
+            stopping=zone_stop_table(cfg),
         )
         self.cycle = scan.cell
         self.executor = scan.executor

@@ -19,7 +19,14 @@ import json
 import numpy as np
 
 from plc_runtime.config.cell import CellConfig
-from plc_runtime.logic.stopping import CATEGORIES, TABLE_SPEEDS_MPS, StoppingRow, StoppingTable, monotone
+from plc_runtime.logic.stopping import (
+    CATEGORIES,
+    TABLE_SPEEDS_MPS,
+    ZONE_STOP_CATEGORY,
+    StoppingRow,
+    StoppingTable,
+    monotone,
+)
 from plc_runtime.robot.control import Setpoint
 from plc_runtime.robot.step import RobotStep
 
@@ -98,14 +105,25 @@ def measure_row(cfg: CellConfig, category: int, speed_mps: float) -> StoppingRow
     return StoppingRow(category, speed_mps, time_s, distance_m)
 
 
-_CACHE: dict[str, StoppingTable] = {}
+_CACHE: dict[tuple[str, tuple[int, ...]], StoppingTable] = {}
 
 
-def stopping_table(cfg: CellConfig) -> StoppingTable:
-    """The cell's stopping table, measured once per robot config (``robot_key``) in this process."""
+def stopping_table(cfg: CellConfig, categories: tuple[int, ...] = CATEGORIES) -> StoppingTable:
+    """The cell's stopping table for ``categories``, measured once per robot config (``robot_key``)
+    in this process; a table already measured with more categories is reused."""
     key = robot_key(cfg)
-    table = _CACHE.get(key)
+    table = _CACHE.get((key, categories))
     if table is None:
-        rows = [measure_row(cfg, c, v) for c in CATEGORIES for v in TABLE_SPEEDS_MPS]
-        table = _CACHE[key] = StoppingTable(monotone(rows))
+        full = _CACHE.get((key, CATEGORIES))
+        if full is not None:
+            table = StoppingTable(tuple(row for row in full.rows if row.category in categories))
+        else:
+            rows = [measure_row(cfg, c, v) for c in categories for v in TABLE_SPEEDS_MPS]
+            table = StoppingTable(monotone(rows))
+        _CACHE[(key, categories)] = table
     return table
+
+
+def zone_stop_table(cfg: CellConfig) -> StoppingTable:
+    """The rows the running program needs: the zone stop's (category 2), a third of the work."""
+    return stopping_table(cfg, (ZONE_STOP_CATEGORY,))

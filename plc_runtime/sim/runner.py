@@ -31,7 +31,7 @@ from plc_runtime.image import InputImage, OutputImage
 from plc_runtime.io.devices import DeviceSet
 from plc_runtime.journal import JournalWriter
 from plc_runtime.robot.step import RobotStep
-from plc_runtime.robot.stopping import stopping_table
+from plc_runtime.robot.stopping import zone_stop_table
 from plc_runtime.scan.clock import VirtualClock
 from plc_runtime.scan.cycle import CellCycle, ScanObserver
 from plc_runtime.scan.stats import ScanStats
@@ -176,7 +176,7 @@ def simulate(
         journal=journal,
         stall=clock.advance,
         observers=observers,
-        stopping=stopping_table(cfg),
+        stopping=zone_stop_table(cfg),
     )
     executor, side = scan.executor, sides[0]
     period_s = cfg.scan.period_s
