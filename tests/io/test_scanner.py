@@ -63,18 +63,18 @@ def test_a_leg_must_reach_the_resolution_deep_into_a_field() -> None:
 def test_legs_at_the_protective_field_edge_are_detected_only_beyond_the_resolution(
     depth_m: float, detected: bool
 ) -> None:
-    x = 3.0 + CALF_RADIUS_M - depth_m  # the protective field ends at x = 3.0 m
+    x = 3.2 + CALF_RADIUS_M - depth_m  # the protective field ends at x = 3.2 m
     frame = devices(CELL, [standing(x, 0.22)]).sample(0.5).scanners[0]
     assert outputs(frame) == (not detected, False)
 
 
 def test_the_scanner_sees_only_within_its_opening_angle_and_range() -> None:
-    cfg = cell("scanners[0].opening_angle_deg=180", "scanners[0].range_m=3.2")
+    cfg = cell("scanners[0].opening_angle_deg=180", "scanners[0].range_m=3.4")
     scanner = devices(cfg).scanners[0]  # at (0, 0.5) looking along +x
-    assert scanner.sees((1.0, 0.2, 0.05), 3.2)
-    assert not scanner.sees((-0.3, 0.2, 0.05), 3.2)  # behind it
-    assert scanner.sees((3.2, 0.5, 0.05), 3.2)  # its near surface is within range
-    assert not scanner.sees((3.4, 0.5, 0.05), 3.2)
+    assert scanner.sees((1.0, 0.2, 0.05), 3.4)
+    assert not scanner.sees((-0.3, 0.2, 0.05), 3.4)  # behind it
+    assert scanner.sees((3.4, 0.5, 0.05), 3.4)  # its near surface is within range
+    assert not scanner.sees((3.6, 0.5, 0.05), 3.4)
 
 
 def test_a_field_outside_the_scanners_view_is_a_config_error() -> None:
