@@ -15,6 +15,7 @@ import json
 import os
 import queue
 import threading
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -117,6 +118,8 @@ class JournalWriter:
         self._file = self.path.open("w", encoding="utf-8", newline="\n")
         self._fsync = fsync
         self.lines = 0
+        # listeners called with every batch on the caller's thread (a recorder's queue; must not block)
+        self.taps: list[Callable[[list[Event]], None]] = []
         self._queue: queue.SimpleQueue[list[Event] | None] | None = None
         self._thread: threading.Thread | None = None
         if threaded:
@@ -127,6 +130,8 @@ class JournalWriter:
     def record(self, events: list[Event]) -> None:
         if not events:
             return
+        for tap in self.taps:
+            tap(events)
         if self._queue is not None:
             self._queue.put(events)
         else:

@@ -28,6 +28,7 @@ ALLOWED: dict[str, set[str]] = {
     "wiring": {"config", "faults", "io", "logic", "rtde", "scan"},
     "sim": BELOW_SIM,
     "study": BELOW_SIM | {"sim"},
+    "ops": {"config", "scan"},  # reads published images only
     "image": set(),
     "journal": set(),
     "geometry": set(),

@@ -35,7 +35,7 @@ from plc_runtime.scan.clock import MonotonicClock
 from plc_runtime.scan.cycle import CellCycle
 from plc_runtime.scan.executor import ScanExecutor
 from plc_runtime.scan.stats import ScanStats
-from plc_runtime.wiring import build_scan
+from plc_runtime.wiring import ObserverFactory, build_scan
 
 _log = log.get("daemon")
 
@@ -60,6 +60,7 @@ class Daemon:
         status_interval_s: float = 0.25,
         executor_class: type[ScanExecutor] = ScanExecutor,
         robot: RobotProcess | None = None,
+        observers: ObserverFactory | None = None,
     ):
         self.cfg = cfg
         self.scenario = scenario
@@ -68,6 +69,7 @@ class Daemon:
         self.out = out if out is not None else sys.stdout
         self.status_interval_s = status_interval_s
         self.executor_class = executor_class
+        self.observers = observers  # around each scan, after the fault injector (a recorder)
         self.robot = robot  # started once the daemon serves, stopped before RTDE closes
         # with a scenario, robot_link_loss freezes the heartbeat the scan reads (faults/link_loss.py)
         constants = controller_constants(cfg)
@@ -139,6 +141,7 @@ class Daemon:
             on_link=controller.set_link_lost if isinstance(controller, LinkLossController) else None,
             geometry=self.mirror.geometry,
             executor_class=self.executor_class,
+            observers=self.observers,
         )
         self.cycle = scan.cell
         self.executor = scan.executor

@@ -38,7 +38,7 @@ from plc_runtime.sim.lockstep import LockstepRobot
 from plc_runtime.sim.progress import Progress
 from plc_runtime.sim.standin import KinematicRobot
 from plc_runtime.sim.trace import TraceWriter, true_distance_m
-from plc_runtime.wiring import ScanParts, build_scan
+from plc_runtime.wiring import ObserverFactory, ScanParts, build_scan
 
 
 class RunRecorder(Protocol):
@@ -152,6 +152,7 @@ def simulate(
     robot: RobotFactory = client_robot,
     progress: Progress | None = None,
     write_trace: bool = True,
+    extra_observers: ObserverFactory | None = None,
 ) -> SimulationResult:
     """Run ``scenario`` on ``cfg`` for its duration; write journal.jsonl (and trace.csv) to ``out_dir``."""
     out = Path(out_dir)
@@ -166,7 +167,8 @@ def simulate(
         sides.append(side)
         recorder = [TraceRecorder(parts.cell, parts.injector, parts.devices, trace)] if trace else []
         # after the injector, before the robot side: a row sees the robot's step and the scan's faults
-        return [*recorder, *side.observers]
+        extra = list(extra_observers(parts)) if extra_observers is not None else []  # a recorder
+        return [*recorder, *side.observers, *extra]
 
     scan = build_scan(cfg, scenario, clock=clock, journal=journal, stall=clock.advance, observers=observers)
     executor, side = scan.executor, sides[0]

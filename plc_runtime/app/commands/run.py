@@ -8,6 +8,7 @@ from typing import Any
 
 from plc_runtime.app import log
 from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_OK, add_cell_argument
+from plc_runtime.app.commands.record_option import add_record_arguments, close_recorder, open_recorder
 
 
 def register(commands: Any) -> None:
@@ -25,6 +26,7 @@ def register(commands: Any) -> None:
         action="store_true",
         help="also run the UR5 kinematic client (plc-runtime robot) against this daemon, as a child process",
     )
+    add_record_arguments(parser)
     parser.add_argument("--log", choices=("json", "console"), default="json", help="log format on stderr")
     parser.set_defaults(handler=run)
 
@@ -36,7 +38,8 @@ def run(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario) if args.scenario else None
     # the scenario's own cell overrides apply to the cell given here, before --set
-    cfg = load_cell(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
+    cell_overrides = [*(scenario.cell_overrides if scenario else ()), *args.overrides]
+    cfg = load_cell(args.cell, cell_overrides)
     if scenario is not None:
         check_against_cell(scenario, cfg)
     log.configure(args.log)
@@ -45,10 +48,16 @@ def run(args: argparse.Namespace) -> int:
         from plc_runtime.app.robot_process import RobotProcess
 
         robot = RobotProcess(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
-    daemon = Daemon(cfg, scenario, journal_path=args.journal, duration_s=args.duration, robot=robot)
+    recorder = open_recorder(args, cfg, cell_overrides, args.scenario)
+    daemon = Daemon(
+        cfg, scenario, journal_path=args.journal, duration_s=args.duration, robot=robot,
+        observers=recorder.observers if recorder is not None else None,
+    )
     try:
         daemon.run()
     except DaemonError as exc:
         print(f"plc-runtime run: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    finally:
+        close_recorder(recorder, "run")
     return EXIT_OK

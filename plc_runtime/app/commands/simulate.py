@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from plc_runtime.app.commands.common import EXIT_OK, add_set_argument
+from plc_runtime.app.commands.record_option import add_record_arguments, close_recorder, open_recorder
 
 
 def register(commands: Any) -> None:
@@ -38,6 +39,7 @@ def register(commands: Any) -> None:
     )
     parser.add_argument("--no-trace", action="store_true", help="write the journal only")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_record_arguments(parser)
     parser.set_defaults(handler=run)
 
 
@@ -56,7 +58,15 @@ def run(args: argparse.Namespace) -> int:
         from plc_runtime.study.recording import workflow_robot
 
         robot = workflow_robot  # the KPI study's workflow: its stations, its operator
-    result = simulate(scenario, cfg, out, robot=robot, progress=progress, write_trace=not args.no_trace)
+    recorded_overrides = [*scenario.cell_overrides, *cell_overrides]
+    recorder = open_recorder(args, cfg, recorded_overrides, args.scenario, "simulate")
+    try:
+        result = simulate(
+            scenario, cfg, out, robot=robot, progress=progress, write_trace=not args.no_trace,
+            extra_observers=recorder.observers if recorder is not None else None,
+        )
+    finally:
+        close_recorder(recorder, "simulate")
     final = result.final
     print(
         f"scenario {scenario.name!r}: {result.scans} scans, {result.simulated_s:g} s simulated in "
