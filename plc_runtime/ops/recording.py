@@ -29,7 +29,7 @@ from plc_runtime.ops import recording_channels as ch
 from plc_runtime.ops.recording_scene import log_message, scene_update
 from plc_runtime.scan.cycle import CellCycle, ScanObserver
 
-DEFAULT_MAX_MB = 512
+DEFAULT_MAX_MB = 512.0  # --record-max-mb's default (app/commands/record_option.py)
 QUEUE_ITEMS = 8192  # about 16 s of scans at 500 Hz
 CHUNK_BYTES = 1 << 20
 FLUSH_EVERY_S = 1.0

@@ -30,6 +30,7 @@ class RecordedMessage:
     topic: str
     log_time_ns: int
     data: Any
+    raw: bytes  # the message as written: a replay compares its own encoding with these bytes
 
 
 @dataclass
@@ -81,7 +82,7 @@ def _read_file(path: Path, recording: Recording) -> None:
                         if channel is None:
                             raise RecordingError(f"{path}: a message on unknown channel {item.channel_id}")
                         recording.messages.append(
-                            RecordedMessage(channel.topic, item.log_time, json.loads(item.data))
+                            RecordedMessage(channel.topic, item.log_time, json.loads(item.data), item.data)
                         )
                     elif (
                         isinstance(item, Metadata)

@@ -34,6 +34,11 @@ def _encode_float(value: Any) -> Any:
     return "nan" if math.isnan(number) else ("inf" if number > 0 else "-inf")
 
 
+def decode_float(value: Any) -> float:
+    """A recorded float (a number, or inf / -inf / nan as a string) back to its value."""
+    return _decode_float(value)
+
+
 def _decode_float(value: Any) -> float:
     if isinstance(value, str):
         if value not in _NON_FINITE:

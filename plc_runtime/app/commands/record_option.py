@@ -10,10 +10,15 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.schema import ConfigError
-from plc_runtime.ops.recording import DEFAULT_MAX_MB, Recorder, RecordingSource
+
+if TYPE_CHECKING:  # mcap is the record extra's: imported only when a command records
+    from plc_runtime.ops.recording import Recorder
+
+DEFAULT_MAX_MB = 512.0
 
 
 def add_record_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,6 +47,11 @@ def open_recorder(
         return None
     if args.record_max_mb <= 0:
         raise ConfigError([f"--record-max-mb: must be > 0, got {args.record_max_mb:g}"])
+    try:
+        from plc_runtime.ops.recording import Recorder, RecordingSource
+    except ImportError as exc:
+        needs = "--record: needs the record extra (pip install 'plc_runtime[record]')"
+        raise ConfigError([f"{needs}: {exc}"]) from None
     source = RecordingSource.of(cfg, cell_overrides, scenario_path, getattr(args, "argv", ()), mode)
     try:
         return Recorder(

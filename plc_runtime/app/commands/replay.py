@@ -63,6 +63,7 @@ def replay(recording: Any, cfg: Any, recorded_cfg: Any) -> ReplayResult:
     from plc_runtime.journal import diff
     from plc_runtime.logic.program import CellProgram
     from plc_runtime.ops import recording_channels as ch
+    from plc_runtime.ops.recording_schema import decode_float
 
     program = CellProgram(cfg)
     result = ReplayResult()
@@ -121,25 +122,24 @@ def replay(recording: Any, cfg: Any, recorded_cfg: Any) -> ReplayResult:
             result.replayed_levels_s[level] = result.replayed_levels_s.get(level, 0.0) + image.dt_s
             result.scans += 1
         elif topic in (ch.OUTPUT, ch.FORCED):
-            recorded_output = ch.decode_output(data)
+            scan, t_s = int(data["scan"]), float(data["t_s"])
             if topic == ch.FORCED:
                 if previous is None or previous_in is None:
                     result.problem = "a forced safe state before the first scan"
                     return result
-                forced = forced_safe(
-                    previous, recorded_output.scan, recorded_output.t_s, recorded_output.mode_cause
-                )
+                forced = forced_safe(previous, scan, t_s, str(data["mode_cause"]))
                 result.replayed_events += diff(previous_in, previous_in, previous, forced)
                 previous, pending = forced, forced
-            elif pending is None:
-                result.problem = f"scan {recorded_output.scan}: an output with no scan header before it"
+            elif pending is None or previous_in is None:
+                result.problem = f"scan {scan}: an output with no scan header before it"
                 return result
-            elif previous_in is not None:
-                level = speed_level(recorded_output.safe_fraction, recorded_normal)
+            else:
+                level = speed_level(decode_float(data["safe_fraction"]), recorded_normal)
                 result.recorded_levels_s[level] = result.recorded_levels_s.get(level, 0.0) + previous_in.dt_s
-            field_difference = _first_field_difference(data, ch.output_data(pending))
-            if field_difference is not None:
-                differ(recorded_output.scan, recorded_output.t_s, topic, field_difference)
+            replayed = ch.output_data(pending)
+            if message.raw != ch.dumps(replayed):  # bit for bit: the bytes the recorder wrote
+                field_difference = _first_field_difference(data, replayed) or "the encoding differs"
+                differ(scan, t_s, topic, field_difference)
             pending = None
         elif topic == ch.JOURNAL:
             if data.get("event") in PROGRAM_EVENTS:
