@@ -221,6 +221,8 @@ class Recorder:
         assert self._writer is not None
         self._writer.add_message(self._channel(topic), log_ns, payload, publish_ns)
         self.stats.messages += 1
+        if self.stats.messages % 256 == 0:
+            self._maybe_rotate()  # a chunk may have ended: the size on disk is known
 
     def _drain(self) -> None:
         while True:
@@ -261,6 +263,9 @@ class Recorder:
             return
         self._writer.flush()  # type: ignore[no-untyped-call]
         self._last_flush = time.monotonic()
+        self._maybe_rotate()
+
+    def _maybe_rotate(self) -> None:
         assert self._stream is not None
         if self._stream.tell() >= self.max_bytes:
             self._finish()

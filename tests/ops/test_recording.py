@@ -28,14 +28,16 @@ from plc_runtime.wiring import build_scan
 from tests.conftest import CONFIGS, ROOT, free_loopback_host, poll
 
 WALK = CONFIGS / "scenarios" / "walk_through.yaml"
+FAST_WALK = ROOT / "tests" / "data" / "fast_walk.yaml"  # warning field at about 2 s
+CHECKED_IN = ROOT / "tests" / "data" / "walk_through.mcap"
 
 
 @pytest.fixture(scope="module")
 def simulated(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """walk_through for 6 s under simulate --record: into the warning field (about 5 s)."""
+    """fast_walk for 3 s under simulate --record: into the warning field (about 2 s)."""
     folder = tmp_path_factory.mktemp("simulated")
     path = folder / "walk.mcap"
-    code = main(["simulate", str(WALK), "--set", "duration_s=6", "--out", str(folder / "out"),
+    code = main(["simulate", str(FAST_WALK), "--set", "duration_s=3", "--out", str(folder / "out"),
                  "--no-progress", "--no-trace", "--record", str(path)])
     assert code == 0
     return path
@@ -45,7 +47,7 @@ def test_a_simulated_recording_replays_identical(simulated: Path, capsys: pytest
     assert main(["replay", str(simulated)]) == 0
     out = capsys.readouterr().out
     assert out.startswith("identical\n")
-    assert "3000 scans" in out
+    assert "1500 scans" in out
 
 
 def test_every_message_validates_against_its_channels_schema(simulated: Path) -> None:
@@ -73,7 +75,7 @@ def test_the_metadata_holds_the_cell_and_the_scenario(simulated: Path) -> None:
     recording = read_recording(simulated)
     meta = recording.metadata
     assert meta["cell_yaml"] == (CONFIGS / "cell.yaml").read_text(encoding="utf-8")
-    assert meta["scenario_yaml"] == WALK.read_text(encoding="utf-8")
+    assert meta["scenario_yaml"] == FAST_WALK.read_text(encoding="utf-8")
     assert meta["mode"] == "simulate" and recording.scanners == ["scanner_left", "scanner_right"]
     assert recording.cut == []
 
@@ -138,7 +140,7 @@ def test_a_full_queue_drops_and_journals_the_count_once_a_second(tmp_path: Path)
     lines = [json.loads(line) for line in journal.path.read_text().splitlines()]
     drops = [line for line in lines if line["event"] == "recording"]
     assert [round(line["t_s"]) for line in drops] == [1, 2]  # once a second, not once a scan
-    assert drops[-1]["dropped"] == recorder.stats.dropped > 1000
+    assert 900 < drops[-1]["dropped"] < recorder.stats.dropped  # the count at t = 2 s; more dropped after
     stats = recorder.close()
     assert stats.scans + stats.dropped >= 1250
 
@@ -147,13 +149,13 @@ def test_rotation_makes_a_numbered_series_that_replays_from_any_of_its_files(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     path = tmp_path / "rot.mcap"
-    code = main(["simulate", str(WALK), "--set", "duration_s=3", "--out", str(tmp_path / "out"), "--no-progress",
+    code = main(["simulate", str(FAST_WALK), "--set", "duration_s=2", "--out", str(tmp_path / "out"), "--no-progress",
                  "--no-trace", "--record", str(path), "--record-max-mb", "0.05"])
     assert code == 0
     assert series_path(path, 1).exists() and series_path(path, 2).exists()
     capsys.readouterr()
-    assert main(["replay", str(series_path(path, 1))]) == 0
-    assert capsys.readouterr().out.startswith("identical\n1500 scans")
+    assert main(["replay", str(series_path(path, 1))]) == 0  # any file of the series
+    assert capsys.readouterr().out.startswith("identical\n1000 scans")
 
 
 def test_a_daemon_killed_mid_recording_leaves_a_file_that_replays_to_its_last_chunk(tmp_path: Path) -> None:
@@ -186,3 +188,12 @@ def test_the_inputs_the_program_got_are_rebuilt_exactly(simulated: Path) -> None
     headers = [m.data for m in recording.messages if m.topic == ch.SCAN]
     assert [h["scan"] for h in headers] == list(range(len(headers)))
     assert InputImage.__dataclass_fields__.keys() >= {"scan", "t_s", "dt_s", "watchdog_tripped"}
+
+
+def test_the_checked_in_live_recording_replays_identical(capsys: pytest.CaptureFixture[str]) -> None:
+    """A regression test of the program's behaviour: re-record it (docs/recording.md) when the program
+    changes on purpose."""
+    assert main(["replay", str(CHECKED_IN)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("identical\n"), out
+    assert read_recording(CHECKED_IN).metadata["mode"] == "live"
