@@ -37,8 +37,20 @@ def simulated(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """fast_walk for 3 s under simulate --record: into the warning field (about 2 s)."""
     folder = tmp_path_factory.mktemp("simulated")
     path = folder / "walk.mcap"
-    code = main(["simulate", str(FAST_WALK), "--set", "duration_s=3", "--out", str(folder / "out"),
-                 "--no-progress", "--no-trace", "--record", str(path)])
+    code = main(
+        [
+            "simulate",
+            str(FAST_WALK),
+            "--set",
+            "duration_s=3",
+            "--out",
+            str(folder / "out"),
+            "--no-progress",
+            "--no-trace",
+            "--record",
+            str(path),
+        ]
+    )
     assert code == 0
     return path
 
@@ -56,7 +68,9 @@ def test_every_message_validates_against_its_channels_schema(simulated: Path) ->
         seen: dict[str, int] = {}
         validators: dict[int, jsonschema.Draft202012Validator] = {}
         for schema, channel, message in reader.iter_messages():
-            assert schema is not None and schema.encoding == "jsonschema" and channel.message_encoding == "json"
+            assert (
+                schema is not None and schema.encoding == "jsonschema" and channel.message_encoding == "json"
+            )
             if schema.name.startswith("foxglove."):
                 continue  # validated against Foxglove's published schemas in test_foxglove.py
             seen[channel.topic] = seen.get(channel.topic, 0) + 1
@@ -92,7 +106,9 @@ def test_a_changed_config_reports_the_transitions_and_the_time_at_each_level(
     before = out.split("before: ")[1].split("\n")[0]
     after = out.split("after: ")[1].split("\n")[0]
     assert "reduced 0.000 s" not in before and "reduced 0.000 s" in after  # the warning field now stops
-    assert (tmp_path / "journal.jsonl").exists() and (tmp_path / "report.txt").read_text().startswith("different")
+    assert (tmp_path / "journal.jsonl").exists() and (tmp_path / "report.txt").read_text().startswith(
+        "different"
+    )
 
 
 def test_a_file_that_is_not_a_recording_is_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -110,7 +126,10 @@ def test_encoding_round_trips_the_exact_bits() -> None:
     back = decoder_for(SkeletonFrame)(json.loads(json.dumps(encoder_for(SkeletonFrame)(frame))))
     assert back.joints_m.tobytes() == joints.tobytes() and back.valid.tolist() == frame.valid.tolist()
     geometry = RobotGeometry(np.eye(3) * 0.1, 0.25)
-    assert decoder_for(RobotGeometry)(encoder_for(RobotGeometry)(geometry)).points_m.tobytes() == geometry.points_m.tobytes()
+    assert (
+        decoder_for(RobotGeometry)(encoder_for(RobotGeometry)(geometry)).points_m.tobytes()
+        == geometry.points_m.tobytes()
+    )
     image = OutputImage(3, 0.006, 0.5, False, 0, 1, (1, 0), 0, closest_distance_m=float("inf"))  # type: ignore[arg-type]
     data = encoder_for(OutputImage)(image)
     assert data["closest_distance_m"] == "inf"
@@ -149,8 +168,22 @@ def test_rotation_makes_a_numbered_series_that_replays_from_any_of_its_files(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     path = tmp_path / "rot.mcap"
-    code = main(["simulate", str(FAST_WALK), "--set", "duration_s=2", "--out", str(tmp_path / "out"), "--no-progress",
-                 "--no-trace", "--record", str(path), "--record-max-mb", "0.05"])
+    code = main(
+        [
+            "simulate",
+            str(FAST_WALK),
+            "--set",
+            "duration_s=2",
+            "--out",
+            str(tmp_path / "out"),
+            "--no-progress",
+            "--no-trace",
+            "--record",
+            str(path),
+            "--record-max-mb",
+            "0.05",
+        ]
+    )
     assert code == 0
     assert series_path(path, 1).exists() and series_path(path, 2).exists()
     capsys.readouterr()
@@ -162,9 +195,24 @@ def test_a_daemon_killed_mid_recording_leaves_a_file_that_replays_to_its_last_ch
     path = tmp_path / "killed.mcap"
     host = free_loopback_host()
     daemon = subprocess.Popen(
-        [sys.executable, "-m", "plc_runtime.app.cli", "run", str(CONFIGS / "cell.yaml"), "--scenario", str(WALK),
-         "--set", f"rtde.host={host}", "--journal", str(tmp_path / "journal.jsonl"), "--record", str(path)],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        [
+            sys.executable,
+            "-m",
+            "plc_runtime.app.cli",
+            "run",
+            str(CONFIGS / "cell.yaml"),
+            "--scenario",
+            str(WALK),
+            "--set",
+            f"rtde.host={host}",
+            "--journal",
+            str(tmp_path / "journal.jsonl"),
+            "--record",
+            str(path),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     try:
         # a chunk ends at least once a second: wait for two of them past the header
@@ -174,8 +222,13 @@ def test_a_daemon_killed_mid_recording_leaves_a_file_that_replays_to_its_last_ch
         daemon.wait(timeout=10)
     recording = read_recording(path)
     assert recording.cut == [path]
-    result = subprocess.run([sys.executable, "-m", "plc_runtime.app.cli", "replay", str(path)],
-                            cwd=ROOT, capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-m", "plc_runtime.app.cli", "replay", str(path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     assert result.stdout.startswith("identical\n")
     assert "was cut" in result.stderr
