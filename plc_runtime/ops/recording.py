@@ -185,6 +185,7 @@ class Recorder:
         self._writer = writer
         self._channels = {}
         self._last = {}  # every file of a series starts with every source's state
+        self._last_objects: dict[str, Any] = {}
         self._schema_ids: dict[str, int] = {}
         self._last_flush = time.monotonic()
 
@@ -210,14 +211,21 @@ class Recorder:
             self._channels[topic] = channel
         return channel
 
+    def _unchanged(self, topic: str, value: Any) -> bool:
+        """The device handed the scan the same frame object as last time: nothing new to write."""
+        if self._last_objects.get(topic) is value and topic in self._last:
+            return True
+        self._last_objects[topic] = value
+        return False
+
     def _write(self, topic: str, data: Any, log_ns: int, publish_ns: int, dedup: bool = False) -> None:
-        payload = ch.dumps(data)
         if dedup:
             # the stamp changes every scan; the source changed only if the rest did
             key = ch.dumps({k: v for k, v in data.items() if k not in ("scan", "t_s")})
             if self._last.get(topic) == key:
                 return
             self._last[topic] = key
+        payload = ch.dumps(data)
         assert self._writer is not None
         self._writer.add_message(self._channel(topic), log_ns, payload, publish_ns)
         self.stats.messages += 1
@@ -293,6 +301,8 @@ class Recorder:
         scan, t_s = inputs.scan, inputs.t_s
         log_ns = self._log_ns(t_s)
         for frame in inputs.scanners:
+            if self._unchanged(ch.scanner_topic(frame.name), frame):
+                continue
             self._write(
                 ch.scanner_topic(frame.name),
                 ch.stamped_data(scan, t_s, frame),
@@ -301,13 +311,10 @@ class Recorder:
                 dedup=True,
             )
         skeleton = inputs.skeleton
-        self._write(
-            ch.SKELETON,
-            ch.skeleton_data(scan, t_s, skeleton),
-            log_ns,
-            self._log_ns(skeleton.capture_t_s) if skeleton is not None else log_ns,
-            dedup=True,
-        )
+        if not self._unchanged(ch.SKELETON, skeleton):
+            capture_s = skeleton.capture_t_s if skeleton is not None else t_s
+            data = ch.skeleton_data(scan, t_s, skeleton)
+            self._write(ch.SKELETON, data, log_ns, self._log_ns(capture_s), dedup=True)
         self._write(ch.ESTOP, ch.stamped_data(scan, t_s, inputs.estop), log_ns, capture_ns, dedup=True)
         self._write(ch.ROBOT, ch.stamped_data(scan, t_s, inputs.robot), log_ns, capture_ns)
         self._write(ch.COMMANDS, ch.stamped_data(scan, t_s, inputs.commands), log_ns, capture_ns, dedup=True)

@@ -151,7 +151,7 @@ def encoder_for(tp: Any) -> Encoder:
     if dtype is not None:
         if dtype is np.bool_:
             return lambda value: np.asarray(value, dtype=np.bool_).tolist()
-        return lambda value: _nested_floats(np.asarray(value, dtype=np.float64).tolist())
+        return _encode_float_array
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
         hints = _hints(tp)
         pairs = [(f.name, encoder_for(hints[f.name])) for f in dataclasses.fields(tp)]
@@ -174,6 +174,13 @@ def encoder_for(tp: Any) -> Encoder:
     if tp is str:
         return str
     raise TypeError(f"no encoder for {tp!r}")
+
+
+def _encode_float_array(value: Any) -> Any:
+    array = np.asarray(value, dtype=np.float64)
+    if bool(np.isfinite(array).all()):
+        return array.tolist()  # Python floats: the exact values
+    return _nested_floats(array.tolist())
 
 
 def _nested_floats(value: Any) -> Any:
