@@ -229,6 +229,7 @@ def test_perturbing_a_distance_within_its_band_never_changes_the_discrete_output
             image = a.image(letter, a.period_s, explorer.snap.last_pulses())
             out = explorer.program.scan(replace(image, skeleton=moved))
             assert _discrete(out) == _discrete(reference), (band, d_m)
+            stage._inside = False  # a band's cause is the law's from outside its hysteresis
             assert stage._bound(float(d_m), stage.human_speed_mps).cause == band.cause
             fractions.append(out.safe_fraction)
         assert fractions == sorted(fractions) or fractions == sorted(fractions, reverse=True)

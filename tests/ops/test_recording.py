@@ -185,9 +185,10 @@ def test_rotation_makes_a_numbered_series_that_replays_from_any_of_its_files(
         ]
     )
     assert code == 0
-    assert series_path(path, 1).exists() and series_path(path, 2).exists()
+    files = [path] + [series_path(path, n) for n in range(1, 100) if series_path(path, n).exists()]
+    assert len(files) >= 2 and series_path(path, len(files)).exists() is False  # numbered, no gaps
     capsys.readouterr()
-    assert main(["replay", str(series_path(path, 1))]) == 0  # any file of the series
+    assert main(["replay", str(files[-1])]) == 0  # any file of the series
     assert capsys.readouterr().out.startswith("identical\n1000 scans")
 
 

@@ -64,8 +64,10 @@ def replay(recording: Any, cfg: Any, recorded_cfg: Any) -> ReplayResult:
     from plc_runtime.logic.program import CellProgram
     from plc_runtime.ops import recording_channels as ch
     from plc_runtime.ops.recording_schema import decode_float
+    from plc_runtime.robot.stopping import zone_stop_table
 
-    program = CellProgram(cfg)
+    # the same measured stopping rows the live scan used (wiring.build_scan gets them so too)
+    program = CellProgram(cfg, stopping=zone_stop_table(cfg))
     result = ReplayResult()
     order = recording.scanners
     scanners: dict[str, Any] = {}

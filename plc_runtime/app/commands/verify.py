@@ -22,9 +22,12 @@ import yaml
 
 from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_INVALID, EXIT_OK, add_cell_argument, load
 from plc_runtime.config.cell import CellConfig
+from plc_runtime.logic.program import CellProgram
+from plc_runtime.logic.verify import search
 from plc_runtime.logic.verify.plan import DEFAULT_DEPTH, DEFAULT_MAX_STATES, Part, verify
 from plc_runtime.logic.verify.report import scenario, trace_lines
 from plc_runtime.logic.verify.search import Expansion, Explorer, MapFunction, State
+from plc_runtime.robot.stopping import zone_stop_table
 from plc_runtime.sim.progress import ProgressLine
 
 CHUNK = 64  # states per task sent to a worker
@@ -64,12 +67,19 @@ def _init(cfg: CellConfig) -> None:
     _CFG = cfg
 
 
+def _program(cfg: CellConfig) -> CellProgram:
+    """The program as the daemon and simulate build it: with the robot's measured stopping rows
+    (the class looked up at the call in the search's module, where a test may replace it)."""
+    program_class: type[CellProgram] = getattr(search, "CellProgram")  # noqa: B009
+    return program_class(cfg, stopping=zone_stop_table(cfg))
+
+
 def _expand(task: tuple[frozenset[str] | None, list[tuple[State, bool]]]) -> list[Expansion]:
     vary, items = task
     explorer = _EXPLORERS.get(vary)
     if explorer is None:
         assert _CFG is not None
-        explorer = _EXPLORERS[vary] = Explorer(_CFG, vary=vary)
+        explorer = _EXPLORERS[vary] = Explorer(_CFG, _program, vary=vary)
     return [explorer.expand(state, more) for state, more in items]
 
 
@@ -89,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         print("verify: --depth must be >= 0, --max-states and --workers >= 1", file=sys.stderr)
         return EXIT_INVALID
     try:
-        Explorer(cfg)  # refuses what the abstraction does not cover, before any worker starts
+        Explorer(cfg, _program)  # refuses what the abstraction does not cover, before any worker starts
     except (ValueError, TypeError) as exc:
         print(f"{args.cell}: {exc}", file=sys.stderr)
         return EXIT_INVALID
@@ -114,11 +124,12 @@ def run(args: argparse.Namespace) -> int:
                 cfg,
                 args.depth,
                 max_states=args.max_states,
+                factory=_program,
                 map_for=lambda p: _pooled(pool, p.vary),
                 progress=progress,
             )
     else:
-        result = verify(cfg, args.depth, max_states=args.max_states, progress=progress)
+        result = verify(cfg, args.depth, max_states=args.max_states, factory=_program, progress=progress)
     elapsed_s = time.monotonic() - started
     line.end(f"verify: {result.states} states, {result.transitions} transitions in {elapsed_s:.1f} s")
 

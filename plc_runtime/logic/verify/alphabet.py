@@ -12,7 +12,9 @@ against (docs/verify.md, "The abstraction").
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -73,12 +75,25 @@ def camera_bands(cfg: CellConfig, step_m: float = 0.001) -> tuple[CameraBand, ..
     stage = CameraStage(cfg)
     human = stage.human_speed_mps
 
-    def form(d_m: float) -> tuple[str, int]:
+    def form(d_m: float, inside: bool) -> tuple[str, int]:
+        # the law has a state: its hysteresis (entered below the warning distance, left only
+        # at warning + band); each state's edges are edges of the abstraction
+        stage._inside = inside
         result = stage._bound(d_m, human)
         bound = result.fraction_bound
         return result.cause, 0 if bound <= 0.0 else (2 if bound >= 1.0 else 1)
 
     top_m = 4.0 * max(stage.warning_m, stage.separation.separation_m(stage.full_mps, human), 0.5)
+    edges = sorted(
+        {edge for inside in (False, True) for edge in _edges(partial(form, inside=inside), top_m, step_m)}
+    )
+    lows = [0.0, *edges]
+    highs = [*edges, math.inf]
+    return tuple(CameraBand(lo, hi, form(lo, False)[0]) for lo, hi in zip(lows, highs, strict=True))
+
+
+def _edges(form: Callable[[float], tuple[str, int]], top_m: float, step_m: float) -> list[float]:
+    """Where ``form`` changes on [0, top_m]: a grid of ``step_m``, each change bisected to 1 nm."""
     edges: list[float] = []
     last = form(0.0)
     d_m = 0.0
@@ -96,9 +111,7 @@ def camera_bands(cfg: CellConfig, step_m: float = 0.001) -> tuple[CameraBand, ..
             edges.append(hi)
             last = here
         d_m = nxt
-    lows = [0.0, *edges]
-    highs = [*edges, math.inf]
-    return tuple(CameraBand(lo, hi, form(lo)[0]) for lo, hi in zip(lows, highs, strict=True))
+    return edges
 
 
 def camera_distances_m(bands: tuple[CameraBand, ...]) -> tuple[float, ...]:

@@ -25,7 +25,7 @@ _EPSILON_S = 1e-9
 # CellProgram attributes: the state carried between scans, the constants and caches.
 _PROGRAM_STATE = frozenset({"_causes", "_active", "_last_stop", "_powering_up"})
 _PROGRAM_CACHES = frozenset({"_geometry_seen", "_points_seen"})
-_CAMERA_STATE = frozenset({"_held_bound", "_measured_mps", "_start_t_s"})
+_CAMERA_STATE = frozenset({"_held_bound", "_measured_mps", "_start_t_s", "_inside"})
 _CAMERA_CACHES = frozenset(
     {"_frame", "_mask", "_clean", "_usable", "_count", "_pending_speed", "_closest_of"}
 )
@@ -151,12 +151,13 @@ class Snapshotter:
             camera._held_bound,
             camera._measured_mps,
             camera._start_t_s,
+            camera._inside,
         )
 
     def restore(self, key: Key) -> None:
         program = self.program
         period = self.period_s
-        parts, pulses, causes, active, last_stop, powering_up, held, measured, start = key
+        parts, pulses, causes, active, last_stop, powering_up, held, measured, start, inside = key
         for (kind, block, _), part in zip(self._plan, parts, strict=True):
             if kind == 0:
                 block.state, scans, block._last_reset, block._last_process = part
@@ -181,6 +182,7 @@ class Snapshotter:
         camera._held_bound = held
         camera._measured_mps = measured
         camera._start_t_s = start
+        camera._inside = inside
 
     def last_pulses(self) -> tuple[int | None, ...]:
         return tuple(
