@@ -41,6 +41,14 @@ def fault_at(scan: int, t_s: float, kind: str, phase: str, **details: Any) -> Ev
     return {"scan": scan, "t_s": t_s, "event": "fault", "kind": kind, "phase": phase, **details}
 
 
+def device_problem(scan: int, t_s: float, device: str, problem: str, count: int, detail: str) -> Event:
+    """Bad datagrams of a network device since its last such line (``crc``, ``malformed``, ``foreign``)."""
+    return {
+        "scan": scan, "t_s": t_s, "event": "device",
+        "device": device, "problem": problem, "count": count, "detail": detail,
+    }
+
+
 def command(image: OutputImage, name: str, source: str) -> Event:
     return {**_head(image, "command"), "name": name, "source": source}
 

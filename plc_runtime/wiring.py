@@ -24,6 +24,7 @@ from plc_runtime.logic.program import CellProgram
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.scan.clock import Clock
 from plc_runtime.scan.cycle import CellCycle, GeometrySource, ObservedCycle, ScanObserver
+from plc_runtime.scan.device_problems import DeviceProblemJournal
 from plc_runtime.scan.executor import ScanExecutor
 
 
@@ -70,15 +71,27 @@ def build_scan(
     geometry: GeometrySource | None = None,
     observers: ObserverFactory | None = None,
     executor_class: type[ScanExecutor] = ScanExecutor,
+    scanner_transport: str = "direct",
 ) -> Scan:
-    """Compose the scan of ``cfg`` (with ``scenario``'s people and fault plan, if any)."""
-    devices = DeviceSet.for_scenario(cfg, scenario) if scenario is not None else DeviceSet(cfg)
+    """Compose the scan of ``cfg`` (with ``scenario``'s people and fault plan, if any).
+
+    ``scanner_transport="psenscan"`` routes every simulated scanner frame through the PSENscan
+    codec (docs/psenscan.md); ``type: psenscan`` scanners always read the network.
+    """
+    devices = (
+        DeviceSet.for_scenario(cfg, scenario, scanner_transport)
+        if scenario is not None
+        else DeviceSet(cfg, scanner_transport=scanner_transport)
+    )
     controller = controller if controller is not None else ControllerState()
     program = CellProgram(cfg)
     injector = FaultInjector(devices.plan, journal, stall, on_link)
     cell = CellCycle(program, devices, controller, journal, geometry=geometry)
     parts = ScanParts(cfg, scenario, clock, devices, controller, program, journal, injector, cell)
     chain: list[ScanObserver] = [injector, *(observers(parts) if observers is not None else ())]
+    receivers = devices.receivers()
+    if receivers and journal is not None:
+        chain.append(DeviceProblemJournal(receivers, journal))
     cycle = ObservedCycle(cell, chain)
     executor = executor_class(
         clock, cycle, cfg.scan.period_s, cfg.scan.watchdog_s, cfg.scan.watchdog_sensitivity

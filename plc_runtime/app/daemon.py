@@ -27,6 +27,7 @@ from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.scenario import ScenarioConfig
 from plc_runtime.faults.link_loss import LinkLossController
 from plc_runtime.image import OutputImage
+from plc_runtime.io.psenscan.transport import HostLink, close_links, open_links
 from plc_runtime.journal import JournalWriter
 from plc_runtime.robot.mirror import RobotMirror, controller_constants
 from plc_runtime.rtde.controller import ControllerState
@@ -142,6 +143,24 @@ class Daemon:
         )
         self.cycle = scan.cell
         self.executor = scan.executor
+        network_scanners = scan.parts.devices.network_scanners()
+        psenscan_thread = LoopThread("psenscan") if network_scanners else None
+        links: list[HostLink] = []
+        if psenscan_thread is not None:  # type: psenscan scanners: start requests out, frames in
+            psenscan_thread.start()
+            try:
+                links = psenscan_thread.run(open_links(network_scanners))
+            except OSError as exc:
+                psenscan_thread.stop()
+                self.journal.close()
+                raise DaemonError(f"cannot open the PSENscan links: {exc.strerror or exc}") from None
+            for link in links:
+                _log.info(
+                    "psenscan link",
+                    scanner=link.scanner.name,
+                    scanner_address=f"{link.scanner_ip}:{link.control[1]}",
+                    host_data=f"{link.host_ip}:{link.host_data_port}",
+                )
         self.executor.run(max_scans=1)  # the first image exists before anyone can connect
 
         loop_thread = LoopThread("rtde")
@@ -154,6 +173,9 @@ class Daemon:
             loop_thread.run(self.server.start())
         except OSError as exc:
             loop_thread.stop()
+            if psenscan_thread is not None:
+                psenscan_thread.run(close_links(links))
+                psenscan_thread.stop()
             self.journal.close()
             raise DaemonError(
                 f"cannot serve RTDE on {cfg.rtde.host}:{cfg.rtde.port}: {exc.strerror or exc}"
@@ -181,8 +203,12 @@ class Daemon:
                 self.robot.stop()
             try:
                 loop_thread.run(self.server.close())
+                if psenscan_thread is not None:
+                    psenscan_thread.run(close_links(links))
             finally:
                 loop_thread.stop()
+                if psenscan_thread is not None:
+                    psenscan_thread.stop()
                 self.journal.close()
                 gc.unfreeze()
         if self.out.isatty():

@@ -342,6 +342,36 @@ class FieldSetConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class PsenscanConfig:
+    """Where a ``type: psenscan`` scanner is on the network (docs/psenscan.md)."""
+
+    ip: str = field(
+        default="",
+        metadata=rule(doc="The scanner's IPv4 address (empty: 127.0.0.2 for the first scanner, .3 next)"),
+    )
+    control_port: int = field(
+        default=3000, metadata=rule(ge=1, le=65535, doc="The scanner's UDP port for start / stop requests")
+    )
+    data_port: int = field(
+        default=2000,
+        metadata=rule(ge=1, le=65535, doc="The scanner's UDP port its monitoring frames come from"),
+    )
+    host_ip: str = field(
+        default="",
+        metadata=rule(doc="This host's address the start request names (empty: the one that reaches ip)"),
+    )
+    host_data_port: int = field(
+        default=0,
+        metadata=rule(ge=0, le=65535, doc="This host's UDP port for monitoring frames (0: any free one)"),
+    )
+
+
+def psenscan_ip(cfg: PsenscanConfig, index: int) -> str:
+    """The scanner's address: the configured one, or the loopback default of the ``index``-th scanner."""
+    return cfg.ip or f"127.0.0.{2 + index}"
+
+
+@dataclass(frozen=True, slots=True)
 class ScannerConfig:
     """A safety laser scanner (PSENscan-like). Fields are the rectangle shorthand (``protective_field`` and
     ``warning_field`` over the scanner's quadrant) or ``field_sets`` of polygons, not both."""
@@ -379,6 +409,11 @@ class ScannerConfig:
     test_pulse_width_s: float = field(
         default=0.0003, metadata=rule(gt=0, doc="Length of a self-test pulse (the safe input card hides it)")
     )
+    type: Literal["simulated", "psenscan"] = field(
+        default="simulated",
+        metadata=rule(doc="simulated: the device model sees the scenario; psenscan: one on the network"),
+    )
+    psenscan: PsenscanConfig = field(default_factory=PsenscanConfig)
 
 
 @dataclass(frozen=True, slots=True)

@@ -24,8 +24,11 @@ from plc_runtime.config.scenario import ScenarioConfig
 from plc_runtime.image import EStopFrame, OutputImage, ScannerFrame, SkeletonFrame
 from plc_runtime.io.buttons import Buttons
 from plc_runtime.io.camera import DepthCamera
+from plc_runtime.io.psenscan.device import PsenscanLoopback, PsenscanReceiver, PsenscanScanner
 from plc_runtime.io.scanner import LaserScanner
 from plc_runtime.io.world import World
+
+ScannerDevice = LaserScanner | PsenscanScanner | PsenscanLoopback
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,6 +48,7 @@ class DeviceSet:
         faults: Sequence[FaultConfig] | FaultPlan = (),
         seed: int = 0,
         horizon_s: float = math.inf,
+        scanner_transport: str = "direct",
     ):
         self.cfg = cfg
         self.plan = faults if isinstance(faults, FaultPlan) else FaultPlan(faults)
@@ -54,6 +58,14 @@ class DeviceSet:
             LaserScanner(s, cfg.area, i, self.world, self.plan.for_target(s.name), seed)
             for i, s in enumerate(cfg.scanners)
         ]
+        # what the scan reads: the models, or (type: psenscan) the network, or (--scanner-transport
+        # psenscan) the models through the protocol; the models stay the scanners of the world
+        self.sources: list[ScannerDevice] = [
+            PsenscanScanner(s, cfg.area, i)
+            if s.type == "psenscan"
+            else (PsenscanLoopback(model, cfg.area) if scanner_transport == "psenscan" else model)
+            for i, (s, model) in enumerate(zip(cfg.scanners, self.scanners, strict=True))
+        ]
         self.camera = DepthCamera(
             cfg.camera, self.world, robot_xy, self.plan.for_target("camera", CAMERA_KINDS), seed
         )
@@ -61,9 +73,26 @@ class DeviceSet:
         self._last: DeviceFrames | None = None
 
     @classmethod
-    def for_scenario(cls, cfg: CellConfig, scenario: ScenarioConfig) -> DeviceSet:
+    def for_scenario(
+        cls, cfg: CellConfig, scenario: ScenarioConfig, scanner_transport: str = "direct"
+    ) -> DeviceSet:
         """The devices of ``cfg`` looking at the scenario's persons, with its fault plan and seed."""
-        return cls(cfg, scenario.persons, scenario.faults, scenario.seed, horizon_s=scenario.length_s)
+        return cls(
+            cfg,
+            scenario.persons,
+            scenario.faults,
+            scenario.seed,
+            horizon_s=scenario.length_s,
+            scanner_transport=scanner_transport,
+        )
+
+    def network_scanners(self) -> list[PsenscanScanner]:
+        """The ``type: psenscan`` scanners: the ones a transport must feed."""
+        return [s for s in self.sources if isinstance(s, PsenscanScanner)]
+
+    def receivers(self) -> list[PsenscanReceiver]:
+        """Every protocol receiver of the set (network scanners and loopbacks), for problem reports."""
+        return [s.receiver for s in self.sources if isinstance(s, PsenscanScanner | PsenscanLoopback)]
 
     def positions(self, t_s: float) -> list[tuple[float, float]]:
         """Floor positions of the persons in the scene at ``t_s``."""
@@ -75,7 +104,7 @@ class DeviceSet:
         commanded = outputs.field_sets if outputs is not None else ()
         scanners = tuple(
             scanner.frame(t_s, commanded[i] if i < len(commanded) else 0)
-            for i, scanner in enumerate(self.scanners)
+            for i, scanner in enumerate(self.sources)
         )
         skeleton = self.camera.frame(t_s)
         estop = self.buttons.frame(t_s)

@@ -152,6 +152,7 @@ def simulate(
     robot: RobotFactory = client_robot,
     progress: Progress | None = None,
     write_trace: bool = True,
+    scanner_transport: str = "direct",
 ) -> SimulationResult:
     """Run ``scenario`` on ``cfg`` for its duration; write journal.jsonl (and trace.csv) to ``out_dir``."""
     out = Path(out_dir)
@@ -168,7 +169,15 @@ def simulate(
         # after the injector, before the robot side: a row sees the robot's step and the scan's faults
         return [*recorder, *side.observers]
 
-    scan = build_scan(cfg, scenario, clock=clock, journal=journal, stall=clock.advance, observers=observers)
+    scan = build_scan(
+        cfg,
+        scenario,
+        clock=clock,
+        journal=journal,
+        stall=clock.advance,
+        observers=observers,
+        scanner_transport=scanner_transport,
+    )
     executor, side = scan.executor, sides[0]
     period_s = cfg.scan.period_s
     recorder = side.recorder

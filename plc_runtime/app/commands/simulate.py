@@ -36,6 +36,12 @@ def register(commands: Any) -> None:
         default="client",
         help="client: the real UR5 client in lockstep (default); standin: a TCP on the scenario's task path",
     )
+    parser.add_argument(
+        "--scanner-transport",
+        choices=("direct", "psenscan"),
+        default="direct",
+        help="psenscan: every scanner frame goes through the PSENscan UDP codec (encode -> decode)",
+    )
     parser.add_argument("--no-trace", action="store_true", help="write the journal only")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     parser.set_defaults(handler=run)
@@ -56,7 +62,15 @@ def run(args: argparse.Namespace) -> int:
         from plc_runtime.study.recording import workflow_robot
 
         robot = workflow_robot  # the KPI study's workflow: its stations, its operator
-    result = simulate(scenario, cfg, out, robot=robot, progress=progress, write_trace=not args.no_trace)
+    result = simulate(
+        scenario,
+        cfg,
+        out,
+        robot=robot,
+        progress=progress,
+        write_trace=not args.no_trace,
+        scanner_transport=args.scanner_transport,
+    )
     final = result.final
     print(
         f"scenario {scenario.name!r}: {result.scans} scans, {result.simulated_s:g} s simulated in "

@@ -1,0 +1,1 @@
+"""PSENscan safety laser scanners over UDP: the codec, the device the scan reads, the asyncio transport."""
