@@ -81,6 +81,7 @@ class Daemon:
         self.executor: ScanExecutor | None = None
         self.server: RtdeServer | None = None
         self.serving = threading.Event()
+        self.psenscan_startup_s = 2.0  # how long the first scan waits for network scanners' first frames
 
     def _latest(self) -> OutputImage:
         assert self.cycle is not None and self.cycle.latest is not None
@@ -161,6 +162,18 @@ class Daemon:
                     scanner_address=f"{link.scanner_ip}:{link.control[1]}",
                     host_data=f"{link.host_ip}:{link.host_data_port}",
                 )
+            # the first scan should see their first frames, not a stale start that latches a fault
+            deadline = time.monotonic() + self.psenscan_startup_s
+            while time.monotonic() < deadline and any(link.receiver.frames == 0 for link in links):
+                time.sleep(0.01)
+            for link in links:
+                if link.receiver.frames == 0:
+                    _log.warning(
+                        "psenscan scanner silent",
+                        scanner=link.scanner.name,
+                        waited_s=self.psenscan_startup_s,
+                        consequence="stale: scanner_stale latches until a Reset",
+                    )
         self.executor.run(max_scans=1)  # the first image exists before anyone can connect
 
         loop_thread = LoopThread("rtde")

@@ -13,7 +13,6 @@ import asyncio
 import contextlib
 import signal
 import sys
-import time
 from typing import Any
 
 from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_OK, add_cell_argument
@@ -36,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from plc_runtime.config.load import load_cell
     from plc_runtime.config.scenario import check_against_cell, load_scenario
     from plc_runtime.io.devices import DeviceSet
-    from plc_runtime.io.psenscan.transport import EmulatedScanner
+    from plc_runtime.io.psenscan.transport import EmulatedScanner, Epoch
 
     scenario = load_scenario(args.scenario) if args.scenario else None
     cfg = load_cell(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
@@ -44,16 +43,18 @@ def run(args: argparse.Namespace) -> int:
         check_against_cell(scenario, cfg)
     devices = DeviceSet.for_scenario(cfg, scenario) if scenario is not None else DeviceSet(cfg)
     duration_s = args.duration if args.duration is not None else (scenario.length_s if scenario else None)
+    epoch = Epoch()  # the scenario begins at the first start request
     emulated = [
-        EmulatedScanner(model, psenscan_ip(s.psenscan, i), s.psenscan.control_port, s.psenscan.data_port)
+        EmulatedScanner(
+            model, psenscan_ip(s.psenscan, i), s.psenscan.control_port, s.psenscan.data_port, epoch
+        )
         for i, (s, model) in enumerate(zip(cfg.scanners, devices.scanners, strict=True))
     ]
 
     async def serve() -> int:
-        t0 = time.monotonic()  # one scenario clock for every scanner
         for scanner in emulated:
             try:
-                await scanner.start(t0)
+                await scanner.start()
             except OSError as exc:
                 print(
                     f"plc-runtime scanner-emulator: cannot listen on {scanner.ip} "
@@ -68,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
                 f"data port {scanner.data_port}, a revolution every {scanner.model.period_s * 1e3:g} ms",
                 flush=True,
             )
+        print("the scenario begins at the first start request", flush=True)
         done = asyncio.Event()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):

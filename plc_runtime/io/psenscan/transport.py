@@ -149,6 +149,22 @@ class HostLink:
             self._data.close()
 
 
+class Epoch:
+    """When the scenario began for a set of emulated scanners: at the first start request any of
+    them answers, so the people walk in once a runtime listens (and every scanner agrees on it)."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic):
+        self.clock = clock
+        self.t0: float | None = None
+
+    def begin(self) -> None:
+        if self.t0 is None:
+            self.t0 = self.clock()
+
+    def scenario_s(self) -> float:
+        return 0.0 if self.t0 is None else self.clock() - self.t0
+
+
 class EmulatedScanner:
     """A simulated scanner of the cell served as a PSENscan device at ``ip`` (control and data port)."""
 
@@ -158,13 +174,14 @@ class EmulatedScanner:
         ip: str,
         control_port: int,
         data_port: int,
-        clock: Callable[[], float] = time.monotonic,
+        epoch: Epoch | None = None,
     ):
         self.model = model
         self.ip = ip
         self.control_port = control_port
         self.data_port = data_port
-        self.clock = clock
+        self.epoch = epoch if epoch is not None else Epoch()
+        self.clock = self.epoch.clock
         self.targets: dict[str, Address] = {}  # requesting host -> where its frames go
         self.revolutions = 0
         self.bad_requests = 0
@@ -174,7 +191,7 @@ class EmulatedScanner:
         self._stream: asyncio.Task[None] | None = None
         self._t0 = 0.0
 
-    async def start(self, t0: float | None = None) -> None:
+    async def start(self) -> None:
         loop = asyncio.get_running_loop()
         self._control, _ = await loop.create_datagram_endpoint(
             lambda: _Datagrams(self._on_control), local_addr=(self.ip, self.control_port)
@@ -184,7 +201,7 @@ class EmulatedScanner:
         )
         self.control_port = int(self._control.get_extra_info("sockname")[1])
         self.data_port = int(self._data.get_extra_info("sockname")[1])
-        self._t0 = self.clock() if t0 is None else t0
+        self._t0 = self.clock()  # the revolutions' own schedule; the scenario's time is the epoch's
         self._stream = asyncio.create_task(self._run())
 
     def _on_control(self, data: bytes, addr: Address) -> None:
@@ -199,6 +216,7 @@ class EmulatedScanner:
             self._control.sendto(encode_reply(Reply(OPCODE_STOP)), addr)
         else:
             self.targets[addr[0]] = (request.host_ip, request.host_data_port)
+            self.epoch.begin()
             self._control.sendto(encode_reply(Reply(OPCODE_START)), addr)
 
     def revolution(self, t_s: float) -> list[bytes]:
@@ -220,7 +238,7 @@ class EmulatedScanner:
             await asyncio.sleep(delay)
             if not self.targets or self._data is None:
                 continue
-            datagrams = self.revolution(self.clock() - self._t0)
+            datagrams = self.revolution(self.epoch.scenario_s())
             self.revolutions += 1
             for target in list(self.targets.values()):
                 for datagram in datagrams:
