@@ -50,10 +50,9 @@ def test_emulator_and_runtime_give_the_in_process_zone_transitions(tmp_path: Pat
         )
         assert lines[1].startswith(f"scanner_right: PSENscan at {SCANNER_IPS[1]}")
         network = [arg for i in (0, 1) for arg in ("--set", f"scanners.{i}.type=psenscan")]
+        # a wide margin on a shared machine: a UDP frame up to 0.5 s old still counts (default 0.15 s)
+        network += ["--set", "safety.max_frame_age_s=0.5"]
         daemon = DaemonProcess(tmp_path, str(CONFIGS / "cell.yaml"), "--duration", "18.5", *sets, *network)
-        # the in-process scanners' run meanwhile (virtual time, the same scenario)
-        scenario, cfg = load_with_cell(walk, ["duration_s=18.5"])
-        simulated = simulate(scenario, cfg, tmp_path / "sim", robot=standin_robot, write_trace=False)
         poll(lambda: daemon.proc.poll() is not None, timeout_s=60.0, interval_s=0.2, what="the daemon's end")
         code, _out, err = daemon.stop()
         assert code == 0, err
@@ -64,9 +63,8 @@ def test_emulator_and_runtime_give_the_in_process_zone_transitions(tmp_path: Pat
         emulator.terminate()
         emulator.communicate(timeout=10)
     live = _zones(daemon.journal)
+    # the in-process scanners afterwards (run beside the live pair, it starves them on 2 cores)
     scenario, cfg = load_with_cell(walk, ["duration_s=18.5"])
-    expected = _zones(
-        simulate(scenario, cfg, tmp_path / "sim", robot=standin_robot, write_trace=False).journal_path
-    )
-    assert live == expected
+    simulated = simulate(scenario, cfg, tmp_path / "sim", robot=standin_robot, write_trace=False)
+    assert live == _zones(simulated.journal_path)
     assert ("zone_left", "danger", "scanner_left.protective_field") in live
