@@ -28,6 +28,7 @@ ALLOWED: dict[str, set[str]] = {
     "wiring": {"config", "faults", "io", "logic", "rtde", "scan"},
     "sim": BELOW_SIM,
     "study": BELOW_SIM | {"sim"},
+    "bridge": BELOW_SIM,
     "image": set(),
     "journal": set(),
     "geometry": set(),

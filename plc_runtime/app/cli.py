@@ -13,11 +13,11 @@ import sys
 from collections.abc import Sequence
 
 from plc_runtime.app import log
-from plc_runtime.app.commands import check, kpi, operator, robot, run, scanner_emulator, simulate
+from plc_runtime.app.commands import bridge, check, kpi, operator, robot, run, scanner_emulator, simulate
 from plc_runtime.app.commands.common import EXIT_INVALID, EXIT_OK
 from plc_runtime.config.schema import ConfigError
 
-COMMANDS = (run, check, operator, simulate, kpi, robot, scanner_emulator)
+COMMANDS = (run, check, operator, simulate, kpi, robot, scanner_emulator, bridge)
 
 
 def parser() -> argparse.ArgumentParser:
