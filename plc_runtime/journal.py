@@ -44,9 +44,19 @@ def fault_at(scan: int, t_s: float, kind: str, phase: str, **details: Any) -> Ev
 def device_problem(scan: int, t_s: float, device: str, problem: str, count: int, detail: str) -> Event:
     """Bad datagrams of a network device since its last such line (``crc``, ``malformed``, ``foreign``)."""
     return {
-        "scan": scan, "t_s": t_s, "event": "device",
-        "device": device, "problem": problem, "count": count, "detail": detail,
+        "scan": scan,
+        "t_s": t_s,
+        "event": "device",
+        "device": device,
+        "problem": problem,
+        "count": count,
+        "detail": detail,
     }
+
+
+def link(scan: int, t_s: float, device: str, state: str, detail: str) -> Event:
+    """A link to a device was lost (``state`` ``lost``) or is up again (``up``): the bridge's UR link."""
+    return {"scan": scan, "t_s": t_s, "event": "link", "device": device, "state": state, "detail": detail}
 
 
 def command(image: OutputImage, name: str, source: str) -> Event:

@@ -26,7 +26,8 @@ from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.scenario import ScenarioConfig
 from plc_runtime.image import InputImage, OutputImage, RobotGeometry
 from plc_runtime.io.psenscan.transport import HostLink, close_links, open_links
-from plc_runtime.journal import Event, JournalWriter
+from plc_runtime.journal import JournalWriter
+from plc_runtime.journal import link as journal_link
 from plc_runtime.robot.mirror import RobotMirror
 from plc_runtime.rtde.client import RtdeError
 from plc_runtime.rtde.controller import ControllerState, RtdeInputs
@@ -47,10 +48,6 @@ def _plain_status(image: OutputImage | None, scans: int, inputs: InputImage | No
 
 class BridgeError(Exception):
     """The bridge cannot run: the controller is unreachable or its slider is held (exit 1)."""
-
-
-def link_event(scan: int, t_s: float, device: str, state: str, detail: str) -> Event:
-    return {"scan": scan, "t_s": t_s, "event": "link", "device": device, "state": state, "detail": detail}
 
 
 @dataclass
@@ -108,7 +105,7 @@ class Bridge:
         latest = self.cycle.latest if self.cycle is not None else None
         if self.journal is not None and latest is not None:
             self.journal.record(
-                [link_event(latest.scan, latest.t_s, "robot", "up" if up else "lost", detail)]
+                [journal_link(latest.scan, latest.t_s, "robot", "up" if up else "lost", detail)]
             )
 
     def stop(self) -> None:
