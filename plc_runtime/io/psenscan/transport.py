@@ -220,7 +220,10 @@ class EmulatedScanner:
             self._control.sendto(encode_reply(Reply(OPCODE_START)), addr)
 
     def revolution(self, t_s: float) -> list[bytes]:
-        """The datagrams of the revolution on the wires at ``t_s`` (scenario time)."""
+        """The datagrams of the revolution on the wires at ``t_s`` (scenario time); none during a
+        ``scanner_dropout`` (a ``scanner_frozen`` scanner keeps sending its last revolution)."""
+        if any(w.kind == "scanner_dropout" and w.active(t_s) for w in self.model.faults):
+            return []
         frame = self.model.frame(t_s)
         world = self.model.world
         circles = world.cuts(frame.capture_t_s, self.model.cfg.height_m) if world.persons else []
@@ -239,7 +242,7 @@ class EmulatedScanner:
             if not self.targets or self._data is None:
                 continue
             datagrams = self.revolution(self.epoch.scenario_s())
-            self.revolutions += 1
+            self.revolutions += bool(datagrams)
             for target in list(self.targets.values()):
                 for datagram in datagrams:
                     self._data.sendto(datagram, target)

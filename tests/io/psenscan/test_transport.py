@@ -134,3 +134,21 @@ def test_default_addresses_are_the_loopback_pair() -> None:
     assert [psenscan_ip(PsenscanConfig(), i) for i in (0, 1)] == ["127.0.0.2", "127.0.0.3"]
     assert psenscan_ip(PsenscanConfig(ip="10.1.2.3"), 0) == "10.1.2.3"
     assert _cell("127.0.16.27").scanners[0].psenscan.ip == "127.0.16.27"
+
+
+def test_a_dropout_sends_nothing_and_a_frozen_scanner_repeats_its_counter(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    scenario_file = tmp_path / "faults.yaml"
+    scenario_file.write_text(
+        "name: emulated_faults\nduration_s: 3\nfaults:\n"
+        "  - {kind: scanner_dropout, start_s: 0.5, duration_s: 0.5, device: scanner_left}\n"
+        "  - {kind: scanner_frozen, start_s: 2.0, duration_s: 0.5, device: scanner_left}\n"
+    )
+    cfg = load_cell(CONFIGS / "cell.yaml")
+    model = DeviceSet.for_scenario(cfg, load_scenario(scenario_file)).scanners[0]
+    emulated = EmulatedScanner(model, "127.0.16.30", 0, 0)
+    assert emulated.revolution(0.2) and emulated.revolution(1.2)
+    assert emulated.revolution(0.7) == []
+    from plc_runtime.io.psenscan.codec import decode_monitoring_frame
+
+    counters = {decode_monitoring_frame(emulated.revolution(t)[0]).scan_counter for t in (2.1, 2.2, 2.3)}
+    assert len(counters) == 1
