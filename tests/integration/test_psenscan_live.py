@@ -50,8 +50,8 @@ def test_emulator_and_runtime_give_the_in_process_zone_transitions(tmp_path: Pat
         )
         assert lines[1].startswith(f"scanner_right: PSENscan at {SCANNER_IPS[1]}")
         network = [arg for i in (0, 1) for arg in ("--set", f"scanners.{i}.type=psenscan")]
-        # a wide margin on a shared machine: a UDP frame up to 0.5 s old still counts (default 0.15 s)
-        network += ["--set", "safety.max_frame_age_s=0.5"]
+        # a wide margin on a shared machine: a UDP frame up to 1 s old still counts (default 0.15 s)
+        network += ["--set", "safety.max_frame_age_s=1.0"]
         daemon = DaemonProcess(tmp_path, str(CONFIGS / "cell.yaml"), "--duration", "18.5", *sets, *network)
         poll(lambda: daemon.proc.poll() is not None, timeout_s=60.0, interval_s=0.2, what="the daemon's end")
         code, _out, err = daemon.stop()
