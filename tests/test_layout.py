@@ -29,6 +29,7 @@ ALLOWED: dict[str, set[str]] = {
     "sim": BELOW_SIM,
     "study": BELOW_SIM | {"sim"},
     "ops": {"config", "scan"},  # reads published images only
+    "bridge": BELOW_SIM,
     "image": set(),
     "journal": set(),
     "geometry": set(),

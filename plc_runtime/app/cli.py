@@ -13,11 +13,22 @@ import sys
 from collections.abc import Sequence
 
 from plc_runtime.app import log
-from plc_runtime.app.commands import check, kpi, operator, replay, robot, run, simulate, verify
+from plc_runtime.app.commands import (
+    bridge,
+    check,
+    kpi,
+    operator,
+    replay,
+    robot,
+    run,
+    scanner_emulator,
+    simulate,
+    verify,
+)
 from plc_runtime.app.commands.common import EXIT_INVALID, EXIT_OK
 from plc_runtime.config.schema import ConfigError
 
-COMMANDS = (run, check, operator, simulate, kpi, robot, verify, replay)
+COMMANDS = (run, check, operator, simulate, kpi, robot, verify, replay, scanner_emulator, bridge)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -154,6 +154,7 @@ def simulate(
     progress: Progress | None = None,
     write_trace: bool = True,
     extra_observers: ObserverFactory | None = None,
+    scanner_transport: str = "direct",
 ) -> SimulationResult:
     """Run ``scenario`` on ``cfg`` for its duration; write journal.jsonl (and trace.csv) to ``out_dir``."""
     out = Path(out_dir)
@@ -179,6 +180,7 @@ def simulate(
         stall=clock.advance,
         observers=observers,
         stopping=zone_stop_table(cfg),
+        scanner_transport=scanner_transport,
     )
     executor, side = scan.executor, sides[0]
     period_s = cfg.scan.period_s

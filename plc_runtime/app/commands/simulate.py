@@ -37,6 +37,12 @@ def register(commands: Any) -> None:
         default="client",
         help="client: the real UR5 client in lockstep (default); standin: a TCP on the scenario's task path",
     )
+    parser.add_argument(
+        "--scanner-transport",
+        choices=("direct", "psenscan"),
+        default="direct",
+        help="psenscan: every scanner frame goes through the PSENscan UDP codec (encode -> decode)",
+    )
     parser.add_argument("--no-trace", action="store_true", help="write the journal only")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     add_record_arguments(parser)
@@ -62,8 +68,14 @@ def run(args: argparse.Namespace) -> int:
     recorder = open_recorder(args, cfg, recorded_overrides, args.scenario, "simulate")
     try:
         result = simulate(
-            scenario, cfg, out, robot=robot, progress=progress, write_trace=not args.no_trace,
+            scenario,
+            cfg,
+            out,
+            robot=robot,
+            progress=progress,
+            write_trace=not args.no_trace,
             extra_observers=recorder.observers if recorder is not None else None,
+            scanner_transport=args.scanner_transport,
         )
     finally:
         close_recorder(recorder, "simulate")
