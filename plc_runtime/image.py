@@ -134,6 +134,7 @@ class OperatorCommands:
 
     reset: bool = False
     stop_request: bool = False
+    source: str = "rtde"  # who wrote the last change: "rtde" (a client) or "hmi" (its buttons)
 
 
 @dataclass(frozen=True, slots=True)

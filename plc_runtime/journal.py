@@ -15,12 +15,14 @@ import json
 import os
 import queue
 import threading
+from collections import deque
 from pathlib import Path
 from typing import Any
 
 from plc_runtime.image import InputImage, OutputImage
 
 Event = dict[str, Any]
+RECENT_LINES = 50
 
 
 def _head(image: OutputImage, event: str) -> Event:
@@ -56,9 +58,10 @@ def diff(
     old_commands = previous_in.commands if previous_in is not None else None
     new_commands = current_in.commands
     if new_commands.reset and not (old_commands and old_commands.reset):
-        events.append(command(current, "reset", "rtde"))
+        events.append(command(current, "reset", new_commands.source))
     if new_commands.stop_request != (old_commands.stop_request if old_commands else False):
-        events.append(command(current, "stop" if new_commands.stop_request else "stop_release", "rtde"))
+        name = "stop" if new_commands.stop_request else "stop_release"
+        events.append(command(current, name, new_commands.source))
     for index, what in enumerate(("zone_left", "zone_right")):
         new_zone = current.zones[index]
         old_zone = previous.zones[index] if previous is not None else None
@@ -117,6 +120,7 @@ class JournalWriter:
         self._file = self.path.open("w", encoding="utf-8", newline="\n")
         self._fsync = fsync
         self.lines = 0
+        self.recent: deque[Event] = deque(maxlen=RECENT_LINES)  # the last lines written, for the HMI
         self._queue: queue.SimpleQueue[list[Event] | None] | None = None
         self._thread: threading.Thread | None = None
         if threaded:
@@ -135,6 +139,7 @@ class JournalWriter:
     def _write(self, events: list[Event], sync: bool) -> None:
         self._file.write("".join(encode(e) for e in events))
         self.lines += len(events)
+        self.recent.extend(events)
         if sync and any(is_safety_transition(e) for e in events):
             self._file.flush()
             if self._fsync:

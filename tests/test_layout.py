@@ -28,6 +28,7 @@ ALLOWED: dict[str, set[str]] = {
     "wiring": {"config", "faults", "io", "logic", "rtde", "scan"},
     "sim": BELOW_SIM,
     "study": BELOW_SIM | {"sim"},
+    "ops": {"config", "rtde", "scan"},  # the plant interfaces: published images, scan stats, RTDE
     "image": set(),
     "journal": set(),
     "geometry": set(),
@@ -78,6 +79,14 @@ def test_nothing_outside_app_imports_app_and_the_daemon_imports_neither_sim_nor_
     assert outside == []
     daemon = _imported_parts(PACKAGE / "app" / "daemon.py")
     assert not daemon & {"sim", "study"}
+
+
+def test_ops_reads_what_the_scan_publishes_never_its_working_state() -> None:
+    """ops/ takes the scan's statistics from scan/ and nothing else of it (no cycle, no executor, no program)."""
+    for module in (PACKAGE / "ops").rglob("*.py"):
+        for node in ast.walk(ast.parse(module.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("plc_runtime.scan"):
+                assert node.module == "plc_runtime.scan.stats", f"{module}: imports {node.module}"
 
 
 def test_logic_imports_only_numpy_the_image_and_config_types() -> None:

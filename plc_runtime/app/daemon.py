@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import TextIO
 
 from plc_runtime.app import log
+from plc_runtime.app.plant import PlantError, PlantInterfaces, PlantOptions
 from plc_runtime.app.robot_process import RobotProcess
 from plc_runtime.app.status import status_line, summary_lines
 from plc_runtime.config.cell import CellConfig
@@ -28,6 +29,7 @@ from plc_runtime.config.scenario import ScenarioConfig
 from plc_runtime.faults.link_loss import LinkLossController
 from plc_runtime.image import OutputImage
 from plc_runtime.journal import JournalWriter
+from plc_runtime.ops.published import Published
 from plc_runtime.robot.mirror import RobotMirror, controller_constants
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.rtde.server import LoopThread, RtdeServer
@@ -60,6 +62,7 @@ class Daemon:
         status_interval_s: float = 0.25,
         executor_class: type[ScanExecutor] = ScanExecutor,
         robot: RobotProcess | None = None,
+        plant: PlantOptions | None = None,
     ):
         self.cfg = cfg
         self.scenario = scenario
@@ -80,10 +83,29 @@ class Daemon:
         self.executor: ScanExecutor | None = None
         self.server: RtdeServer | None = None
         self.serving = threading.Event()
+        self.plant_options = plant or PlantOptions()  # HMI, metrics, OPC UA, Modbus, notify (app/plant.py)
+        self.plant: PlantInterfaces | None = None
 
     def _latest(self) -> OutputImage:
         assert self.cycle is not None and self.cycle.latest is not None
         return self.cycle.latest
+
+    def published(self) -> Published:
+        """What the plant interfaces read: the references the scan publishes, never its working state."""
+        assert self.cycle is not None and self.executor is not None and self.journal is not None
+        cycle, journal = self.cycle, self.journal
+        return Published(
+            cfg=self.cfg,
+            output=lambda: cycle.latest,
+            input=lambda: cycle.latest_input,
+            published_ns=lambda: cycle.published_ns,
+            stats=self.executor.stats,
+            transitions=cycle.transitions,
+            journal_tail=lambda: list(journal.recent),
+            journal_lines=lambda: journal.lines,
+            server=self.server,
+            controller=self.controller,
+        )
 
     def stop(self) -> None:
         if self.executor is not None:
@@ -158,12 +180,22 @@ class Daemon:
             raise DaemonError(
                 f"cannot serve RTDE on {cfg.rtde.host}:{cfg.rtde.port}: {exc.strerror or exc}"
             ) from None
+        self.plant = PlantInterfaces(self.plant_options, self.published(), cfg.rtde.host, self.server.port)
+        try:
+            loop_thread.run(self.plant.start(), timeout_s=60.0)
+        except PlantError as exc:
+            loop_thread.run(self.server.close())
+            loop_thread.stop()
+            self.journal.close()
+            raise DaemonError(str(exc)) from None
+        self.plant.announce(self.out)
         status_task = asyncio.run_coroutine_threadsafe(self._status_loop(), loop_thread.loop)
         self.serving.set()
         if on_serving is not None:
             on_serving(self.server.port)
         if self.robot is not None:
             self.robot.start(cfg.rtde.host, self.server.port)
+        loop_thread.run(self.plant.ready())
         previous_handlers = {}
         if install_signals:
             for sig in (signal.SIGINT, signal.SIGTERM):
@@ -177,9 +209,11 @@ class Daemon:
             for sig, handler in previous_handlers.items():
                 signal.signal(sig, handler)
             status_task.cancel()
+            self.plant.stopping()
             if self.robot is not None:
                 self.robot.stop()
             try:
+                loop_thread.run(self.plant.close())
                 loop_thread.run(self.server.close())
             finally:
                 loop_thread.stop()

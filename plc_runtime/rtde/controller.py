@@ -86,6 +86,7 @@ class RtdeInputs:
     qd_rad_s: tuple[float, ...] = (0.0,) * 6
     lyapunov_v: float = 0.0
     lyapunov_v_seed: float = 0.0
+    command_source: str = "rtde"  # who last changed Reset or the stop request: "rtde" or "hmi"
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,8 +162,11 @@ class ControllerState:
         self._getters: dict[str, Getter] = self._build_getters()
 
     # -- input side -------------------------------------------------------------------------
-    def apply(self, names: Sequence[str], values: Sequence[Any]) -> list[str]:
+    def apply(self, names: Sequence[str], values: Sequence[Any], source: str = "rtde") -> list[str]:
         """Apply one input data package (masks honoured); return notices for refused values.
+
+        ``source`` names who wrote it ("rtde", or "hmi" for the HMI's buttons): the journal's
+        command lines carry it.
 
         A refused value (NaN / inf where a number is needed) leaves its output unchanged; the
         rest of the package still applies.
@@ -223,10 +227,10 @@ class ControllerState:
             elif name == "input_bit_registers32_to_63":
                 state.bit_registers = (state.bit_registers & ~(0xFFFFFFFF << 32)) | (value << 32)
         if registers_touched:
-            self._publish_scan_inputs()
+            self._publish_scan_inputs(source)
         return notices
 
-    def _publish_scan_inputs(self) -> None:
+    def _publish_scan_inputs(self, source: str = "rtde") -> None:
         state, previous = self.inputs, self.scan_inputs
         bits = state.bit_registers
         reset = bool(bits >> 64 & 1)
@@ -244,6 +248,10 @@ class ControllerState:
             qd_rad_s=tuple(doubles[30:36]),
             lyapunov_v=doubles[36],
             lyapunov_v_seed=doubles[37],
+            # the source sticks until the operator bits change again (a heartbeat does not take it)
+            command_source=source
+            if (reset, bool(bits >> 65 & 1)) != (previous.reset, previous.stop_request)
+            else previous.command_source,
         )
 
     # -- output side ------------------------------------------------------------------------

@@ -80,7 +80,9 @@ class CellCycle:
         # A Reset pulse shorter than a scan still counts: the RTDE side counts rising edges.
         pulse = rtde.reset_edges != self._reset_edges_seen
         self._reset_edges_seen = rtde.reset_edges
-        return OperatorCommands(reset=rtde.reset or pulse, stop_request=rtde.stop_request)
+        return OperatorCommands(
+            reset=rtde.reset or pulse, stop_request=rtde.stop_request, source=rtde.command_source
+        )
 
     def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
         t_s = t_ns / 1e9

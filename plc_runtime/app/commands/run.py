@@ -7,7 +7,8 @@ import sys
 from typing import Any
 
 from plc_runtime.app import log
-from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_OK, add_cell_argument
+from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_INVALID, EXIT_OK, add_cell_argument
+from plc_runtime.app.commands.plant_args import add_plant_arguments, plant_options
 
 
 def register(commands: Any) -> None:
@@ -25,6 +26,7 @@ def register(commands: Any) -> None:
         action="store_true",
         help="also run the UR5 kinematic client (plc-runtime robot) against this daemon, as a child process",
     )
+    add_plant_arguments(parser)
     parser.add_argument("--log", choices=("json", "console"), default="json", help="log format on stderr")
     parser.set_defaults(handler=run)
 
@@ -45,7 +47,14 @@ def run(args: argparse.Namespace) -> int:
         from plc_runtime.app.robot_process import RobotProcess
 
         robot = RobotProcess(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
-    daemon = Daemon(cfg, scenario, journal_path=args.journal, duration_s=args.duration, robot=robot)
+    try:
+        plant = plant_options(args)
+    except ValueError as exc:
+        print(f"plc-runtime run: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    daemon = Daemon(
+        cfg, scenario, journal_path=args.journal, duration_s=args.duration, robot=robot, plant=plant
+    )
     try:
         daemon.run()
     except DaemonError as exc:
