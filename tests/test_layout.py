@@ -82,11 +82,12 @@ def test_nothing_outside_app_imports_app_and_the_daemon_imports_neither_sim_nor_
 
 
 def test_ops_reads_what_the_scan_publishes_never_its_working_state() -> None:
-    """ops/ takes the scan's statistics from scan/ and nothing else of it (no cycle, no executor, no program)."""
+    """ops/ takes the scan's statistics from scan/ and nothing else of it (no cycle, executor, program)."""
     for module in (PACKAGE / "ops").rglob("*.py"):
         for node in ast.walk(ast.parse(module.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("plc_runtime.scan"):
-                assert node.module == "plc_runtime.scan.stats", f"{module}: imports {node.module}"
+            name = node.module if isinstance(node, ast.ImportFrom) else None
+            if name and name.startswith("plc_runtime.scan"):
+                assert name == "plc_runtime.scan.stats", f"{module}: imports {name}"
 
 
 def test_logic_imports_only_numpy_the_image_and_config_types() -> None:

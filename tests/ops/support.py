@@ -24,7 +24,9 @@ def journal(path: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
 
 
-def start_daemon(tmp_path: Path, cell: str, *extra: str, wait: tuple[str, int] | None = None) -> DaemonProcess:
+def start_daemon(
+    tmp_path: Path, cell: str, *extra: str, wait: tuple[str, int] | None = None
+) -> DaemonProcess:
     """``plc-runtime run`` with ``extra`` flags; ``wait`` = the interface's (host, port) to wait for."""
     host = free_loopback_host()
     daemon = DaemonProcess(tmp_path, cell, *extra, host=host)

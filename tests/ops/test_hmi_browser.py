@@ -14,9 +14,12 @@ from tests.ops.support import HMI_WALK, free_port, journal
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 pytestmark = pytest.mark.skipif(
-    CHROMIUM is None, reason="no chromium on PATH: apt-get install chromium (.ci/run does) to run the browser test"
+    CHROMIUM is None,
+    reason="no chromium on PATH: apt-get install chromium (.ci/run does) to run the browser test",
 )
-playwright_sync = pytest.importorskip("playwright.sync_api", reason="playwright not installed (the test extra)")
+playwright_sync = pytest.importorskip(
+    "playwright.sync_api", reason="playwright not installed (the test extra)"
+)
 rtde_receive = pytest.importorskip("rtde_receive")
 
 DANGER_RGB = "rgb(198, 40, 40)"  # --danger of the page
@@ -92,7 +95,9 @@ def test_the_hmi_shows_the_walk_and_resets_a_latched_fault_in_chromium(tmp_path:
                 receive.getOutputDoubleRegister(36), abs=1e-9
             )
             page.screenshot(path=str(tmp_path / "danger.png"))
-            poll(lambda: zone_left.evaluate(shown) == ["normal", NORMAL_RGB], 20.0, 0.02, "left quadrant green")
+            poll(
+                lambda: zone_left.evaluate(shown) == ["normal", NORMAL_RGB], 20.0, 0.02, "left quadrant green"
+            )
 
             faults = page.locator("#faults")
             poll(lambda: "estop" in faults.inner_text(), 20.0, 0.05, "the e-stop fault latched on the page")
@@ -105,12 +110,22 @@ def test_the_hmi_shows_the_walk_and_resets_a_latched_fault_in_chromium(tmp_path:
             page.click("#reset")
             poll(lambda: page.get_attribute("#command-result", "data-status") == "403", 5.0, 0.02, "refusal")
             assert "estop" in faults.inner_text()
-            poll(lambda: float(page.locator("#t").inner_text().split()[0]) > 17.8, 10.0, 0.05, "e-stop released")
+            poll(
+                lambda: float(page.locator("#t").inner_text().split()[0]) > 17.8,
+                10.0,
+                0.05,
+                "e-stop released",
+            )
             page.fill("#token", "s3cret-operator-token")
             page.click("#reset")
             poll(lambda: page.get_attribute("#command-result", "data-status") == "200", 5.0, 0.02, "accepted")
             poll(lambda: faults.inner_text().strip().startswith("none"), 5.0, 0.02, "the fault cleared")
-            poll(lambda: page.locator("#mode").inner_text() == "NORMAL", 5.0, 0.02, "safety mode back to NORMAL")
+            poll(
+                lambda: page.locator("#mode").inner_text() == "NORMAL",
+                5.0,
+                0.02,
+                "safety mode back to NORMAL",
+            )
             browser.close()
     finally:
         if receive is not None:
@@ -120,5 +135,7 @@ def test_the_hmi_shows_the_walk_and_resets_a_latched_fault_in_chromium(tmp_path:
     lines = journal(daemon.journal)
     commands = [e for e in lines if e["event"] == "command"]
     assert {"name": "reset", "source": "hmi"} in [{k: e[k] for k in ("name", "source")} for e in commands]
-    assert any(e["event"] == "transition" and e["what"] == "fault:estop" and e["new"] == "clear" for e in lines)
+    assert any(
+        e["event"] == "transition" and e["what"] == "fault:estop" and e["new"] == "clear" for e in lines
+    )
     assert f"HMI: http://{host}:{port}/" in out and f"HMI operator token: {token_file}" in out

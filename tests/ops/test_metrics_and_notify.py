@@ -1,0 +1,93 @@
+"""``GET /metrics`` parsed by prometheus_client's own parser, and the systemd notify protocol on a
+test-owned ``NOTIFY_SOCKET``: READY, WATCHDOG pings that stop while the scan is stalled on purpose
+(a 1.5 s scan_overrun) and come back, STOPPING at SIGTERM."""
+
+from __future__ import annotations
+
+import socket
+import time
+import urllib.request
+from itertools import pairwise
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import CONFIGS, DATA, DaemonProcess, free_loopback_host, poll, wait_for_port
+from tests.ops.support import free_port
+
+parser = pytest.importorskip("prometheus_client.parser")
+
+
+def _scrape(url: str) -> dict[str, list[tuple[dict[str, str], float]]]:
+    with urllib.request.urlopen(url, timeout=5) as response:
+        assert response.headers["Content-Type"].startswith("text/plain")
+        text = response.read().decode()
+    samples: dict[str, list[tuple[dict[str, str], float]]] = {}
+    for family in parser.text_string_to_metric_families(text):
+        for sample in family.samples:
+            samples.setdefault(sample.name, []).append((sample.labels, sample.value))
+    return samples
+
+
+def test_metrics_and_notify_with_a_stalled_scan(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    notify_path = tmp_path / "notify.sock"
+    listener = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    listener.bind(str(notify_path))
+    listener.settimeout(0.05)
+    monkeypatch.setenv("NOTIFY_SOCKET", str(notify_path))
+    monkeypatch.setenv("WATCHDOG_USEC", "200000")  # pings every 0.1 s
+    monkeypatch.delenv("WATCHDOG_PID", raising=False)
+    host = free_loopback_host()
+    port = free_port(host)
+    daemon = DaemonProcess(
+        tmp_path, str(CONFIGS / "cell.yaml"), "--scenario", str(DATA / "stall.yaml"),
+        "--hmi", f"{host}:{port}", host=host,
+    )  # fmt: skip
+    received: list[tuple[float, str]] = []
+
+    def drain() -> None:
+        while True:
+            try:
+                data = listener.recv(4096)
+            except TimeoutError:
+                return
+            received.extend((time.monotonic(), state) for state in data.decode().splitlines())
+
+    def states(name: str) -> list[float]:
+        drain()
+        return [t for t, state in received if state == name]
+
+    try:
+        wait_for_port(host, port)
+        poll(lambda: states("READY=1"), 10.0, 0.0, "READY=1")
+        poll(lambda: len(states("WATCHDOG=1")) >= 5, 10.0, 0.0, "watchdog pings")
+        metrics = _scrape(f"http://{host}:{port}/metrics")
+        assert metrics["plc_scans_total"][0][1] > 0
+        assert {labels["quadrant"]: v for labels, v in metrics["plc_zone"]} == {"left": 0.0, "right": 0.0}
+        assert metrics["plc_safe_fraction"][0][1] == 1.0
+        buckets = [v for labels, v in metrics["plc_scan_lateness_seconds_bucket"]]
+        assert buckets == sorted(buckets) and buckets[-1] == metrics["plc_scan_lateness_seconds_count"][0][1]
+        assert ({"fault": "watchdog"}, 0.0) in metrics["plc_fault_active"]
+        assert metrics["rtde_connections"][0][1] == 0.0
+
+        # the stall at 3 s: the pings stop for about 1.5 s, then come back
+        def gap_seen() -> bool:
+            pings = states("WATCHDOG=1")
+            return any(b - a > 1.0 for a, b in pairwise(pings)) and pings[-1] > max(
+                b for a, b in pairwise(pings) if b - a > 1.0
+            )
+
+        poll(gap_seen, 20.0, 0.0, "a gap of over 1 s in the pings, and pings after it")
+        pings = states("WATCHDOG=1")
+        gaps = [b - a for a, b in pairwise(pings)]
+        assert max(gaps) < 3.0, gaps  # they came back once the scan did
+        metrics = _scrape(f"http://{host}:{port}/metrics")
+        assert metrics["plc_watchdog_trips_total"][0][1] >= 1
+        assert ({"fault": "watchdog"}, 1.0) in metrics["plc_fault_active"]
+        transitions = {labels["what"]: v for labels, v in metrics["plc_transitions_total"]}
+        assert transitions["fault:watchdog"] == 1.0
+    finally:
+        code, _, err = daemon.stop()
+    assert code == 0, err[-2000:]
+    assert poll(lambda: states("STOPPING=1"), 5.0, 0.0, "STOPPING=1")
+    listener.close()
