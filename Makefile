@@ -11,7 +11,7 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
 $(INSTALLED): $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet -e '.[report]'
+	$(BIN)/python -m pip install --quiet -e '.[report,ops]'
 	touch $(INSTALLED)
 
 $(STAMP): $(INSTALLED)
@@ -21,9 +21,10 @@ $(STAMP): $(INSTALLED)
 # The daemon, the UR5 client and the scripted person together for 30 s. The robot keeps to the
 # kit it started in the left quadrant (no switch to the calmer quadrant), so the person's path
 # through the left warning and protective fields shows all three speed levels: 1.0, 0.5, 0.0.
+# The HMI serves on 127.0.0.1:8080 meanwhile; the daemon prints its URL (docs/hmi.md).
 demo: $(INSTALLED)
 	$(BIN)/plc-runtime run configs/cell.yaml --scenario configs/scenarios/walk_through.yaml --robot \
-		--set task.avoid_occupied_quadrants=false --log console
+		--set task.avoid_occupied_quadrants=false --log console --hmi 127.0.0.1:8080
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -23,6 +23,7 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import machine, table  # noqa: E402
 from plc_runtime.app.daemon import Daemon  # noqa: E402
+from plc_runtime.app.plant import PlantOptions  # noqa: E402
 from plc_runtime.config.load import load_cell  # noqa: E402
 from plc_runtime.scan.executor import ScanExecutor  # noqa: E402
 from plc_runtime.scan.stats import ScanStats  # noqa: E402
@@ -96,6 +97,70 @@ receive.disconnect()
 """
 
 
+PLANT_CLIENT = """
+import asyncio, sys, time, urllib.request
+import aiohttp
+from asyncua import Client
+from pymodbus.client import AsyncModbusTcpClient
+
+host, duration = sys.argv[1], float(sys.argv[5])
+hmi, opcua, modbus = (int(a) for a in sys.argv[2:5])
+counts = {"ws": 0, "opcua": 0, "modbus": 0, "metrics": 0}
+
+class Handler:
+    def datachange_notification(self, node, value, data):
+        counts["opcua"] += 1
+
+async def websocket(end):
+    async with aiohttp.ClientSession() as session, session.ws_connect(f"http://{host}:{hmi}/ws") as ws:
+        while time.monotonic() < end:
+            message = await ws.receive(timeout=2)
+            counts["ws"] += 1
+
+async def scrape(end):
+    while time.monotonic() < end:
+        await asyncio.to_thread(lambda: urllib.request.urlopen(f"http://{host}:{hmi}/metrics", timeout=5).read())
+        counts["metrics"] += 1
+        await asyncio.sleep(1.0)
+
+async def subscribe(end):
+    async with Client(f"opc.tcp://{host}:{opcua}") as client:
+        idx = await client.get_namespace_index("urn:plc-runtime:cell")
+        outputs = await client.nodes.objects.get_child([f"{idx}:Cell", f"{idx}:Outputs"])
+        subscription = await client.create_subscription(50, Handler())
+        await subscription.subscribe_data_change(await outputs.get_children())
+        await asyncio.sleep(max(0.0, end - time.monotonic()))
+
+async def poll(end):
+    client = AsyncModbusTcpClient(host, port=modbus, timeout=5)
+    while not await client.connect() and time.monotonic() < end:
+        await asyncio.sleep(0.5)
+    while time.monotonic() < end:
+        await client.read_input_registers(0, count=20)
+        counts["modbus"] += 1
+        await asyncio.sleep(0.1)
+    client.close()
+
+async def main():
+    end = time.monotonic() + duration
+    results = await asyncio.gather(websocket(end), scrape(end), subscribe(end), poll(end), return_exceptions=True)
+    errors = [repr(r) for r in results if isinstance(r, BaseException)]
+    print(" ".join(f"{k}={v}" for k, v in counts.items()), *errors)
+
+asyncio.run(main())
+"""
+
+
+def attach_plant_client(host: str, ports: tuple[int, int, int], duration_s: float) -> subprocess.Popen[str]:
+    """A WebSocket viewer of the HMI, a /metrics scrape per second, an OPC UA subscription to every
+    output (50 ms) and a Modbus poll at 10 Hz, in a process of their own."""
+    return subprocess.Popen(
+        [sys.executable, "-c", PLANT_CLIENT, host, *map(str, ports), str(duration_s)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+
+
 def attach_client(host: str, duration_s: float) -> subprocess.Popen[str]:
     """ur_rtde in a process of its own: its constructor holds the GIL while it waits for data."""
     return subprocess.Popen(
@@ -121,14 +186,29 @@ def bare_loop(duration_s: float) -> tuple[ScanStats, list[int]]:
     return stats, executor.starts
 
 
+PLANT_PORTS = (18080, 14840, 15020)  # HMI, OPC UA, Modbus on the benchmark's own host address
+
+
 def measure(
-    executor_class: type[ScanExecutor], duration_s: float, host: str, overrides: list[str]
+    executor_class: type[ScanExecutor],
+    duration_s: float,
+    host: str,
+    overrides: list[str],
+    plant: bool = False,
 ) -> tuple[ScanStats, list[int], float]:
     cfg = load_cell(ROOT / "configs" / "cell_ur5e.yaml", [f"rtde.host={host}", *overrides])
     clients: list[subprocess.Popen[str]] = []
+    hmi, opcua, modbus = PLANT_PORTS
+    options = (
+        PlantOptions(hmi=(host, hmi), opcua=f"opc.tcp://{host}:{opcua}", modbus=(host, modbus))
+        if plant
+        else None
+    )
 
     def on_serving(port: int) -> None:
         clients.append(attach_client(host, duration_s - 2.0))
+        if plant:
+            clients.append(attach_plant_client(host, PLANT_PORTS, duration_s - 4.0))
 
     daemon = Daemon(
         cfg,
@@ -136,8 +216,11 @@ def measure(
         duration_s=duration_s,
         out=io.StringIO(),
         executor_class=executor_class,
+        plant=options,
     )
     result = daemon.run(install_signals=False, on_serving=on_serving)
+    for extra in clients[1:]:
+        print(f"plant clients: {extra.communicate(timeout=30)[0].strip()}")
     out, _ = clients[0].communicate(timeout=30)
     packages = int(out.split()[0]) if out.strip() else 0
     assert daemon.executor is not None
@@ -182,6 +265,7 @@ def main() -> None:
     rows.append(row("floor: bare deadline loop, no work, no threads", stats, starts, 0.0))
     variants: list[tuple[str, type[ScanExecutor], list[str]]] = [
         ("ScanExecutor (deadline, sleep+spin)", RecordingExecutor, []),
+        ("ScanExecutor + HMI, metrics, OPC UA, Modbus, each with a client", RecordingExecutor, ["plant"]),
         ("naive time.sleep(period) loop", NaiveSleepExecutor, []),
     ]
     if args.realtime_priority:
@@ -194,7 +278,9 @@ def main() -> None:
             ),
         )
     for name, cls, overrides in variants:
-        stats, starts, rate = measure(cls, args.duration, args.host, overrides)
+        plant = "plant" in overrides
+        overrides = [o for o in overrides if o != "plant"]
+        stats, starts, rate = measure(cls, args.duration, args.host, overrides, plant=plant)
         rows.append(row(name, stats, starts, rate))
     print(f"machine: {machine()}")
     print(

@@ -17,6 +17,7 @@ from plc_runtime.config.load import load_cell
 from plc_runtime.config.scenario import ScenarioConfig
 from plc_runtime.config.schema import describe
 from plc_runtime.logic.diagram import cell_diagram, constant_text, state_table_markdown
+from plc_runtime.ops.modbus_map import DISCRETE_INPUTS, INPUT_REGISTERS, PSS_REGISTERS
 from plc_runtime.rtde.registers import REGISTER_MAP
 
 
@@ -66,7 +67,44 @@ def registers_page() -> str:
         "|---|---|---|",
     ]
     lines += [f"| `{r.variable}` | {r.direction} | {r.meaning} |" for r in REGISTER_MAP]
-    return "\n".join(lines) + "\n"
+    return "\n".join([*lines, "", *modbus_lines()]) + "\n"
+
+
+def modbus_lines() -> list[str]:
+    """The Modbus TCP map of ``plc_runtime/ops/modbus_map.py`` (``plc-runtime run --modbus``)."""
+    lines = [
+        "# Modbus TCP map (`plc-runtime run --modbus HOST:PORT`)",
+        "",
+        "Generated from `plc_runtime/ops/modbus_map.py`. Read-only: function codes 2 (discrete",
+        "inputs), 3 (holding registers, the PSS 4000-style block only) and 4 (input registers) answer;",
+        "every write answers exception 1 (ILLEGAL FUNCTION). Addresses start at 0 (protocol",
+        "addresses, as pymodbus and libmodbus use them); unit id any. Each request is answered",
+        "from the last image the scan published (docs/ops.md).",
+        "",
+        "## Input registers (function code 4)",
+        "",
+        "| address | name | meaning |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {e.address} | `{e.name}` | {e.meaning} |" for e in INPUT_REGISTERS]
+    lines += ["", "## Discrete inputs (function code 2)", "", "| address | name | meaning |", "|---|---|---|"]
+    lines += [f"| {e.address} | `{e.name}` | {e.meaning} |" for e in DISCRETE_INPUTS]
+    lines += [
+        "",
+        "## PSS 4000-style registers (function code 3, mirrored at the same input registers)",
+        "",
+        "At the addresses of pilz_robots' published read spec for a PSS 4000",
+        "(`PilzDE/pilz_robots`, `prbt_hardware_support/config/modbus_read_api_spec_pss4000.yaml`:",
+        "`OPERATION_MODE: 970`, `BRAKETEST_REQUEST: 973`, `STO: 974`, `VERSION: 977`), so its",
+        "`pilz_modbus_client` and STO adapter can read this daemon instead of a PSS 4000; its",
+        "adapters require API version 2 and stop the robot when `STO` reads 0. The addresses in",
+        "between read 0.",
+        "",
+        "| address | name | meaning |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {e.address} | `{e.name}` | {e.meaning} |" for e in PSS_REGISTERS]
+    return lines
 
 
 SHIPPED_CELL = Path(__file__).resolve().parents[2] / "configs" / "cell.yaml"
