@@ -115,11 +115,14 @@ async def websocket(end):
     async with aiohttp.ClientSession() as session, session.ws_connect(f"http://{host}:{hmi}/ws") as ws:
         while time.monotonic() < end:
             message = await ws.receive(timeout=2)
+            if message.type != aiohttp.WSMsgType.TEXT:
+                raise ConnectionError(f"websocket: {message.type.name} after {counts['ws']} frames")
             counts["ws"] += 1
 
 async def scrape(end):
     while time.monotonic() < end:
-        await asyncio.to_thread(lambda: urllib.request.urlopen(f"http://{host}:{hmi}/metrics", timeout=5).read())
+        url = f"http://{host}:{hmi}/metrics"
+        await asyncio.to_thread(lambda: urllib.request.urlopen(url, timeout=5).read())
         counts["metrics"] += 1
         await asyncio.sleep(1.0)
 
@@ -136,14 +139,20 @@ async def poll(end):
     while not await client.connect() and time.monotonic() < end:
         await asyncio.sleep(0.5)
     while time.monotonic() < end:
-        await client.read_input_registers(0, count=20)
-        counts["modbus"] += 1
+        try:
+            await client.read_input_registers(0, count=20)
+            counts["modbus"] += 1
+        except Exception:  # a reply lost on the loaded machine: reconnect and go on
+            counts["modbus_errors"] = counts.get("modbus_errors", 0) + 1
+            client.close()
+            await client.connect()
         await asyncio.sleep(0.1)
     client.close()
 
 async def main():
     end = time.monotonic() + duration
-    results = await asyncio.gather(websocket(end), scrape(end), subscribe(end), poll(end), return_exceptions=True)
+    tasks = (websocket(end), scrape(end), subscribe(end), poll(end))
+    results = await asyncio.gather(*tasks, return_exceptions=True)
     errors = [repr(r) for r in results if isinstance(r, BaseException)]
     print(" ".join(f"{k}={v}" for k, v in counts.items()), *errors)
 
@@ -205,10 +214,15 @@ def measure(
         else None
     )
 
+    started_s = time.monotonic()
+
     def on_serving(port: int) -> None:
         clients.append(attach_client(host, duration_s - 2.0))
-        if plant:
-            clients.append(attach_plant_client(host, PLANT_PORTS, duration_s - 4.0))
+        if plant:  # the scan's clock ran while the interfaces started: the clients stop before it ends
+            remaining_s = duration_s - (time.monotonic() - started_s) - 3.0
+            startup_s = time.monotonic() - started_s
+            print(f"plant interfaces started in {startup_s:.1f} s; clients for {remaining_s:.1f} s")
+            clients.append(attach_plant_client(host, PLANT_PORTS, remaining_s))
 
     daemon = Daemon(
         cfg,

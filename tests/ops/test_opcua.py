@@ -84,10 +84,11 @@ async def test_opcua_address_space_subscription_and_fault_event(tmp_path: Path) 
             zone = str(zone_left)
             await _until(lambda: (zone, 2) in handler.changes, 20.0, "ZoneLeft = 2 (danger)")
             await _until(lambda: handler.changes[-1] == (zone, 0), 20.0, "ZoneLeft back to 0")
-            await _until(
-                lambda: any(getattr(e, "What", "") == "fault:estop" and e.New == "active" for e in handler.events),
-                20.0, "the fault:estop event",
-            )  # fmt: skip
+            def fault_event() -> bool:
+                events = handler.events
+                return any(getattr(e, "What", "") == "fault:estop" and e.New == "active" for e in events)
+
+            await _until(fault_event, 20.0, "the fault:estop event")
             whats = [e.What for e in handler.events]
             assert "zone_left" in whats and "safety_mode" in whats
             fault = next(e for e in handler.events if e.What == "fault:estop")
