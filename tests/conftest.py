@@ -60,7 +60,7 @@ def poll(predicate, timeout_s: float, interval_s: float = 0.01, what: str = "con
 class DaemonProcess:
     """``plc-runtime run`` as a child process bound to its own loopback address."""
 
-    def __init__(self, tmp_path: Path, cell: str, *extra: str, host: str | None = None):
+    def __init__(self, tmp_path: Path, cell: str, *extra: str, host: str | None = None, wait_s: float = 20.0):
         self.host = host or free_loopback_host()
         self.journal = tmp_path / "journal.jsonl"
         self.cmd = [
@@ -78,7 +78,7 @@ class DaemonProcess:
         self.proc = subprocess.Popen(
             self.cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path
         )
-        wait_for_port(self.host, 30004)
+        wait_for_port(self.host, 30004, wait_s)
 
     def stop(self, sig: int = signal.SIGTERM, timeout_s: float = 15.0) -> tuple[int, str, str]:
         if self.proc.poll() is None:

@@ -164,10 +164,18 @@ class Daemon:
         )
         self.cycle = scan.cell
         self.executor = scan.executor
-        self.executor.run(max_scans=1)  # the first image exists before anyone can connect
-
         loop_thread = LoopThread("rtde")
         loop_thread.start()
+        # the plant interfaces' slow set-up needs no image: done before the scan's clock starts
+        self.plant = PlantInterfaces(self.plant_options, self.published(), cfg.rtde.host, cfg.rtde.port)
+        try:
+            loop_thread.run(self.plant.prepare(), timeout_s=120.0)
+        except PlantError as exc:
+            loop_thread.stop()
+            self.journal.close()
+            raise DaemonError(str(exc)) from None
+        self.executor.run(max_scans=1)  # the first image exists before anyone can connect
+
         self.server = RtdeServer(
             cfg.rtde, self.controller, self._latest, robot_mirror=self.mirror.sample, paced_by_scan=True
         )
@@ -180,7 +188,8 @@ class Daemon:
             raise DaemonError(
                 f"cannot serve RTDE on {cfg.rtde.host}:{cfg.rtde.port}: {exc.strerror or exc}"
             ) from None
-        self.plant = PlantInterfaces(self.plant_options, self.published(), cfg.rtde.host, self.server.port)
+        self.plant.published.server = self.server
+        self.plant.rtde_port = self.server.port
         try:
             loop_thread.run(self.plant.start(), timeout_s=60.0)
         except PlantError as exc:

@@ -52,6 +52,7 @@ class PlantInterfaces:
         self.servers: list[Any] = []
         self.lines: list[str] = []  # what the daemon prints about them once they serve
         self._watchdog: asyncio.Task[None] | None = None
+        self._opcua: Any = None  # an OpcUaServer once prepared
 
     async def start(self) -> None:
         o = self.options
@@ -92,18 +93,26 @@ class PlantInterfaces:
         mode = "Reset/Stop with the operator token" if token else "read-only"
         self.lines.append(f"HMI: {hmi.url} ({mode}); metrics: {hmi.url}metrics")
 
+    async def prepare(self) -> None:
+        """Before the first scan: the slow set-up that needs no image (OPC UA's standard address space)."""
+        if self.options.opcua is not None and self._opcua is None:
+            try:
+                from plc_runtime.ops.opcua import OpcUaServer
+            except ImportError as exc:
+                raise _missing_extra("--opcua", "opcua", exc) from None
+            self._opcua = OpcUaServer(
+                self.published,
+                self.options.opcua,
+                rate_hz=self.options.opcua_rate_hz,
+                certificate=self.options.opcua_certificate,
+                private_key=self.options.opcua_private_key,
+            )
+            await self._opcua.prepare()
+
     async def _start_opcua(self, url: str) -> None:
-        try:
-            from plc_runtime.ops.opcua import OpcUaServer
-        except ImportError as exc:
-            raise _missing_extra("--opcua", "opcua", exc) from None
-        server = OpcUaServer(
-            self.published,
-            url,
-            rate_hz=self.options.opcua_rate_hz,
-            certificate=self.options.opcua_certificate,
-            private_key=self.options.opcua_private_key,
-        )
+        await self.prepare()
+        server = self._opcua
+        assert server is not None
         try:
             await server.start()
         except OSError as exc:

@@ -86,10 +86,18 @@ class OpcUaServer:
         self._task: asyncio.Task[None] | None = None
         self._journal_seen = 0
         self._event: Any = None
+        self._initialised = False
+
+    async def prepare(self) -> None:
+        """Build the standard address space (the slow part: seconds on a loaded machine); no image needed,
+        so the daemon does it before its first scan and the scan's clock does not run meanwhile."""
+        if not self._initialised:
+            await self.server.init()
+            self._initialised = True
 
     async def start(self) -> None:
         server = self.server
-        await server.init()
+        await self.prepare()
         server.set_endpoint(self.url)
         server.set_server_name("plc-runtime")
         if self.certificate is not None and self.private_key is not None:

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import CONFIGS, ROOT, poll
-from tests.ops.support import HMI_WALK, free_port, journal
+from tests.ops.support import HMI_WALK, PATIENT, free_port, journal
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 pytestmark = pytest.mark.skipif(
@@ -51,21 +51,23 @@ def test_the_hmi_shows_the_walk_and_resets_a_latched_fault_in_chromium(tmp_path:
     token_file = tmp_path / "operator.token"
     token_file.write_text("s3cret-operator-token\n", encoding="utf-8")
     token_file.chmod(0o600)
-    daemon = DaemonProcess(
-        tmp_path,
-        str(CONFIGS / "cell.yaml"),
-        "--scenario", HMI_WALK,
-        "--hmi", f"{host}:{port}",
-        "--hmi-control",
-        "--operator-token", str(token_file),
-        host=host,
-    )  # fmt: skip
     receive = None
-    try:
-        wait_for_port(host, port)
-        receive = rtde_receive.RTDEReceiveInterface(host, -1.0, [], False, True)
-        with playwright_sync.sync_playwright() as p:
-            browser = _launch(p, tmp_path / "chromium-profile")
+    daemon = None
+    with playwright_sync.sync_playwright() as p:
+        # the browser first: its start-up (seconds on a loaded machine) is not the scenario's time
+        browser = _launch(p, tmp_path / "chromium-profile")
+        try:
+            daemon = DaemonProcess(
+                tmp_path,
+                str(CONFIGS / "cell.yaml"),
+                "--scenario", HMI_WALK, *PATIENT,
+                "--hmi", f"{host}:{port}",
+                "--hmi-control",
+                "--operator-token", str(token_file),
+                host=host,
+            )  # fmt: skip
+            wait_for_port(host, port)
+            receive = rtde_receive.RTDEReceiveInterface(host, -1.0, [], False, True)
             page = browser.new_page()
             page.set_viewport_size({"width": 1400, "height": 1000})
             page.goto(f"http://{host}:{port}/")
@@ -126,11 +128,13 @@ def test_the_hmi_shows_the_walk_and_resets_a_latched_fault_in_chromium(tmp_path:
                 0.02,
                 "safety mode back to NORMAL",
             )
+        finally:
             browser.close()
-    finally:
-        if receive is not None:
-            receive.disconnect()
-        code, out, err = daemon.stop()
+            if receive is not None:
+                receive.disconnect()
+            if daemon is not None:
+                code, out, err = daemon.stop()
+    assert daemon is not None
     assert code == 0, err[-2000:]
     lines = journal(daemon.journal)
     commands = [e for e in lines if e["event"] == "command"]

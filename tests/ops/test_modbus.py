@@ -3,12 +3,13 @@ change when a scenario person walks in, the PSS 4000-style block pilz_robots rea
 
 from __future__ import annotations
 
+import asyncio
 from pathlib import Path
 
 import pytest
 
 from tests.conftest import CONFIGS, DATA, DaemonProcess, free_loopback_host, wait_for_port
-from tests.ops.support import free_port
+from tests.ops.support import PATIENT, free_port
 
 pymodbus_client = pytest.importorskip("pymodbus.client")
 
@@ -23,8 +24,8 @@ async def test_modbus_map_follows_the_scan_and_refuses_writes(tmp_path: Path) ->
     host = free_loopback_host()
     port = free_port(host)
     daemon = DaemonProcess(
-        tmp_path, str(CONFIGS / "cell.yaml"), "--scenario", str(DATA / "fast_walk.yaml"), "--modbus",
-        f"{host}:{port}", host=host,
+        tmp_path, str(CONFIGS / "cell.yaml"), "--scenario", str(DATA / "fast_walk.yaml"), *PATIENT,
+        "--modbus", f"{host}:{port}", host=host,
     )  # fmt: skip
     client = pymodbus_client.AsyncModbusTcpClient(host, port=port, timeout=2)
     try:
@@ -36,10 +37,11 @@ async def test_modbus_map_follows_the_scan_and_refuses_writes(tmp_path: Path) ->
             assert not reply.isError(), reply
             return list(reply.registers)
 
-        for _ in range(2000):  # the program comes up running once its blocks are ready
+        for _ in range(200):  # the program comes up running once its blocks are ready
             first = await registers()
             if first[IR["safe_fraction"]] == 10_000:
                 break
+            await asyncio.sleep(0.01)
         assert first[IR["zone_left"]] == 0 and first[IR["safe_fraction"]] == 10_000, first
         assert first[IR["safety_mode"]] == SafetyMode.NORMAL and first[IR["stop_category"]] == 0xFFFF
         bits = (await client.read_discrete_inputs(0, count=len(DISCRETE_INPUTS))).bits
@@ -64,10 +66,11 @@ async def test_modbus_map_follows_the_scan_and_refuses_writes(tmp_path: Path) ->
             )
             return seen[-1][0] == 2
 
-        deadline_polls = 0
+        loop = asyncio.get_running_loop()
+        deadline_s = loop.time() + 30.0
         while not await danger():
-            deadline_polls += 1
-            assert deadline_polls < 2000, f"left danger not seen: {seen[-5:]}"
+            assert loop.time() < deadline_s, f"left danger not seen within 30 s: {seen[-5:]}"
+            await asyncio.sleep(0.005)
         # warning on the way in: reduced speed (a fault latched by a loaded machine's watchdog stops instead)
         warning = [(fraction, stop, faults) for zone, fraction, stop, faults in seen if zone == 1]
         assert warning, seen[-50:]
@@ -78,11 +81,12 @@ async def test_modbus_map_follows_the_scan_and_refuses_writes(tmp_path: Path) ->
         bits = (await client.read_discrete_inputs(0, count=len(DISCRETE_INPUTS))).bits
         assert bits[DI["left_danger"]] and bits[DI["stop"]] and not bits[DI["scanner_0_protective_free"]]
         scan = (await registers())[IR["scan_low"]]
-        for _ in range(1000):  # live: the scan number moves between requests
+        for _ in range(100):  # live: the scan number moves between requests
             if (await registers())[IR["scan_low"]] != scan:
                 break
+            await asyncio.sleep(0.01)
         else:
-            raise AssertionError("the scan number did not change over 1000 requests")
+            raise AssertionError("the scan number did not change in 1 s of requests")
         # read-only: every write is refused, the values stay
         assert (await client.write_register(0, 7)).isError()
         assert (await client.write_register(974, 1)).isError()

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from tests.conftest import CONFIGS, DATA, DaemonProcess, free_loopback_host, wait_for_port
-from tests.ops.support import free_port
+from tests.ops.support import PATIENT, free_port
 
 asyncua = pytest.importorskip("asyncua")
 from asyncua import ua  # noqa: E402
@@ -30,6 +30,9 @@ class _Handler:
     def event_notification(self, event: Any) -> None:
         self.events.append(event)
 
+    def status_change_notification(self, status: Any) -> None:
+        """The subscription's status (asyncua calls it; nothing to record)."""
+
 
 async def _until(predicate: Any, timeout_s: float, what: str) -> None:
     loop = asyncio.get_running_loop()
@@ -45,12 +48,12 @@ async def test_opcua_address_space_subscription_and_fault_event(tmp_path: Path) 
     port = free_port(host)
     url = f"opc.tcp://{host}:{port}"
     daemon = DaemonProcess(
-        tmp_path, str(CONFIGS / "cell.yaml"), "--scenario", str(DATA / "walk_estop.yaml"), "--opcua", url,
-        host=host,
+        tmp_path, str(CONFIGS / "cell.yaml"), "--scenario", str(DATA / "walk_estop.yaml"),
+        "--opcua", url, *PATIENT, host=host, wait_s=90.0,
     )  # fmt: skip
     try:
-        wait_for_port(host, port, timeout_s=30.0)
-        client = asyncua.Client(url, timeout=5)
+        wait_for_port(host, port, timeout_s=60.0)
+        client = asyncua.Client(url, timeout=30)
         async with client:
             idx = await client.get_namespace_index(NS)
             cell = await client.nodes.objects.get_child(f"{idx}:Cell")
@@ -84,6 +87,7 @@ async def test_opcua_address_space_subscription_and_fault_event(tmp_path: Path) 
             zone = str(zone_left)
             await _until(lambda: (zone, 2) in handler.changes, 20.0, "ZoneLeft = 2 (danger)")
             await _until(lambda: handler.changes[-1] == (zone, 0), 20.0, "ZoneLeft back to 0")
+
             def fault_event() -> bool:
                 events = handler.events
                 return any(getattr(e, "What", "") == "fault:estop" and e.New == "active" for e in events)
