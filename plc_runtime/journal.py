@@ -15,6 +15,7 @@ import json
 import os
 import queue
 import threading
+from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from typing import Any
 from plc_runtime.image import InputImage, OutputImage
 
 Event = dict[str, Any]
+RECENT_LINES = 50
 
 
 def _head(image: OutputImage, event: str) -> Event:
@@ -75,9 +77,10 @@ def diff(
     old_commands = previous_in.commands if previous_in is not None else None
     new_commands = current_in.commands
     if new_commands.reset and not (old_commands and old_commands.reset):
-        events.append(command(current, "reset", "rtde"))
+        events.append(command(current, "reset", new_commands.source))
     if new_commands.stop_request != (old_commands.stop_request if old_commands else False):
-        events.append(command(current, "stop" if new_commands.stop_request else "stop_release", "rtde"))
+        name = "stop" if new_commands.stop_request else "stop_release"
+        events.append(command(current, name, new_commands.source))
     for index, what in enumerate(("zone_left", "zone_right")):
         new_zone = current.zones[index]
         old_zone = previous.zones[index] if previous is not None else None
@@ -138,6 +141,7 @@ class JournalWriter:
         self.lines = 0
         # listeners called with every batch on the caller's thread (a recorder's queue; must not block)
         self.taps: list[Callable[[list[Event]], None]] = []
+        self.recent: deque[Event] = deque(maxlen=RECENT_LINES)  # the last lines written, for the HMI
         self._queue: queue.SimpleQueue[list[Event] | None] | None = None
         self._thread: threading.Thread | None = None
         if threaded:
@@ -158,6 +162,7 @@ class JournalWriter:
     def _write(self, events: list[Event], sync: bool) -> None:
         self._file.write("".join(encode(e) for e in events))
         self.lines += len(events)
+        self.recent.extend(events)
         if sync and any(is_safety_transition(e) for e in events):
             self._file.flush()
             if self._fsync:

@@ -28,7 +28,7 @@ ALLOWED: dict[str, set[str]] = {
     "wiring": {"config", "faults", "io", "logic", "rtde", "scan"},
     "sim": BELOW_SIM,
     "study": BELOW_SIM | {"sim"},
-    "ops": {"config", "scan"},  # reads published images only
+    "ops": {"config", "rtde", "scan"},  # the plant interfaces and the recorder: published images, stats, RTDE
     "bridge": BELOW_SIM,
     "image": set(),
     "journal": set(),
@@ -83,6 +83,17 @@ def test_nothing_outside_app_imports_app_and_the_daemon_imports_neither_sim_nor_
     assert outside == []
     daemon = _imported_parts(PACKAGE / "app" / "daemon.py")
     assert not daemon & {"sim", "study"}
+
+
+def test_ops_reads_what_the_scan_publishes_never_its_working_state() -> None:
+    """ops/ takes the scan's statistics from scan/ and nothing else of it (no executor, program); the
+    recorder also takes the observer base it hands its copies off through (docs/recording.md)."""
+    for module in (PACKAGE / "ops").rglob("*.py"):
+        allowed = {"plc_runtime.scan.stats"} | ({"plc_runtime.scan.cycle"} if module.name.startswith("recording") else set())
+        for node in ast.walk(ast.parse(module.read_text(encoding="utf-8"))):
+            name = node.module if isinstance(node, ast.ImportFrom) else None
+            if name and name.startswith("plc_runtime.scan"):
+                assert name in allowed, f"{module}: imports {name}"
 
 
 def test_logic_imports_only_numpy_the_image_and_config_types() -> None:

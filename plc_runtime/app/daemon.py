@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import TextIO
 
 from plc_runtime.app import log
+from plc_runtime.app.plant import PlantError, PlantInterfaces, PlantOptions
 from plc_runtime.app.robot_process import RobotProcess
 from plc_runtime.app.status import status_line, summary_lines
 from plc_runtime.config.cell import CellConfig
@@ -29,6 +30,7 @@ from plc_runtime.faults.link_loss import LinkLossController
 from plc_runtime.image import OutputImage
 from plc_runtime.io.psenscan.transport import HostLink, close_links, open_links
 from plc_runtime.journal import JournalWriter
+from plc_runtime.ops.published import Published
 from plc_runtime.robot.mirror import RobotMirror, controller_constants
 from plc_runtime.robot.stopping import zone_stop_table
 from plc_runtime.rtde.controller import ControllerState
@@ -63,6 +65,7 @@ class Daemon:
         executor_class: type[ScanExecutor] = ScanExecutor,
         robot: RobotProcess | None = None,
         observers: ObserverFactory | None = None,
+        plant: PlantOptions | None = None,
     ):
         self.cfg = cfg
         self.scenario = scenario
@@ -85,14 +88,40 @@ class Daemon:
         self.server: RtdeServer | None = None
         self.serving = threading.Event()
         self.psenscan_startup_s = 2.0  # how long the first scan waits for network scanners' first frames
+        self.plant_options = plant or PlantOptions()  # HMI, metrics, OPC UA, Modbus, notify (app/plant.py)
+        self.plant: PlantInterfaces | None = None
 
     def _latest(self) -> OutputImage:
         assert self.cycle is not None and self.cycle.latest is not None
         return self.cycle.latest
 
+    def published(self) -> Published:
+        """What the plant interfaces read: the references the scan publishes, never its working state."""
+        assert self.cycle is not None and self.executor is not None and self.journal is not None
+        cycle, journal = self.cycle, self.journal
+        return Published(
+            cfg=self.cfg,
+            output=lambda: cycle.latest,
+            input=lambda: cycle.latest_input,
+            published_ns=lambda: cycle.published_ns,
+            stats=self.executor.stats,
+            transitions=cycle.transitions,
+            journal_tail=lambda: list(journal.recent),
+            journal_lines=lambda: journal.lines,
+            server=self.server,
+            controller=self.controller,
+        )
+
     def stop(self) -> None:
         if self.executor is not None:
             self.executor.stop()
+
+    @staticmethod
+    def _close_links(thread: LoopThread | None, links: list[HostLink]) -> None:
+        """Stop the network scanners (a stop request each) and their loop, on a failed start."""
+        if thread is not None:
+            thread.run(close_links(links))
+            thread.stop()
 
     @staticmethod
     def _raise_priority(priority: int) -> None:
@@ -179,10 +208,19 @@ class Daemon:
                         waited_s=self.psenscan_startup_s,
                         consequence="stale: scanner_stale latches until a Reset",
                     )
-        self.executor.run(max_scans=1)  # the first image exists before anyone can connect
-
         loop_thread = LoopThread("rtde")
         loop_thread.start()
+        # the plant interfaces' slow set-up needs no image: done before the scan's clock starts
+        self.plant = PlantInterfaces(self.plant_options, self.published(), cfg.rtde.host, cfg.rtde.port)
+        try:
+            loop_thread.run(self.plant.prepare(), timeout_s=120.0)
+        except PlantError as exc:
+            loop_thread.stop()
+            self._close_links(psenscan_thread, links)
+            self.journal.close()
+            raise DaemonError(str(exc)) from None
+        self.executor.run(max_scans=1)  # the first image exists before anyone can connect
+
         self.server = RtdeServer(
             cfg.rtde, self.controller, self._latest, robot_mirror=self.mirror.sample, paced_by_scan=True
         )
@@ -191,19 +229,29 @@ class Daemon:
             loop_thread.run(self.server.start())
         except OSError as exc:
             loop_thread.stop()
-            if psenscan_thread is not None:
-                psenscan_thread.run(close_links(links))
-                psenscan_thread.stop()
+            self._close_links(psenscan_thread, links)
             self.journal.close()
             raise DaemonError(
                 f"cannot serve RTDE on {cfg.rtde.host}:{cfg.rtde.port}: {exc.strerror or exc}"
             ) from None
+        self.plant.published.server = self.server
+        self.plant.rtde_port = self.server.port
+        try:
+            loop_thread.run(self.plant.start(), timeout_s=60.0)
+        except PlantError as exc:
+            loop_thread.run(self.server.close())
+            loop_thread.stop()
+            self._close_links(psenscan_thread, links)
+            self.journal.close()
+            raise DaemonError(str(exc)) from None
+        self.plant.announce(self.out)
         status_task = asyncio.run_coroutine_threadsafe(self._status_loop(), loop_thread.loop)
         self.serving.set()
         if on_serving is not None:
             on_serving(self.server.port)
         if self.robot is not None:
             self.robot.start(cfg.rtde.host, self.server.port)
+        loop_thread.run(self.plant.ready())
         previous_handlers = {}
         if install_signals:
             for sig in (signal.SIGINT, signal.SIGTERM):
@@ -217,9 +265,11 @@ class Daemon:
             for sig, handler in previous_handlers.items():
                 signal.signal(sig, handler)
             status_task.cancel()
+            self.plant.stopping()
             if self.robot is not None:
                 self.robot.stop()
             try:
+                loop_thread.run(self.plant.close())
                 loop_thread.run(self.server.close())
                 if psenscan_thread is not None:
                     psenscan_thread.run(close_links(links))
