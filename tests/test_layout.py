@@ -89,7 +89,9 @@ def test_ops_reads_what_the_scan_publishes_never_its_working_state() -> None:
     """ops/ takes the scan's statistics from scan/ and nothing else of it (no executor, program); the
     recorder also takes the observer base it hands its copies off through (docs/recording.md)."""
     for module in (PACKAGE / "ops").rglob("*.py"):
-        allowed = {"plc_runtime.scan.stats"} | ({"plc_runtime.scan.cycle"} if module.name.startswith("recording") else set())
+        allowed = {"plc_runtime.scan.stats"}
+        if module.name.startswith("recording"):
+            allowed.add("plc_runtime.scan.cycle")
         for node in ast.walk(ast.parse(module.read_text(encoding="utf-8"))):
             name = node.module if isinstance(node, ast.ImportFrom) else None
             if name and name.startswith("plc_runtime.scan"):
