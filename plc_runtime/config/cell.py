@@ -24,14 +24,15 @@ Quadrant = Literal["left", "right"]
 QUADRANTS: tuple[Quadrant, Quadrant] = ("left", "right")
 
 
-Mode = Literal["proposed", "traditional", "autonomous"]
+Mode = Literal["proposed", "traditional", "autonomous", "pfl", "quadrants"]
 
 
 @dataclass(frozen=True, slots=True)
 class CellInfo:
     name: str = field(default="cell", metadata=rule(doc="A name for reports"))
     mode: Mode = field(
-        default="proposed", metadata=rule(doc="proposed | traditional | autonomous (docs/safety.md)")
+        default="proposed",
+        metadata=rule(doc="proposed | traditional | autonomous | pfl | quadrants (docs/kpi.md)"),
     )
 
 

@@ -7,7 +7,8 @@ rule; the e-stop through SF_Equivalent into SF_EmergencyStop; the robot link and
 confirmation (SF_SafetyRequest); the fault latches (set by the cause, cleared by a Reset edge once
 the cause is gone); the robot's quadrants and the quadrant interlock; the robot's enable through
 SF_OutControl; and the speed law of docs/safety.md (U(d), the camera stage, the minimum of all bounds)
-for the modes proposed, traditional and autonomous.
+for the modes proposed, quadrants (no camera stage), traditional, pfl (the collaborative speed of
+``logic/collaborative.py`` throughout, no stop for a person) and autonomous.
 
 No clock, socket or logging in here; the executor passes ``t`` and ``dt`` in the image.
 """
@@ -31,6 +32,7 @@ from plc_runtime.image import (
     Zone,
 )
 from plc_runtime.logic.camera import CameraStage, robot_points_of
+from plc_runtime.logic.collaborative import collaborative_speed
 from plc_runtime.logic.diagram import COMMANDED_FIELD_SET, OSSD_PAIRS, Block, cell_diagram
 from plc_runtime.logic.plcopen import (
     EmergencyStop,
@@ -186,7 +188,11 @@ class CellProgram:
         self._fraction = (speeds.normal_fraction, speeds.warning_fraction, speeds.danger_fraction)
         self._normal_fraction = speeds.normal_fraction
         self._camera = CameraStage(cfg)
-        self._camera_applies = cfg.cell.mode != "traditional"  # the PFL baseline has no camera loop
+        # the camera loop: proposed and autonomous; traditional, quadrants and pfl run without it
+        self._camera_applies = cfg.cell.mode in ("proposed", "autonomous")
+        # quadrants: only the robot's quadrants count (proposed, quadrants); pfl: none (no stop for a person)
+        self._quadrants = cfg.cell.mode in ("proposed", "quadrants")
+        self._pfl_fraction = collaborative_speed(cfg).fraction if cfg.cell.mode == "pfl" else 0.0
         self._working_quadrant = QUADRANTS.index(cfg.robot.working_quadrant)
         self._centre_y_m = cfg.area.centre_y_m
         self._field_sets = (COMMANDED_FIELD_SET,) * len(cfg.scanners)
@@ -261,7 +267,12 @@ class CellProgram:
 
         points = self._robot_points(robot.geometry)
         robot_quadrants, robot_quadrant, target_only = self._robot_quadrants(robot, points)
-        relevant = robot_quadrants if self._mode == "proposed" else (0, 1)
+        if self._quadrants:
+            relevant = robot_quadrants
+        elif self._mode == "pfl":
+            relevant = ()  # power and force limiting: the fields detect, they never stop the robot
+        else:
+            relevant = (0, 1)
         zone, zone_cause = _NORMAL, ""
         chain_ok = True
         for q in relevant:
@@ -274,6 +285,8 @@ class CellProgram:
 
         if self._mode == "autonomous":
             primary = self._fraction[0] if zone == _NORMAL else 0.0
+        elif self._mode == "pfl":
+            primary = self._pfl_fraction  # the collaborative speed for the whole task
         else:
             primary = self._fraction[zone]
         fraction, bound_cause = primary, zone_cause
@@ -387,7 +400,7 @@ class CellProgram:
         elif not estop_ok:
             cause = _starting_cause("estop", self._estop.state)
         elif not chain_ok:
-            cause = self._chain_cause(relevant, zones, zone_causes, target_only and self._mode == "proposed")
+            cause = self._chain_cause(relevant, zones, zone_causes, target_only and self._quadrants)
         elif self._robot_enable.state == OutControlDiag.INIT and self._start_reset:
             cause = "start_up"
         else:

@@ -1,18 +1,23 @@
 """The KPIs (docs/kpi.md) as implemented: pure functions over one run's journal, workflow events and
 robot rows (``study/recording.py``), and the pooling of several runs into one row per mode.
 
-The seed paper defines none of its KPIs; these are ours (docs/kpi.md has the reasoning):
+The seed paper defines none of its KPIs; these are ours (docs/kpi.md has the reasoning). Every
+KPI is taken over the run's steady state: from the completion of its first ``warmup_units`` units
+(0: from t = 0) to its end.
 
 - **CT**: the start-to-start time of the units, taken as the time between unit completions (the
-  first unit from the task's start, t = 0). A unit is complete when its assembly ends (the
-  operator's, or the robot's in ``autonomous``).
-- **OEE** = availability x performance x quality, with the robot cell as the equipment and the
-  shift = the time to produce the run's units (planned time = the last unit's completion).
-  Availability = time not stopped / planned (stopped: a safety mode other than NORMAL or REDUCED,
-  from the journal); performance = ideal CT x units / run time (run time = planned - stopped;
-  ideal CT = the robot's planned work per unit at full speed); quality = good / units.
-- **FR**: time the robot moves (not at standstill) while a person is in the shared workspace (the
-  union of the warning fields: a zone not normal) / time a person is in it; NaN with nobody.
+  first unit from the task's start, t = 0); the warm-up units' CTs are left out.
+- **OEE** = availability x performance x quality with the standard loss classes. Planned time =
+  the steady-state window (the shift when the scenario sets ``workflow.shift_s``). Availability
+  loses breakdowns: the time in a latched fault or e-stop (a safety mode other than NORMAL,
+  REDUCED or SAFEGUARD_STOP, which need a Reset); performance loses speed losses and minor stops
+  (zone stops, reduced speed, waiting for the operator) as ideal CT x units / run time; quality
+  loses rejects.
+- **FR**: time the robot does productive motion (not at standstill, not waiting for a station)
+  while a person is in the shared workspace / the time a person is in it and the robot has work
+  (its workflow waiting excluded); ``fr_raw`` keeps the old ratio (moving / person present).
+- **Bottleneck**: per unit, the operator's wait for the robot and the robot's wait for the
+  operator, from the workflow events.
 - **RT**: the sensor part is the scanners' response time (config); the controller part is, per
   scanner output edge the program reacted to, the time from the edge on the wires to the robot
   client's step that received the reaction (the new speed, else the new zone of the quadrant).
@@ -35,6 +40,7 @@ from plc_runtime.study.recording import ReactionEdge, RunRecord
 from plc_runtime.study.workflow import WorkflowEvent
 
 RUNNING_MODES = ("NORMAL", "REDUCED")
+MINOR_STOP_MODES = ("SAFEGUARD_STOP",)  # zone and interlock stops: a performance loss, not a breakdown
 MATCH_TOLERANCE = 1e-6  # speed fractions travel as doubles; the files keep 6 decimals
 
 
@@ -87,8 +93,8 @@ class Reaction:
         return self.input_ms + self.rtde_ms
 
 
-def mode_spans(journal: Sequence[dict[str, Any]], end_s: float) -> list[ModeSpan]:
-    """The safety mode over [0, end_s] from the journal's ``safety_mode`` transitions."""
+def mode_spans(journal: Sequence[dict[str, Any]], end_s: float, start_s: float = 0.0) -> list[ModeSpan]:
+    """The safety mode over [start_s, end_s] from the journal's ``safety_mode`` transitions."""
     changes = [
         (float(e["t_s"]), str(e["new"]), str(e.get("cause", "")))
         for e in journal
@@ -97,7 +103,7 @@ def mode_spans(journal: Sequence[dict[str, Any]], end_s: float) -> list[ModeSpan
     spans: list[ModeSpan] = []
     for i, (t_s, mode, cause) in enumerate(changes):
         until = changes[i + 1][0] if i + 1 < len(changes) else end_s
-        start, stop = max(0.0, t_s), min(until, end_s)
+        start, stop = max(start_s, t_s), min(until, end_s)
         if stop > start:
             spans.append(ModeSpan(start, stop, mode, cause))
     return spans
@@ -108,6 +114,13 @@ def speed_levels(spans: Sequence[ModeSpan]) -> Levels:
     reduced = sum(s.end_s - s.start_s for s in spans if s.mode == "REDUCED")
     stopped = sum(s.end_s - s.start_s for s in spans if s.mode not in RUNNING_MODES)
     return Levels(full, reduced, stopped)
+
+
+def breakdown_s(spans: Sequence[ModeSpan]) -> float:
+    """The time lost to breakdowns: latched faults and e-stops (stop modes that need a Reset)."""
+    return sum(
+        s.end_s - s.start_s for s in spans if s.mode not in RUNNING_MODES and s.mode not in MINOR_STOP_MODES
+    )
 
 
 def stops(spans: Sequence[ModeSpan]) -> list[Stop]:
@@ -146,10 +159,10 @@ def cycle_times(completions: Sequence[float], start_s: float = 0.0) -> list[floa
     return times
 
 
-def oee(planned_s: float, stopped_s: float, ideal_ct_s: float, units: int, good: int) -> Oee:
-    """OEE's factors (Nakajima): availability = (planned - stopped) / planned; performance = ideal
-    CT x units / (planned - stopped); quality = good / units. Not capped."""
-    run_s = planned_s - stopped_s
+def oee(planned_s: float, breakdown_s: float, ideal_ct_s: float, units: int, good: int) -> Oee:
+    """OEE's factors (Nakajima): availability = (planned - breakdowns) / planned; performance =
+    ideal CT x units / (planned - breakdowns); quality = good / units. Not capped."""
+    run_s = planned_s - breakdown_s
     availability = run_s / planned_s if planned_s > 0 else math.nan
     performance = ideal_ct_s * units / run_s if run_s > 0 else math.nan
     quality = good / units if units > 0 else 1.0  # no unit, no reject: OEE is 0 by its performance
@@ -165,20 +178,93 @@ def _weights(rows: Sequence[TraceRow], end_s: float, period_s: float) -> list[fl
     return weights
 
 
-def person_time_s(rows: Sequence[TraceRow], end_s: float, period_s: float) -> tuple[float, float]:
-    """(time a person is in the shared workspace, of it the time the robot moves) over [0, end_s]."""
-    inside = moving = 0.0
+WAIT_JOB = "wait"  # the robot task's job while it has no station to fill
+
+
+@dataclass(frozen=True, slots=True)
+class PersonTime:
+    """The time a person is in the shared workspace, split by what the robot does meanwhile."""
+
+    inside_s: float = 0.0  # a person in the shared workspace
+    moving_s: float = 0.0  # ... and the robot not at standstill
+    work_s: float = 0.0  # ... and the robot has work (not waiting for a station)
+    productive_s: float = 0.0  # ... and the robot moves on its work
+
+    @property
+    def fr(self) -> float:
+        return self.productive_s / self.work_s if self.work_s > 0 else math.nan
+
+    @property
+    def fr_raw(self) -> float:
+        return self.moving_s / self.inside_s if self.inside_s > 0 else math.nan
+
+
+def person_time(rows: Sequence[TraceRow], end_s: float, period_s: float) -> PersonTime:
+    """Where a person is in the shared workspace (a quadrant zone not normal), what the robot does."""
+    inside = moving = work = productive = 0.0
     for row, weight in zip(rows, _weights(rows, end_s, period_s), strict=True):
         if row.zones[0] > 0 or row.zones[1] > 0:
             inside += weight
-            if not row.standstill:
-                moving += weight
-    return inside, moving
+            moves = not row.standstill
+            moving += weight * moves
+            if row.job != WAIT_JOB:
+                work += weight
+                productive += weight * moves
+    return PersonTime(inside, moving, work, productive)
+
+
+def person_time_s(rows: Sequence[TraceRow], end_s: float, period_s: float) -> tuple[float, float]:
+    """(time a person is in the shared workspace, of it the time the robot moves) over the rows."""
+    found = person_time(rows, end_s, period_s)
+    return found.inside_s, found.moving_s
 
 
 def flexibility_rate(rows: Sequence[TraceRow], end_s: float, period_s: float) -> float:
-    inside, moving = person_time_s(rows, end_s, period_s)
-    return moving / inside if inside > 0 else math.nan
+    """FR: productive motion over the time a person is in and the robot has work."""
+    return person_time(rows, end_s, period_s).fr
+
+
+@dataclass(frozen=True, slots=True)
+class UnitWait:
+    """One unit's line of the bottleneck table."""
+
+    unit: int
+    operator_wait_s: float  # the operator, free, waited for this unit's kit (the robot is the bottleneck)
+    robot_wait_s: float  # the robot, with kits to begin, had both stations full until this unit was done
+
+
+def unit_waits(events: Sequence[WorkflowEvent], units: int) -> list[UnitWait]:
+    """Per unit done, from the workflow events alone. The operator is free from the start and
+    from each of their unit_done to their next walk to a station; that time waits for the robot
+    (kit not ready, or the robot still in its quadrant) and counts for the unit walked to. The
+    robot waits while both stations hold a kit (ready or assembling) and it has kits left to
+    begin; that time counts for the unit whose completion frees a station."""
+    operator_free: float | None = 0.0
+    operator_wait: dict[int, float] = {}
+    robot_wait: dict[int, float] = {}
+    occupied: set[str] = set()
+    readied = 0
+    full_since: float | None = None
+    done: list[int] = []
+    for e in events:
+        if e.event == "walk" and e.by == "station":
+            if operator_free is not None:
+                operator_wait[e.unit] = operator_wait.get(e.unit, 0.0) + max(0.0, e.t_s - operator_free)
+            operator_free = None
+        elif e.event == "kit_ready":
+            occupied.add(e.station)
+            readied += 1
+            if len(occupied) >= 2 and readied < units and full_since is None:
+                full_since = e.t_s
+        elif e.event == "unit_done":
+            done.append(e.unit)
+            occupied.discard(e.station)
+            if full_since is not None:
+                robot_wait[e.unit] = robot_wait.get(e.unit, 0.0) + e.t_s - full_since
+                full_since = None
+            if e.by == "operator":
+                operator_free = e.t_s
+    return [UnitWait(u, operator_wait.get(u, 0.0), robot_wait.get(u, 0.0)) for u in done]
 
 
 def _received(row: TraceRow, edge: ReactionEdge) -> bool:
@@ -209,16 +295,16 @@ def reactions(edges: Sequence[ReactionEdge], rows: Sequence[TraceRow]) -> list[R
 
 @dataclass(frozen=True)
 class RunKpi:
-    """The KPIs of one run, with what is needed to pool runs."""
+    """The KPIs of one run over its steady state, with what is needed to pool runs."""
 
     mode: str
     seed: int
-    units: int  # requested
-    units_done: int
+    units: int  # requested (0: a shift, units until it ends)
+    units_done: int  # in the steady state
     good: int
     end_s: float
     ideal_ct_s: float
-    cycle_times_s: tuple[float, ...]
+    cycle_times_s: tuple[float, ...]  # the steady state's
     stopped_s: float
     levels: Levels
     stops: tuple[Stop, ...]
@@ -228,48 +314,95 @@ class RunKpi:
     rt_sensor_ms: float
     robot_wait_s: float  # the robot had no station to fill
     halted: str = ""  # why the run ended before its units ("" = it did not)
+    warmup_units: int = 0
+    start_s: float = 0.0  # the steady state's start: the last warm-up unit's completion
+    breakdown_s: float = 0.0  # latched faults and e-stops (availability's loss)
+    planned_s: float = math.nan  # OEE's planned time (nan: end_s - start_s)
+    person_work_s: float = 0.0  # a person in, the robot has work
+    person_productive_s: float = 0.0  # ... and moves on it
+    all_cycle_times_s: tuple[float, ...] = ()  # every unit's, the warm-up included
+    waits: tuple[UnitWait, ...] = ()  # every unit's
 
     @property
     def complete(self) -> bool:
-        return self.units_done >= self.units
+        return self.units == 0 or self.units_done + self.warmup_units >= self.units
+
+    @property
+    def planned_time_s(self) -> float:
+        return self.planned_s if math.isfinite(self.planned_s) else self.end_s - self.start_s
 
     @property
     def oee(self) -> Oee:
-        return oee(self.end_s, self.stopped_s, self.ideal_ct_s, self.units_done, self.good)
+        return oee(self.planned_time_s, self.breakdown_s, self.ideal_ct_s, self.units_done, self.good)
 
     @property
     def fr(self) -> float:
+        return self.person_productive_s / self.person_work_s if self.person_work_s > 0 else math.nan
+
+    @property
+    def fr_raw(self) -> float:
         return self.person_moving_s / self.person_s if self.person_s > 0 else math.nan
 
+    @property
+    def ct_mean_s(self) -> float:
+        return _mean(self.cycle_times_s)
 
-def run_kpi(record: RunRecord) -> RunKpi:
+    @property
+    def steady_waits(self) -> tuple[UnitWait, ...]:
+        return tuple(w for w in self.waits if w.unit > self.warmup_units)
+
+
+def run_kpi(record: RunRecord, warmup_units: int = 0, planned_s: float | None = None) -> RunKpi:
+    """One run's KPIs over its steady state: after its first ``warmup_units`` completions (if it
+    made fewer, the window is empty: no unit, no time). ``planned_s``: OEE's planned time when
+    the scenario sets a shift (then the window is [0, shift] less the warm-up)."""
     info = record.info
     end_s = info.end_s
-    spans = mode_spans(record.journal, end_s)
+    done = sorted(
+        (e for e in record.events if e.event == "unit_done" and e.t_s <= end_s + 1e-9), key=lambda e: e.t_s
+    )
+    all_cts = cycle_times([e.t_s for e in done])
+    start_s = 0.0
+    if warmup_units > 0:
+        start_s = done[warmup_units - 1].t_s if len(done) >= warmup_units else end_s
+    steady = done[warmup_units:]
+    spans = mode_spans(record.journal, end_s, start_s)
     levels = speed_levels(spans)
-    done = [e for e in record.events if e.event == "unit_done" and e.t_s <= end_s + 1e-9]
-    rows = [row for row in record.rows if row.t_s < end_s]
-    inside, moving = person_time_s(rows, end_s, info.rtde_period_s)
+    rows = [row for row in record.rows if start_s <= row.t_s < end_s]
+    person = person_time(rows, end_s, info.rtde_period_s)
     weights = _weights(rows, end_s, info.rtde_period_s)
-    waiting = sum(w for row, w in zip(rows, weights, strict=True) if row.job == "wait")
+    waiting = sum(w for row, w in zip(rows, weights, strict=True) if row.job == WAIT_JOB)
+    planned = math.nan
+    if planned_s is not None:
+        planned = max(0.0, planned_s - start_s)
     return RunKpi(
         mode=info.mode,
         seed=info.seed,
         units=info.units,
-        units_done=len(done),
-        good=sum(1 for e in done if e.good),
+        units_done=len(steady),
+        good=sum(1 for e in steady if e.good),
         end_s=end_s,
         ideal_ct_s=info.ideal_ct_s,
-        cycle_times_s=tuple(cycle_times([e.t_s for e in done])),
+        cycle_times_s=tuple(all_cts[warmup_units:]),
         stopped_s=levels.stopped_s,
         levels=levels,
         stops=tuple(stops(spans)),
-        person_s=inside,
-        person_moving_s=moving,
-        reactions=tuple(reactions([e for e in record.edges if e.t_publish_s < end_s], record.rows)),
+        person_s=person.inside_s,
+        person_moving_s=person.moving_s,
+        reactions=tuple(
+            reactions([e for e in record.edges if start_s <= e.t_publish_s < end_s], record.rows)
+        ),
         rt_sensor_ms=info.rt_sensor_s * 1e3,
         robot_wait_s=waiting,
         halted=info.halted,
+        warmup_units=warmup_units,
+        start_s=start_s,
+        breakdown_s=breakdown_s(spans),
+        planned_s=planned,
+        person_work_s=person.work_s,
+        person_productive_s=person.productive_s,
+        all_cycle_times_s=tuple(all_cts),
+        waits=tuple(unit_waits(record.events, info.units if info.units > 0 else 10**9)),
     )
 
 
@@ -313,6 +446,13 @@ class ModeKpi:
     levels: Levels = field(default_factory=Levels)  # per run
     robot_wait_s: float = 0.0  # per run
     reaction_ms: tuple[float, ...] = ()
+    fr_raw: float = math.nan
+    warmup_units: int = 0
+    planned_s: float = 0.0  # per run
+    breakdown_s: float = 0.0  # per run
+    operator_wait_s: float = 0.0  # per run, steady-state units: the operator waited for the robot
+    robot_wait_operator_s: float = 0.0  # per run, steady-state units: the robot waited for the operator
+    ct_all_mean_s: float = math.nan  # every unit, the warm-up included
 
 
 def aggregate(runs: Sequence[RunKpi]) -> ModeKpi:
@@ -321,13 +461,14 @@ def aggregate(runs: Sequence[RunKpi]) -> ModeKpi:
         raise ValueError("no runs to aggregate")
     n = len(runs)
     cts = [ct for run in runs for ct in run.cycle_times_s]
-    planned = sum(run.end_s for run in runs)
-    stopped = sum(run.stopped_s for run in runs)
+    planned = sum(run.planned_time_s for run in runs)
+    broken = sum(run.breakdown_s for run in runs)
     units = sum(run.units_done for run in runs)
     # the ideal work of all runs over their run time (one ideal CT per mode, but need not be)
     ideal = sum(run.ideal_ct_s * run.units_done for run in runs) / units if units else runs[0].ideal_ct_s
-    pooled = oee(planned, stopped, ideal, units, sum(run.good for run in runs))
+    pooled = oee(planned, broken, ideal, units, sum(run.good for run in runs))
     person = sum(run.person_s for run in runs)
+    work = sum(run.person_work_s for run in runs)
     all_reactions = [r for run in runs for r in run.reactions]
     totals = [r.total_ms for r in all_reactions]
     by_cause: dict[str, list[float]] = {}
@@ -342,11 +483,11 @@ def aggregate(runs: Sequence[RunKpi]) -> ModeKpi:
         complete_runs=sum(1 for run in runs if run.complete),
         ct_mean_s=_mean(cts),
         ct_std_s=_std(cts),
-        ct_first_s=_mean([run.cycle_times_s[0] for run in runs if run.cycle_times_s]),
+        ct_first_s=_mean([run.all_cycle_times_s[0] for run in runs if run.all_cycle_times_s]),
         makespan_s=_mean([run.end_s for run in runs]),
         ideal_ct_s=ideal,
         oee=pooled,
-        fr=sum(run.person_moving_s for run in runs) / person if person > 0 else math.nan,
+        fr=sum(run.person_productive_s for run in runs) / work if work > 0 else math.nan,
         rt_sensor_ms=runs[0].rt_sensor_ms,
         rt_controller_ms=_mean(totals),
         rt_controller_p99_ms=percentile(totals, 99),
@@ -364,4 +505,11 @@ def aggregate(runs: Sequence[RunKpi]) -> ModeKpi:
         ),
         robot_wait_s=sum(run.robot_wait_s for run in runs) / n,
         reaction_ms=tuple(totals),
+        fr_raw=sum(run.person_moving_s for run in runs) / person if person > 0 else math.nan,
+        warmup_units=runs[0].warmup_units,
+        planned_s=planned / n,
+        breakdown_s=broken / n,
+        operator_wait_s=sum(w.operator_wait_s for run in runs for w in run.steady_waits) / n,
+        robot_wait_operator_s=sum(w.robot_wait_s for run in runs for w in run.steady_waits) / n,
+        ct_all_mean_s=_mean([ct for run in runs for ct in run.all_cycle_times_s]),
     )

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from plc_runtime.config.scenario import ScenarioConfig
+from plc_runtime.study.paired import BOOTSTRAP_RESAMPLES, PairedRow, paired_csv, paired_rows
 from plc_runtime.study.recording import RunRecord, read_run
 from plc_runtime.study.report import (
     BAR_PANELS,
@@ -35,6 +36,7 @@ from plc_runtime.study.summary import (
     html,
     markdown,
     number,
+    ratio,
     result_tables,
 )
 
@@ -73,8 +75,9 @@ def intro_lines(result: StudyResult, point: PointResult, command: str, markdown:
         lines.append("Point: " + ", ".join(study.point_items(point.point)))
     ideal = ", ".join(f"{m.mode} {m.ideal_ct_s:.2f} s" for m in point.modes)
     lines.append(
-        "OEE's ideal cycle time (the robot's planned work per unit at full speed, unless the scenario sets "
-        f"workflow.ideal_ct_s): {ideal}."
+        "OEE's ideal cycle time (one for every HRC mode: the longer of the robot's planned work per unit at "
+        "full speed and the operator's mean assembly time; in autonomous the robot's work with the assembly; "
+        f"workflow.ideal_ct_s when the scenario sets it): {ideal}."
     )
     incomplete = [
         f"{mode} seed {run.seed} ({run.halted or 'the time limit came first'})"
@@ -88,9 +91,21 @@ def intro_lines(result: StudyResult, point: PointResult, command: str, markdown:
             + "; ".join(incomplete)
             + "."
         )
+    warmup = study.warmup_units
     lines.append(
-        "OEE's planned time is the run's length (to the last unit's completion, or the time limit), not a "
-        "shift length: a workflow runs until its units are done."
+        f"Steady state: the first {warmup} unit(s) of every run are run and plotted but left out of CT, OEE, "
+        "FR and the bottleneck sums; the KPIs cover the time from their completion to the run's end."
+        if warmup
+        else "No warm-up: the KPIs cover every unit from t = 0."
+    )
+    lines.append(
+        "OEE's planned time is the run's steady-state length (from the warm-up's end to the last unit's "
+        "completion, or the time limit), not a shift length: the scenario sets no workflow.shift_s."
+    )
+    lines.append(
+        "OEE's losses: availability loses latched faults and e-stops; performance loses zone stops, reduced "
+        "speed and waiting for the operator; quality loses rejects. Between modes OEE therefore follows "
+        "throughput (docs/kpi.md)."
     )
     lines.append(
         "Definitions and assumptions: docs/kpi.md. Every number comes from the runs' records, kept in the "
@@ -163,7 +178,11 @@ def _write_point(
     folder = point.folder
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "kpi.csv").write_text(csv_text(point.modes, measured), encoding="utf-8")
+    paired = paired_rows(point.runs)
+    (folder / "paired.csv").write_text(paired_csv(paired), encoding="utf-8")
+    (folder / "bottleneck.csv").write_text(bottleneck_csv(point), encoding="utf-8")
     tables = result_tables(point.modes, measured, quality_note(point.scenario))
+    tables.insert(1, paired_table(paired, result.study.runs))
     lines = [
         f"# KPI study: {point.scenario.name}",
         "",
@@ -172,6 +191,41 @@ def _write_point(
     ]
     (folder / "kpi.md").write_text("\n".join(lines) + "\n" + markdown(tables), encoding="utf-8")
     return tables
+
+
+def paired_table(rows: Sequence[PairedRow], runs: int) -> Table:
+    body = tuple(
+        (
+            r.mode_a,
+            r.mode_b,
+            r.kpi,
+            f"{r.mean_diff:.6g}",
+            f"[{number(r.ci_low, 4)}, {number(r.ci_high, 4)}]",
+            "nan" if r.rel_change != r.rel_change else f"{100 * r.rel_change:+.1f} %",
+        )
+        for r in rows
+    )
+    return Table(
+        "Paired differences (mode a - mode b, run k against run k: the same seeds)",
+        ("mode a", "mode b", "KPI", "mean difference", "95 % CI", "relative change"),
+        body or (("-", "-", "-", "no pair of modes", "-", "-"),),
+        f"95 % confidence intervals by the percentile bootstrap over the {runs} paired runs "
+        f"({BOOTSTRAP_RESAMPLES} resamples, fixed seed; nan with one run). A KPI undefined in a mode "
+        "(FR without a person) has no row. The same rows: paired.csv.",
+    )
+
+
+def bottleneck_csv(point: PointResult) -> str:
+    """One line per unit of every run: who waited for whom (kpi.UnitWait)."""
+    lines = ["mode,seed,unit,steady_state,operator_wait_s,robot_wait_s"]
+    for mode, runs in point.runs.items():
+        for run in runs:
+            for w in run.waits:
+                steady = int(w.unit > run.warmup_units)
+                lines.append(
+                    f"{mode},{run.seed},{w.unit},{steady},{w.operator_wait_s:.3f},{w.robot_wait_s:.3f}"
+                )
+    return "\n".join(lines) + "\n"
 
 
 def sweep_table(result: StudyResult) -> Table:
@@ -184,10 +238,10 @@ def sweep_table(result: StudyResult) -> Table:
                     *point.point,
                     m.mode,
                     f"{number(m.ct_mean_s, 1)} +- {number(m.ct_std_s, 1)}",
-                    number(m.oee.oee),
-                    number(m.oee.availability),
-                    number(m.oee.performance),
-                    number(m.fr),
+                    ratio(m.oee.oee),
+                    ratio(m.oee.availability),
+                    ratio(m.oee.performance),
+                    ratio(m.fr),
                     number(m.rt_controller_ms, 2),
                     number(m.stops, 1),
                 )
@@ -236,7 +290,7 @@ def publish(result: StudyResult, command: str, measured: MeasuredReaction | None
             _configs(result),
         )
         (out / "report.html").write_text(page, encoding="utf-8")
-        return [out / "kpi.csv", out / "kpi.md", *written, out / "report.html"]
+        return [out / "kpi.csv", out / "paired.csv", out / "kpi.md", *written, out / "report.html"]
     keys = [key for key, _ in result.study.sweep]
     points = [SweepPoint(p.point, tuple(p.modes)) for p in result.points]
     sweep_figures: list[tuple[str, bytes]] = []

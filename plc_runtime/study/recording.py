@@ -35,7 +35,7 @@ from plc_runtime.robot.step import RobotStep
 from plc_runtime.scan.cycle import CellCycle, ScanObserver
 from plc_runtime.sim.lockstep import LockstepRobot, TraceRow
 from plc_runtime.sim.runner import RobotSide
-from plc_runtime.study.workflow import Workflow, WorkflowEvent, planned_unit_s
+from plc_runtime.study.workflow import Workflow, WorkflowEvent, ideal_ct_s
 from plc_runtime.wiring import ScanParts
 
 EDGE_WINDOW_SCANS = 5  # a speed change this many scans after an edge still counts as its reaction
@@ -273,7 +273,7 @@ class WorkflowRecorder(ScanObserver):
             # stays stopped from the halt to it (the journal's last mode is the stop), which its
             # availability then shows
             end_s=done[-1] if workflow.done else scenario.length_s,
-            ideal_ct_s=config.ideal_ct_s if config.ideal_ct_s is not None else planned_unit_s(cfg),
+            ideal_ct_s=ideal_ct_s(cfg, config),
             rt_sensor_s=max((s.response_time_s for s in cfg.scanners), default=0.0),
             rtde_period_s=1.0 / cfg.rtde.base_rate_hz,
             scan_period_s=cfg.scan.period_s,

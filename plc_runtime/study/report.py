@@ -28,7 +28,13 @@ from plc_runtime.study.kpi import ModeKpi, RunKpi, unit_completions
 from plc_runtime.study.recording import RunRecord
 from plc_runtime.study.summary import MeasuredReaction
 
-MODE_COLOURS = {"autonomous": "#7f7f7f", "traditional": "#d95f02", "proposed": "#1b9e77"}
+MODE_COLOURS = {
+    "autonomous": "#7f7f7f",
+    "traditional": "#d95f02",
+    "proposed": "#1b9e77",
+    "pfl": "#7570b3",
+    "quadrants": "#e7298a",
+}
 ZONE_COLOURS = {1: "#ffd92f", 2: "#e41a1c"}  # the seed's: white normal, yellow warning, red danger
 V_FLOOR = 1e-10  # V is plotted on a log axis; at rest it is ~0
 
@@ -66,11 +72,11 @@ def busiest_unit(record: RunRecord) -> int:
 
 def _zone_counted(record: RunRecord, cfg: CellConfig) -> list[int]:
     """Per row, the zone the primary loop uses: the robot's quadrants' (TCP and target) in
-    ``proposed``, the worst of both otherwise (no quadrants)."""
+    ``proposed`` and ``quadrants``, the worst of both otherwise (no quadrants)."""
     centre = cfg.area.centre_y_m
     counted = []
     for r in record.rows:
-        if record.info.mode == "proposed":
+        if record.info.mode in ("proposed", "quadrants"):
             tcp = 0 if r.tcp_cell_m[1] >= centre else 1
             counted.append(max(r.zones[tcp], r.zones[r.target_quadrant]))
         else:

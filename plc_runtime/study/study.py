@@ -6,8 +6,11 @@ one point). ``run_study`` checks every point's configs first (a bad key fails be
 exit 2), then runs one process per core (``multiprocessing``, spawn) over the runs, longest
 first, with one progress bar on stderr fed by the workers. Run r of every mode uses seed S + r:
 the modes see the same units (each unit's assembly time and reject draw come from its own seeded
-stream: common random numbers); the behaviour's stream perturbs each walk, and how many walks
-there are depends on the mode.
+stream: common random numbers), so run k of two modes is a pair (``paired.py``); the behaviour's
+stream perturbs each walk, and how many walks there are depends on the mode. The first
+``warmup_units`` units of each run are run and plotted but left out of the KPIs (steady state).
+With ``scheduler`` set the runs go to a Dask cluster instead (``cluster.py``); each run is a pure
+function of its spec, so the results are the same bytes whichever executor ran them.
 
 Keys: ``KEY`` is a scenario key (``workflow.assembly_s``), ``cell.KEY`` a key of its cell config
 (``cell.camera.warning_distance_m``); the mode is the study's to set (``--modes``).
@@ -44,8 +47,8 @@ from plc_runtime.study.recording import WorkflowRecorder, workflow_recorder
 from plc_runtime.study.workflow import planned_unit_s
 from plc_runtime.wiring import ScanParts
 
-MODES = ("proposed", "traditional", "autonomous")
-_LONGEST_FIRST = {"autonomous": 0, "traditional": 1, "proposed": 2}  # a rough guess, for packing
+MODES = ("pfl", "traditional", "quadrants", "proposed", "autonomous")
+_LONGEST_FIRST = {"traditional": 0, "proposed": 1, "quadrants": 2, "pfl": 3, "autonomous": 4}  # a guess
 
 
 def split_values(text: str) -> list[str]:
@@ -85,6 +88,8 @@ class Study:
     sweep: tuple[tuple[str, tuple[str, ...]], ...] = ()
     jobs: int = 0  # 0: every core
     traces: bool = False  # also trace.csv (one row per scan) for every run
+    warmup_units: int = 0  # the first N units of every run are run but left out of the KPIs
+    scheduler: str = ""  # "": the local process pool; ADDRESS or local:N: dask.distributed (cluster.py)
 
     def points(self) -> list[tuple[str, ...]]:
         """Every combination of the swept values (one empty point without a sweep)."""
@@ -112,6 +117,7 @@ class RunSpec:
     cell_overrides: tuple[str, ...]
     folder: str
     trace: bool
+    warmup_units: int = 0
 
 
 @dataclass(frozen=True)
@@ -174,6 +180,13 @@ def plan(study: Study) -> tuple[list[RunSpec], list[PointResult]]:
                     raise ConfigError(
                         [f"{study.scenario}: workflow: missing key (kpi runs the scenario's workflow)"]
                     )
+                if study.warmup_units >= scenario.workflow.units:
+                    raise ConfigError(
+                        [
+                            f"--warmup-units: must be below the units per run ({scenario.workflow.units}), "
+                            f"got {study.warmup_units}"
+                        ]
+                    )
                 reach = unreachable_points(cfg, arm_model(cfg))
                 if reach:
                     raise ConfigError(reach)
@@ -202,6 +215,7 @@ def plan(study: Study) -> tuple[list[RunSpec], list[PointResult]]:
                         tuple(cell_items),
                         str(folder_of_run),
                         study.traces,
+                        study.warmup_units,
                     )
                 )
         if scenario is not None:
@@ -269,7 +283,8 @@ def execute(spec: RunSpec) -> RunOutcome:
     except Exception as exc:  # one broken run is reported with its seed, never a traceback
         return RunOutcome(spec.index, None, (f"{spec.mode} seed {spec.seed}: the run failed: {exc!r}",))
     assert record is not None
-    return RunOutcome(spec.index, run_kpi(record), (), result.simulated_s, time.perf_counter() - started)
+    kpi = run_kpi(record, spec.warmup_units)
+    return RunOutcome(spec.index, kpi, (), result.simulated_s, time.perf_counter() - started)
 
 
 # -- the parent -----------------------------------------------------------------------------------
@@ -359,7 +374,12 @@ def run_study(study: Study, stream: TextIO = sys.stderr, show_progress: bool = T
     jobs = max(1, min(jobs, len(specs)))
     progress = StudyProgress(specs, units, stream, show_progress)
     started = time.perf_counter()
-    outcomes = _run_all(specs, jobs, progress)
+    if study.scheduler:
+        from plc_runtime.study.cluster import run_on_cluster
+
+        outcomes = run_on_cluster(execute, specs, study.scheduler, progress.report)
+    else:
+        outcomes = _run_all(specs, jobs, progress)
     progress.close()
     problems = [p for outcome in outcomes for p in outcome.problems]
     if problems:

@@ -33,6 +33,8 @@ CSV_COLUMNS = (
     "runs", "units_done_mean", "complete_runs", "ct_first_s", "makespan_s", "ideal_ct_s",
     "rt_controller_p99_ms", "rt_input_ms", "rt_rtde_ms", "reactions", "rt_controller_measured_ms",
     "rt_controller_measured_p99_ms", "time_full_s", "time_reduced_s", "time_stopped_s", "robot_wait_s",
+    "fr_raw", "warmup_units", "planned_s", "breakdown_s", "operator_wait_s", "robot_wait_operator_s",
+    "ct_all_mean_s",
 )  # fmt: skip
 
 
@@ -66,6 +68,13 @@ def number(value: float, digits: int = 3) -> str:
     return f"{value:.{digits}f}"
 
 
+def ratio(value: float) -> str:
+    """A ratio (OEE and its factors, FR) with 6 significant digits; nan where it does not exist."""
+    if not math.isfinite(value):
+        return number(value)
+    return f"{value:.6g}"
+
+
 def csv_text(modes: Sequence[ModeKpi], measured: MeasuredReaction | None) -> str:
     lines = [",".join(CSV_COLUMNS)]
     for m in modes:
@@ -74,11 +83,11 @@ def csv_text(modes: Sequence[ModeKpi], measured: MeasuredReaction | None) -> str
             str(m.units),
             number(m.ct_mean_s),
             number(m.ct_std_s),
-            number(m.oee.oee, 4),
-            number(m.oee.availability, 4),
-            number(m.oee.performance, 4),
-            number(m.oee.quality, 4),
-            number(m.fr, 4),
+            ratio(m.oee.oee),
+            ratio(m.oee.availability),
+            ratio(m.oee.performance),
+            ratio(m.oee.quality),
+            ratio(m.fr),
             number(m.rt_sensor_ms),
             number(m.rt_controller_ms),
             number(m.stops, 2),
@@ -98,6 +107,13 @@ def csv_text(modes: Sequence[ModeKpi], measured: MeasuredReaction | None) -> str
             number(m.levels.reduced_s),
             number(m.levels.stopped_s),
             number(m.robot_wait_s),
+            ratio(m.fr_raw),
+            str(m.warmup_units),
+            number(m.planned_s),
+            number(m.breakdown_s),
+            number(m.operator_wait_s),
+            number(m.robot_wait_operator_s),
+            number(m.ct_all_mean_s),
         )
         lines.append(",".join(values))
     return "\n".join(lines) + "\n"
@@ -123,7 +139,7 @@ def result_tables(
     by_mode = {m.mode: m for m in modes}
     headers: tuple[str, ...] = (
         "mode", "units", "CT mean +- std (s)", "OEE", "availability", "performance", "quality", "FR",
-        "RT sensor (ms)", "RT controller, simulated (ms)",
+        "FR raw", "RT sensor (ms)", "RT controller, simulated (ms)",
     )  # fmt: skip
     if measured is not None:
         headers += ("RT controller, measured (ms)",)
@@ -133,13 +149,15 @@ def result_tables(
         row: tuple[str, ...] = (
             m.mode,
             f"{m.units} x {m.runs} runs"
+            + (f", {m.warmup_units} warm-up" if m.warmup_units else "")
             + ("" if m.complete_runs == m.runs else f" ({m.complete_runs} complete)"),
             f"{number(m.ct_mean_s, 1)} +- {number(m.ct_std_s, 1)}",
-            number(m.oee.oee),
-            number(m.oee.availability),
-            number(m.oee.performance),
-            number(m.oee.quality),
-            number(m.fr),
+            ratio(m.oee.oee),
+            ratio(m.oee.availability),
+            ratio(m.oee.performance),
+            ratio(m.oee.quality),
+            ratio(m.fr),
+            ratio(m.fr_raw),
             number(m.rt_sensor_ms, 1),
             f"{number(m.rt_controller_ms, 2)} (p99 {number(m.rt_controller_p99_ms, 2)})",
         )
@@ -177,6 +195,24 @@ def result_tables(
                 "relative; its figures are quoted, ours are computed from the runs (docs/kpi.md).",
             )
         )
+    tables.append(
+        Table(
+            "Bottleneck (mean per run, steady-state units, s)",
+            ("mode", "operator waited for the robot", "robot waited for the operator", "bottleneck"),
+            tuple(
+                (
+                    m.mode,
+                    number(m.operator_wait_s, 1),
+                    number(m.robot_wait_operator_s, 1),
+                    _bottleneck(m.operator_wait_s, m.robot_wait_operator_s, m.mode),
+                )
+                for m in modes
+            ),
+            "From the workflow events, per unit (the run folders' workflow.jsonl; per-unit lines in "
+            "bottleneck.csv): the operator, free, waits for a kit that is not ready or whose quadrant the "
+            "robot has not left; the robot, with kits left to begin, waits while both stations hold a kit.",
+        )
+    )
     stop_rows = [
         (m.mode, cause, number(count, 2), number(seconds, 2))
         for m in modes
@@ -238,6 +274,16 @@ def result_tables(
         )
     )
     return tables
+
+
+def _bottleneck(operator_wait_s: float, robot_wait_s: float, mode: str) -> str:
+    if mode == "autonomous":
+        return "the robot (no operator)"
+    if operator_wait_s > robot_wait_s:
+        return "the robot"
+    if robot_wait_s > operator_wait_s:
+        return "the operator"
+    return "neither"
 
 
 def _shown(cell: str) -> str:

@@ -372,3 +372,16 @@ def planned_unit_s(cfg: CellConfig, step_s: float = 0.002) -> float:
     if len(done_at) < 3:
         raise ValueError(f"{cfg.source}: task: no unit completes within {limit_s:g} s of planned work")
     return (done_at[2] - done_at[0]) / 2.0
+
+
+def ideal_ct_s(cfg: CellConfig, workflow: WorkflowConfig) -> float:
+    """OEE's ideal cycle time: ``workflow.ideal_ct_s`` when set; else, in every HRC mode alike, the
+    slower of the cell's two resources at their ideal rate (the robot's planned work per unit at
+    full speed, the operator's mean assembly time); in ``autonomous`` the robot's work with the
+    assembly."""
+    if workflow.ideal_ct_s is not None:
+        return workflow.ideal_ct_s
+    robot_s = planned_unit_s(cfg)
+    if cfg.cell.mode == "autonomous":
+        return robot_s
+    return max(robot_s, workflow.assembly_s)

@@ -94,8 +94,10 @@ def test_kpis_of_the_hand_checked_run() -> None:
         Stop(4.0, 2.0, "scanner_left.protective_field"),
         Stop(8.0, 1.0, "camera.separation"),
     )
-    assert kpi.oee.availability == pytest.approx(0.7)
-    assert kpi.oee.performance == pytest.approx(3.0 * 2 / 7.0)
+    # availability loses the latched fault only (PROTECTIVE_STOP 5-6 s); the zone stops are minor stops
+    assert kpi.breakdown_s == pytest.approx(1.0)
+    assert kpi.oee.availability == pytest.approx(0.9)
+    assert kpi.oee.performance == pytest.approx(3.0 * 2 / 9.0)
     assert kpi.oee.quality == pytest.approx(0.5)
     assert kpi.oee.oee == pytest.approx(0.3)
     assert kpi.fr == pytest.approx(0.5)

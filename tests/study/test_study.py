@@ -55,13 +55,14 @@ def test_the_command_writes_the_table_the_figures_and_one_self_contained_page(tm
     out = tmp_path / "kpi"
     done = subprocess.run(
         [sys.executable, "-m", "plc_runtime.app.cli", "kpi", str(DATA / "kpi_short.yaml"), "--out", str(out),
-         "--no-progress", "--jobs", "1"],
+         "--no-progress", "--jobs", "1", "--units", "1", "--warmup-units", "0",
+         "--modes", "proposed,traditional,autonomous"],
         capture_output=True, text=True, timeout=300,
     )
     assert done.returncode == 0, done.stderr
     names = {p.name for p in out.iterdir()}
-    assert {"kpi.csv", "kpi.md", "report.html", "kpi_bars.png", "cell_layout.png", "velocity_profile.png",
-            "reaction_times.png"} <= names
+    assert {"kpi.csv", "paired.csv", "bottleneck.csv", "kpi.md", "report.html", "kpi_bars.png",
+            "cell_layout.png", "velocity_profile.png", "reaction_times.png"} <= names
     header, *rows = (out / "kpi.csv").read_text().splitlines()
     assert header.startswith("mode,units,ct_mean_s,ct_std_s,oee,availability,performance,quality,fr,"
                              "rt_sensor_ms,rt_controller_ms,stops")

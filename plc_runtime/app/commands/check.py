@@ -14,6 +14,7 @@ from typing import Any
 from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_OK, add_cell_argument, load
 from plc_runtime.config.summary import summary_lines
 from plc_runtime.logic.check import cell_checks, report_lines
+from plc_runtime.logic.collaborative import collaborative_lines
 from plc_runtime.logic.diagram import diagram_lines
 
 
@@ -40,6 +41,9 @@ def run(args: argparse.Namespace) -> int:
     print()
     results = cell_checks(cfg)
     for line in report_lines(results):
+        print(line)
+    print()
+    for line in collaborative_lines(cfg):
         print(line)
     counted = [r for r in results if not r.informative]
     return EXIT_OK if all(r.passed for r in counted) else EXIT_FAILED

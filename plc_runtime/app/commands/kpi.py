@@ -1,8 +1,10 @@
-"""``plc-runtime kpi SCENARIO``: the seed's comparison, autonomous vs traditional HRC vs proposed.
+"""``plc-runtime kpi SCENARIO``: the mode matrix pfl, traditional, quadrants, proposed, autonomous.
 
-Runs the scenario's workflow in every mode, R runs each (seeds S, S+1, ...), on every core, and
-writes kpi.csv, kpi.md, the figures and report.html to DIR; ``--sweep KEY=V1,V2`` (one or two
-keys) reruns the comparison for every value and plots each KPI against it. docs/kpi.md.
+Runs the scenario's workflow in every mode, R runs each (seeds S, S+1, ...: paired across modes),
+on every core or a Dask cluster (``--scheduler``), and writes kpi.csv, paired.csv, kpi.md, the
+figures and report.html to DIR; ``--sweep KEY=V1,V2`` (one or two keys) reruns the comparison for
+every value and plots each KPI against it; ``--sensitivity`` the one-at-a-time tornado.
+docs/kpi.md.
 """
 
 from __future__ import annotations
@@ -18,12 +20,18 @@ from plc_runtime.app.commands.common import EXIT_INVALID, EXIT_OK, add_set_argum
 def register(commands: Any) -> None:
     parser: argparse.ArgumentParser = commands.add_parser(
         "kpi",
-        help="run a workflow scenario in the three modes; write the KPI table, figures and report.html",
+        help="run a workflow scenario in the five modes; write the KPI tables, figures and report.html",
     )
     parser.add_argument(
         "scenario", help="scenario with a workflow, e.g. configs/scenarios/stent_gun_kpi.yaml"
     )
-    parser.add_argument("--units", type=int, help="units per run (default: the scenario's workflow.units)")
+    parser.add_argument("--units", type=int, default=10, help="units per run (default 10)")
+    parser.add_argument(
+        "--warmup-units",
+        type=int,
+        default=1,
+        help="the first N units of each run are run and plotted but left out of the KPIs (default 1)",
+    )
     parser.add_argument(
         "--runs", type=int, default=1, help="runs per mode, each with its own seed (default 1)"
     )
@@ -41,10 +49,17 @@ def register(commands: Any) -> None:
     )
     parser.add_argument(
         "--modes",
-        default="proposed,traditional,autonomous",
-        help="modes to run, comma-separated (default all three)",
+        default="pfl,traditional,quadrants,proposed,autonomous",
+        help="modes to run, comma-separated (default all five)",
     )
     parser.add_argument("--jobs", type=int, default=0, help="worker processes (default 0: one per core)")
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default="",
+        help="run on a Dask distributed scheduler (tcp://host:8786), or local:N for a LocalCluster of "
+        "N workers (the 'cluster' extra); default: the local process pool",
+    )
     parser.add_argument(
         "--reaction",
         metavar="FILE",
@@ -60,10 +75,17 @@ def register(commands: Any) -> None:
 
 def _arguments(args: argparse.Namespace) -> list[str]:
     """The problems with the numbers and lists of the command line (ConfigError lines)."""
+    from plc_runtime.config.schema import ConfigError
     from plc_runtime.study.study import MODES
 
     problems = []
-    for name, value, low in (("--units", args.units, 1), ("--runs", args.runs, 1), ("--jobs", args.jobs, 0)):
+    numbers = (
+        ("--units", args.units, 1),
+        ("--runs", args.runs, 1),
+        ("--jobs", args.jobs, 0),
+        ("--warmup-units", args.warmup_units, 0),
+    )
+    for name, value, low in numbers:
         if value is not None and value < low:
             problems.append(f"{name}: must be >= {low}, got {value}")
     modes = [m.strip() for m in args.modes.split(",")]
@@ -72,6 +94,13 @@ def _arguments(args: argparse.Namespace) -> list[str]:
             problems.append(f"--modes: {mode!r} is not one of {', '.join(MODES)}")
     if len(set(modes)) != len(modes):
         problems.append(f"--modes: each mode once, got {args.modes}")
+    if args.scheduler:
+        from plc_runtime.study.cluster import local_workers
+
+        try:
+            local_workers(args.scheduler)
+        except ConfigError as exc:
+            problems += exc.problems
     if len(args.sweep) > 2:
         problems.append(f"--sweep: one or two keys, got {len(args.sweep)}")
     return problems
@@ -114,6 +143,8 @@ def run(args: argparse.Namespace) -> int:
         sweep=sweep,
         jobs=args.jobs,
         traces=args.traces,
+        warmup_units=args.warmup_units,
+        scheduler=args.scheduler,
     )
     measured = load_measured(args.reaction, scenario.cell_path.name) if args.reaction else None
     result = run_study(study, sys.stderr, show_progress=not args.no_progress)
@@ -124,8 +155,8 @@ def run(args: argparse.Namespace) -> int:
         label = (" at " + ", ".join(study.point_items(point.point))) if point.point else ""
         for m in point.modes:
             print(
-                f"{m.mode:<12}{label}: CT {m.ct_mean_s:.1f} s (+- {m.ct_std_s:.1f}), OEE {m.oee.oee:.3f}, "
-                f"FR {m.fr:.3f}, RT controller {m.rt_controller_ms:.2f} ms, stops {m.stops:.1f} per run, "
+                f"{m.mode:<12}{label}: CT {m.ct_mean_s:.1f} s (+- {m.ct_std_s:.1f}), OEE {m.oee.oee:.6g}, "
+                f"FR {m.fr:.6g}, RT controller {m.rt_controller_ms:.2f} ms, stops {m.stops:.1f} per run, "
                 f"units {m.units_done_mean:g}/{m.units}"
             )
     print(
