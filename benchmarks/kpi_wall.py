@@ -1,13 +1,14 @@
-"""Wall time of ``plc-runtime kpi`` on the shipped study scenario (stent_gun_kpi.yaml).
+"""Wall time of ``plc-runtime kpi`` on the shipped study scenario (stent_gun_kpi.yaml): the local
+process pool against a Dask ``LocalCluster`` of two workers.
 
 Rows, all in one run on the same machine, each the whole command as a user runs it (a fresh
-process: imports, the three modes' runs, tables, figures, report.html):
+process: imports, the five modes' runs, tables, figures, report.html):
 
-- ``3 modes x 3 units x 2 runs``: on every core (the default ``--jobs 0``); target < 5 min on a
-  2-core machine;
-- baseline ``..., --jobs 1``: the same study on one worker, so the ratio is what the cores buy;
-- ``3 modes x 10 units x 5 runs``: the large study (reported, no target; skip with ``--small``).
+- baseline ``5 modes x 10 units x 10 runs`` on the local process pool (``--jobs 0``: every core);
+- the same study with ``--scheduler local:2`` (dask.distributed, the ``cluster`` extra);
+- the ratio of the two wall times (cluster / pool; above 1 the cluster's overhead costs time).
 
+``--small`` runs 5 modes x 3 units x 2 runs instead (a quick look, not the figure of record).
 Each row also gives the simulated time over the wall time (the study's speed as a multiple of
 real time) from the command's own closing line.
 """
@@ -28,19 +29,19 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.common import machine, table  # noqa: E402
 
 SCENARIO = ROOT / "configs" / "scenarios" / "stent_gun_kpi.yaml"
-TARGET_S = 300.0
 CLOSING = re.compile(r"(\d+) runs, (\d+) s simulated in ([\d.]+) s")
 
 
-def run_study(units: int, runs: int, jobs: int) -> tuple[float, float, int]:
+def run_study(units: int, runs: int, scheduler: str) -> tuple[float, float, int]:
     """(wall s, simulated s, runs) of one ``plc-runtime kpi`` process."""
+    extra = ["--scheduler", scheduler] if scheduler else []
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
         done = subprocess.run(
             [sys.executable, "-m", "plc_runtime.app.cli", "kpi", str(SCENARIO), "--units", str(units),
-             "--runs", str(runs), "--jobs", str(jobs), "--out", out, "--no-progress"],
+             "--runs", str(runs), "--out", out, "--no-progress", *extra],
             capture_output=True, text=True, cwd=ROOT, check=False,
-        )
+        )  # fmt: skip
         wall_s = time.perf_counter() - started
     if done.returncode != 0:
         raise SystemExit(f"plc-runtime kpi failed ({done.returncode}):\n{done.stderr}")
@@ -54,24 +55,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--small", action="store_true", help="skip the 3 x 10 x 5 study")
+    parser.add_argument("--small", action="store_true", help="5 modes x 3 units x 2 runs instead")
     args, _ = parser.parse_known_args()  # make bench passes its arguments to every script
-    studies = [("3 modes x 3 units x 2 runs", 3, 2, 0), ("baseline: the same, --jobs 1", 3, 2, 1)]
-    if not args.small:
-        studies.append(("3 modes x 10 units x 5 runs", 10, 5, 0))
-    rows, parallel_s, serial_s = [], 0.0, 0.0
-    for label, units, runs, jobs in studies:
-        wall_s, simulated_s, count = run_study(units, runs, jobs)
-        if (units, runs, jobs) == (3, 2, 0):
-            parallel_s = wall_s
-        if jobs == 1:
-            serial_s = wall_s
-        target = f"< {TARGET_S:.0f} s" if (units, runs, jobs) == (3, 2, 0) else ""
-        rows.append([label, count, simulated_s, wall_s, simulated_s / wall_s, target])
+    units, runs = (3, 2) if args.small else (10, 10)
+    label = f"5 modes x {units} units x {runs} runs"
+    rows, walls = [], {}
+    for name, scheduler in (("baseline: local process pool", ""), ("--scheduler local:2", "local:2")):
+        wall_s, simulated_s, count = run_study(units, runs, scheduler)
+        walls[scheduler] = wall_s
+        rows.append([f"{label}, {name}", count, simulated_s, wall_s, simulated_s / wall_s])
     print(f"machine: {machine()}")
     print(f"plc-runtime kpi {SCENARIO.relative_to(ROOT)}, wall time of the whole command")
-    print(table(["study", "runs", "simulated s", "wall s", "x real time", "target"], rows))
-    print(f"every core against one worker: {serial_s / parallel_s:.2f}x faster")
+    print(table(["study", "runs", "simulated s", "wall s", "x real time"], rows))
+    print(f"local:2 against the pool: {walls['local:2'] / walls['']:.2f}x the wall time")
 
 
 if __name__ == "__main__":

@@ -143,3 +143,19 @@ def test_the_collaborative_speed_by_hand() -> None:
     lines = collaborative_lines(cfg)
     assert lines[0].startswith("pfl mode: collaborative speed, ISO/TS 15066 Annex A")
     assert f"{result.speed_mps:.3f} m/s" in lines[-1]
+
+
+def test_the_sensitivity_perturbs_each_parameter_by_20_percent_of_its_value() -> None:
+    from plc_runtime.config.scenario import load_with_cell
+    from plc_runtime.study.sensitivity import PARAMETERS, SensitivityRow, base_value, perturbed, tornado_png
+
+    scenario, cfg = load_with_cell(ROOT / "configs" / "scenarios" / "stent_gun_kpi.yaml", (), None, ())
+    values = {p.key: base_value(p, scenario, cfg) for p in PARAMETERS}
+    assert values["workflow.assembly_s"] == 40.0 and values["workflow.reach_every_s"] == 8.0
+    assert values["cell.camera.warning_distance_m"] == cfg.camera.warning_distance_m
+    reach = next(p for p in PARAMETERS if p.key == "workflow.reach_every_s")
+    assert perturbed(reach, 8.0, 1.2) == pytest.approx(8.0 / 1.2)  # +20 % frequency: a shorter period
+    assembly = PARAMETERS[0]
+    assert (perturbed(assembly, 40.0, 0.8), perturbed(assembly, 40.0, 1.2)) == pytest.approx((32.0, 48.0))
+    rows = [SensitivityRow("assembly time", assembly.key, 40.0, 32.0, 48.0, -3.0, 4.0)]
+    assert tornado_png(0.5, rows).startswith(b"\x89PNG")

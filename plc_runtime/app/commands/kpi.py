@@ -67,6 +67,12 @@ def register(commands: Any) -> None:
         "out/bench_reaction.json), shown beside the simulated one",
     )
     parser.add_argument(
+        "--sensitivity",
+        action="store_true",
+        help="also the one-at-a-time sensitivity (+-20 %%) of CT(proposed) - CT(pfl): sensitivity.csv, "
+        "tornado.png",
+    )
+    parser.add_argument(
         "--traces", action="store_true", help="also write every run's trace.csv (one row per scan)"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -163,5 +169,25 @@ def run(args: argparse.Namespace) -> int:
         f"{len([r for p in result.points for runs in p.runs.values() for r in runs])} runs, "
         f"{result.simulated_s:.0f} s simulated in {result.wall_s:.1f} s"
     )
+    if args.sensitivity:
+        written += _sensitivity(study, result, not args.no_progress)
     print("wrote " + ", ".join(str(path) for path in written))
     return EXIT_OK
+
+
+def _sensitivity(study: Any, result: Any, show_progress: bool) -> list[Path]:
+    """The one-at-a-time study around the first point, its table and tornado chart."""
+    from plc_runtime.study.sensitivity import run_sensitivity, sensitivity_csv, tornado_png
+
+    point = result.points[0]
+    cfg = next(iter(point.cells.values()))
+    base_s, rows = run_sensitivity(study, point.scenario, cfg, sys.stderr, show_progress)
+    out = Path(study.out)
+    (out / "sensitivity.csv").write_text(sensitivity_csv(base_s, rows), encoding="utf-8")
+    (out / "tornado.png").write_bytes(tornado_png(base_s, rows))
+    for row in rows:
+        print(
+            f"sensitivity {row.label}: CT(proposed) - CT(pfl) {row.low_diff_s:.1f} s at -20 %, "
+            f"{row.high_diff_s:.1f} s at +20 % (base {base_s:.1f} s)"
+        )
+    return [out / "sensitivity.csv", out / "tornado.png"]
