@@ -41,6 +41,16 @@ from plc_runtime.study.summary import (
 )
 
 SWEEP_KPIS = (*BAR_PANELS, ("stops", "stops per run"))
+FAILS_CHECK = "the cell layout fails plc-runtime check"
+
+
+def failing_check(point: PointResult) -> bool:
+    """Whether any mode's cell fails ``plc-runtime check`` (its counted checks)."""
+    from plc_runtime.logic.check import cell_checks
+
+    return any(
+        not r.passed for cfg in point.cells.values() for r in cell_checks(cfg) if not r.informative
+    )
 
 
 def quality_note(scenario: ScenarioConfig) -> str:
@@ -183,8 +193,9 @@ def _write_point(
     (folder / "bottleneck.csv").write_text(bottleneck_csv(point), encoding="utf-8")
     tables = result_tables(point.modes, measured, quality_note(point.scenario))
     tables.insert(1, paired_table(paired, result.study.runs))
+    fails = f" ({FAILS_CHECK})" if failing_check(point) else ""
     lines = [
-        f"# KPI study: {point.scenario.name}",
+        f"# KPI study: {point.scenario.name}{fails}",
         "",
         *(f"- {line}" for line in intro_lines(result, point, command, markdown=True)),
         "",
@@ -276,6 +287,8 @@ def publish(result: StudyResult, command: str, measured: MeasuredReaction | None
     written: list[Path] = []
     point_tables = [(_write_point(p, command, result, measured), p) for p in result.points]
     title = f"KPI study: {result.points[0].scenario.name}" if result.points else "KPI study"
+    if result.points and failing_check(result.points[0]):
+        title += f" ({FAILS_CHECK})"
     if not result.study.sweep:
         tables, point = point_tables[0]
         figures = _figures(point, measured)

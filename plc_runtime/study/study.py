@@ -90,6 +90,7 @@ class Study:
     traces: bool = False  # also trace.csv (one row per scan) for every run
     warmup_units: int = 0  # the first N units of every run are run but left out of the KPIs
     scheduler: str = ""  # "": the local process pool; ADDRESS or local:N: dask.distributed (cluster.py)
+    cell: str | None = None  # a cell file instead of the scenario's own cell
 
     def points(self) -> list[tuple[str, ...]]:
         """Every combination of the swept values (one empty point without a sweep)."""
@@ -118,6 +119,7 @@ class RunSpec:
     folder: str
     trace: bool
     warmup_units: int = 0
+    cell: str | None = None
 
 
 @dataclass(frozen=True)
@@ -175,7 +177,7 @@ def plan(study: Study) -> tuple[list[RunSpec], list[PointResult]]:
                         study.scenario, split_cell_overrides([*study.overrides, *study.point_items(point)])[0]
                     ).seed
                 scenario_items, cell_items = _configs(study, point, mode, base_seed)
-                scenario, cfg = load_with_cell(study.scenario, scenario_items, None, cell_items)
+                scenario, cfg = load_with_cell(study.scenario, scenario_items, study.cell, cell_items)
                 if scenario.workflow is None:
                     raise ConfigError(
                         [f"{study.scenario}: workflow: missing key (kpi runs the scenario's workflow)"]
@@ -216,6 +218,7 @@ def plan(study: Study) -> tuple[list[RunSpec], list[PointResult]]:
                         str(folder_of_run),
                         study.traces,
                         study.warmup_units,
+                        study.cell,
                     )
                 )
         if scenario is not None:
@@ -262,7 +265,7 @@ def execute(spec: RunSpec) -> RunOutcome:
     """One run, in whichever process: load, simulate (files into its folder), its KPIs."""
     started = time.perf_counter()
     try:
-        scenario, cfg = load_with_cell(spec.scenario, spec.scenario_overrides, None, spec.cell_overrides)
+        scenario, cfg = load_with_cell(spec.scenario, spec.scenario_overrides, spec.cell, spec.cell_overrides)
         recorders: list[WorkflowRecorder] = []
 
         def robot(parts: ScanParts) -> RobotSide:

@@ -25,6 +25,7 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, pr
 from plc_runtime.config.cell import QUADRANTS, CellConfig
 from plc_runtime.image import InputImage, OutputImage, RobotInputs, Zone
 from plc_runtime.logic.camera import robot_points_of
+from plc_runtime.logic.collaborative import collaborative_speed
 from tests.logic.bench import Bench, cell, geometry_at, skeleton_at
 
 SCANNERS = ("scanner_left", "scanner_right")
@@ -32,6 +33,8 @@ VARIANTS = [
     (),
     ("cell.mode=traditional",),
     ("cell.mode=autonomous",),
+    ("cell.mode=pfl",),
+    ("cell.mode=quadrants",),
     ("safety.restart=manual",),
     ("safety.start_reset=false",),
     ("camera.measured_human_speed=true",),
@@ -66,8 +69,10 @@ def robot_quadrants(cfg: CellConfig, image: InputImage) -> tuple[int, ...]:
 
 
 def allowed_fraction(cfg: CellConfig, image: InputImage) -> float:
+    if cfg.cell.mode == "pfl":  # the collaborative speed whatever the fields see (docs/kpi.md)
+        return collaborative_speed(cfg).fraction
     zones = sensed_zones(cfg, image)
-    relevant = robot_quadrants(cfg, image) if cfg.cell.mode == "proposed" else (0, 1)
+    relevant = robot_quadrants(cfg, image) if cfg.cell.mode in ("proposed", "quadrants") else (0, 1)
     zone = max(zones[q] for q in relevant)
     if cfg.cell.mode == "autonomous":
         return cfg.speeds.normal_fraction if zone == Zone.NORMAL else 0.0

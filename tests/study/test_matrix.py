@@ -159,3 +159,20 @@ def test_the_sensitivity_perturbs_each_parameter_by_20_percent_of_its_value() ->
     assert (perturbed(assembly, 40.0, 0.8), perturbed(assembly, 40.0, 1.2)) == pytest.approx((32.0, 48.0))
     rows = [SensitivityRow("assembly time", assembly.key, 40.0, 32.0, 48.0, -3.0, 4.0)]
     assert tornado_png(0.5, rows).startswith(b"\x89PNG")
+
+
+def test_a_study_on_a_layout_that_fails_check_says_so() -> None:
+    from plc_runtime.study.publish import failing_check
+    from plc_runtime.study.study import PointResult
+
+    good = shipped()
+    short = load_cell(ROOT / "configs" / "cell.yaml", ["scanners[0].protective_field.depth_m=0.9"])
+    scenario = load_scenario_for_test()
+    assert not failing_check(PointResult((), Path("."), scenario, {"pfl": good}))
+    assert failing_check(PointResult((), Path("."), scenario, {"pfl": good, "proposed": short}))
+
+
+def load_scenario_for_test():  # type: ignore[no-untyped-def]
+    from plc_runtime.config.scenario import load_scenario
+
+    return load_scenario(DATA / "kpi_short.yaml")

@@ -39,6 +39,9 @@ def register(commands: Any) -> None:
         "--seed", type=int, help="seed of run 0; run r uses seed + r (default: the scenario's)"
     )
     parser.add_argument("--out", help="output folder (default: out/kpi/NAME/ of the scenario)")
+    parser.add_argument(
+        "--cell", help="run on this cell file instead of the scenario's (a layout failing check is named)"
+    )
     add_set_argument(parser, "override a scenario key, or a cell key as cell.KEY; repeatable")
     parser.add_argument(
         "--sweep",
@@ -151,6 +154,7 @@ def run(args: argparse.Namespace) -> int:
         traces=args.traces,
         warmup_units=args.warmup_units,
         scheduler=args.scheduler,
+        cell=args.cell,
     )
     measured = load_measured(args.reaction, scenario.cell_path.name) if args.reaction else None
     result = run_study(study, sys.stderr, show_progress=not args.no_progress)
