@@ -110,7 +110,8 @@ def intro_lines(result: StudyResult, point: PointResult, command: str, markdown:
     )
     lines.append(
         "OEE's planned time is the run's steady-state length (from the warm-up's end to the last unit's "
-        "completion, or the time limit), not a shift length: the scenario sets no workflow.shift_s."
+        "completion, or the time limit), not a shift length (a planned shift, workflow.shift_s, is not "
+        "implemented in this version)."
     )
     lines.append(
         "OEE's losses: availability loses latched faults and e-stops; performance loses zone stops, reduced "
