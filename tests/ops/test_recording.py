@@ -251,3 +251,38 @@ def test_the_checked_in_live_recording_replays_identical(capsys: pytest.CaptureF
     out = capsys.readouterr().out
     assert out.startswith("identical\n"), out
     assert read_recording(CHECKED_IN).metadata["mode"] == "live"
+
+
+def test_a_message_that_does_not_match_todays_images_is_exit_2_not_a_traceback(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # a recording of a version whose operator commands had no `source` field: rewrite one message
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    source, target = CHECKED_IN, tmp_path / "older.mcap"
+    with source.open("rb") as f_in, target.open("wb") as f_out:
+        reader = make_reader(f_in)
+        writer = Writer(f_out)
+        writer.start()
+        schemas: dict[int, int] = {}
+        channels: dict[int, int] = {}
+        for schema, channel, message in reader.iter_messages():
+            if schema is not None and schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+            if channel.id not in channels:
+                schema_id = schemas.get(channel.schema_id, 0)
+                channels[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, schema_id, channel.metadata
+                )
+            data = message.data
+            if b'"source"' in data and b'"stop_request"' in data:
+                document = json.loads(data)
+                document.pop("source", None)
+                data = json.dumps(document).encode()
+            writer.add_message(channels[channel.id], message.log_time, data, message.publish_time)
+        for metadata in reader.iter_metadata():
+            writer.add_metadata(metadata.name, metadata.metadata)
+        writer.finish()
+    assert main(["replay", str(target)]) == 2
+    assert "does not match this version's images" in capsys.readouterr().err

@@ -234,7 +234,17 @@ def run(args: argparse.Namespace) -> int:
         cfg = load_cell(args.cell or recorded_path, [*recording.cell_overrides, *args.overrides])
     for path in recording.cut:
         print(f"note: {path} was cut (no summary): replaying up to its last complete chunk", file=sys.stderr)
-    result = replay(recording, cfg, recorded_cfg)
+    try:
+        result = replay(recording, cfg, recorded_cfg)
+    except (ValueError, KeyError, TypeError) as exc:
+        # a message that does not decode into today's images: recorded by another version of the
+        # runtime (the images' fields changed since), or damaged
+        print(
+            f"plc-runtime replay: {args.recording}: a message does not match this version's images "
+            f"({exc}); replay it with the version that recorded it, or record it again",
+            file=sys.stderr,
+        )
+        return EXIT_INVALID
     if result.problem is not None:
         print(f"plc-runtime replay: {args.recording}: {result.problem}", file=sys.stderr)
         return EXIT_INVALID
