@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from plc_runtime.app import log
 from plc_runtime.app.commands import check, kpi, operator, robot, run, simulate
 from plc_runtime.app.commands.common import EXIT_INVALID, EXIT_OK
+from plc_runtime.config.reading import DEFAULT_MAX_FILE_BYTES, set_max_file_bytes
 from plc_runtime.config.schema import ConfigError
 
 COMMANDS = (run, check, operator, simulate, kpi, robot)
@@ -23,6 +24,13 @@ COMMANDS = (run, check, operator, simulate, kpi, robot)
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(
         prog="plc-runtime", description="Soft-PLC cyclic safety runtime for an HRC cell (not safety-rated)."
+    )
+    top.add_argument(
+        "--max-file-bytes",
+        type=int,
+        default=DEFAULT_MAX_FILE_BYTES,
+        metavar="N",
+        help=f"refuse config and scenario files larger than N bytes (default {DEFAULT_MAX_FILE_BYTES})",
     )
     commands = top.add_subparsers(dest="command", required=True)
     for module in COMMANDS:
@@ -35,6 +43,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.argv = list(sys.argv[1:] if argv is None else argv)  # as typed: reports quote their command
     log.configure("console")
     try:
+        set_max_file_bytes(args.max_file_bytes)
         result: int = args.handler(args)
         return result
     except ConfigError as exc:

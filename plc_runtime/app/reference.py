@@ -14,6 +14,7 @@ from pathlib import Path
 
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.load import load_cell
+from plc_runtime.config.reading import DEFAULT_MAX_FILE_BYTES, MAX_DEPTH, MAX_EXPANDED_NODES
 from plc_runtime.config.scenario import ScenarioConfig
 from plc_runtime.config.schema import describe
 from plc_runtime.logic.diagram import cell_diagram, constant_text, state_table_markdown
@@ -39,6 +40,16 @@ def config_page() -> str:
         "and `plc_runtime/config/scenario.py`; do not edit by hand. Units are in the key names (SI).",
         "Any key can be overridden on the command line with `--set KEY=VALUE` (dotted path, list",
         "index as `[i]` or `.i`, YAML value), e.g. `--set scanners[1].protective_field.depth_m=3.2`.",
+        "",
+        "Reading a file (`plc_runtime/config/reading.py`): only a regular file is read (a FIFO, a",
+        f"device or a directory is refused without waiting), of at most {DEFAULT_MAX_FILE_BYTES} bytes",
+        "(`plc-runtime --max-file-bytes N COMMAND ...` changes it), as strict UTF-8. The YAML loader is",
+        f"PyYAML's safe one (no `!!python/...` tags) and refuses nesting deeper than {MAX_DEPTH} levels,",
+        f"aliases that expand to more than {MAX_EXPANDED_NODES} nodes (checked on the parsed tree, before",
+        "any key), a key given twice in one mapping and a list or mapping as a key. Every failure is",
+        "exit 2 with one line naming the file, and the line or key path where there is one; one error",
+        "per broken value. `run` also checks, before it starts, that `journal.path` (or `--journal`)",
+        "can be written and that `rtde.host` resolves and `rtde.host:rtde.port` can be bound.",
         "",
         "## Cell (`configs/cell.yaml`)",
         "",

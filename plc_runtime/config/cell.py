@@ -39,10 +39,10 @@ class CellInfo:
 class ScanConfig:
     period_s: float = field(default=0.002, metadata=rule(gt=0, le=1.0, doc="PLC scan period"))
     watchdog_s: float = field(
-        default=0.050, metadata=rule(gt=0, doc="A scan executing longer than this trips the watchdog")
+        default=0.050, metadata=rule(gt=0, le=10, doc="A scan executing longer than this trips the watchdog")
     )
     watchdog_sensitivity: int = field(
-        default=10, metadata=rule(ge=1, doc="This many consecutive overruns trip the watchdog")
+        default=10, metadata=rule(ge=1, le=10_000, doc="This many consecutive overruns trip the watchdog")
     )
     spin_s: float = field(
         default=0.0003, metadata=rule(ge=0, doc="Real-time mode: busy-wait this long before each deadline")
@@ -66,21 +66,29 @@ class RtdeConfig:
     base_rate_hz: float = field(
         default=125.0, metadata=rule(gt=0, le=1000, doc="Controller cycle (125 CB3, 500 e-Series)")
     )
-    max_connections: int = field(default=8, metadata=rule(ge=1, doc="More connections are refused at once"))
+    max_connections: int = field(
+        default=8, metadata=rule(ge=1, le=1024, doc="More connections are refused at once")
+    )
     allowed_clients: tuple[str, ...] = field(
         default=("127.0.0.0/8", "::1/128"), metadata=rule(doc="Client address allow-list (CIDR)")
     )
     idle_timeout_s: float = field(
         default=10.0,
-        metadata=rule(gt=0, doc="Close a connection that sets up no recipe (O or I) within this time"),
+        metadata=rule(
+            gt=0, le=3600, doc="Close a connection that sets up no recipe (O or I) within this time"
+        ),
     )
     send_buffer_s: float = field(
         default=1.0,
-        metadata=rule(gt=0, doc="Close a client whose unsent output exceeds this many seconds of its stream"),
+        metadata=rule(
+            gt=0, le=60, doc="Close a client whose unsent output exceeds this many seconds of its stream"
+        ),
     )
     max_packages_per_s: int = field(
         default=2000,
-        metadata=rule(ge=1, doc="A client sending more packages a second is read slower (TCP backpressure)"),
+        metadata=rule(
+            ge=1, le=100_000, doc="A client sending more packages a second is read slower (TCP backpressure)"
+        ),
     )
 
 

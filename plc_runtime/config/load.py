@@ -9,7 +9,8 @@ from pathlib import Path
 
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.checks import cross_checks
-from plc_runtime.config.schema import ConfigError, apply_overrides, build, read_yaml
+from plc_runtime.config.reading import read_yaml
+from plc_runtime.config.schema import ConfigError, apply_overrides, build
 
 
 def load_cell(path: str | Path, overrides: Sequence[str] = ()) -> CellConfig:

@@ -19,7 +19,8 @@ from plc_runtime.config.faults import FaultConfig, plan_problems
 from plc_runtime.config.fields import scanner_field_sets
 from plc_runtime.config.load import load_cell
 from plc_runtime.config.person import BehaviourConfig, PersonConfig, person_problems
-from plc_runtime.config.schema import ConfigError, apply_overrides, build, read_yaml, rule
+from plc_runtime.config.reading import read_yaml
+from plc_runtime.config.schema import ConfigError, apply_overrides, build, rule
 
 
 @dataclass(frozen=True, slots=True)

@@ -15,7 +15,6 @@ import re
 import types
 import typing
 from collections.abc import Callable, Mapping, Sequence
-from pathlib import Path
 from typing import Any, Literal, TypeVar, get_args, get_origin
 
 import yaml
@@ -62,6 +61,22 @@ class _Collector:
         self.problems.append(f"{where}: {message}")
 
 
+def shown(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters, so that one message stays one short line."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int of more digits than Python prints
+        text = f"<an integer of about {value.bit_length() * 0.30103:.0f} digits>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _number(value: float) -> str:
+    try:
+        return f"{value:g}"
+    except OverflowError:
+        return shown(value)
+
+
 def _type_name(tp: Any) -> str:
     origin = get_origin(tp)
     if origin is Literal:
@@ -92,16 +107,16 @@ def _convert(tp: Any, value: Any, path: str, out: _Collector) -> Any:
             converted = _convert(option, value, path, trial)
             if not trial.problems:
                 return converted
-        out.add(path, f"must be {_type_name(tp)}, got {value!r}")
+        out.add(path, f"must be {_type_name(tp)}, got {shown(value)}")
         return None
     if origin is Literal:
         if value not in get_args(tp):
-            out.add(path, f"must be {_type_name(tp)}, got {value!r}")
+            out.add(path, f"must be {_type_name(tp)}, got {shown(value)}")
         return value
     if origin is tuple:
         args = get_args(tp)
         if not isinstance(value, list | tuple):
-            out.add(path, f"must be a list, got {value!r}")
+            out.add(path, f"must be a list, got {shown(value)}")
             return ()
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_convert(args[0], item, join_path(path, i), out) for i, item in enumerate(value))
@@ -114,27 +129,27 @@ def _convert(tp: Any, value: Any, path: str, out: _Collector) -> Any:
         )
     if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         if not isinstance(value, Mapping):
-            out.add(path, f"must be a mapping, got {value!r}")
+            out.add(path, f"must be a mapping, got {shown(value)}")
             return None
         return _build(tp, value, path, out)
     if tp is bool:
         if not isinstance(value, bool):
-            out.add(path, f"must be true or false, got {value!r}")
+            out.add(path, f"must be true or false, got {shown(value)}")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            out.add(path, f"must be an integer, got {value!r}")
+            out.add(path, f"must be an integer, got {shown(value)}")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            out.add(path, f"must be a number, got {value!r}")
+            out.add(path, f"must be a number, got {shown(value)}")
             return value
         if not math.isfinite(value):
-            out.add(path, f"must be a finite number, got {value!r}")
+            out.add(path, f"must be a finite number, got {shown(value)}")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
-            out.add(path, f"must be a string, got {value!r}")
+            out.add(path, f"must be a string, got {shown(value)}")
         return value
     raise TypeError(f"schema type {tp!r} at {path} is not supported")
 
@@ -151,7 +166,7 @@ def _check_bounds(meta: Mapping[str, Any], value: Any, path: str, out: _Collecto
     for key, ok, sign in checks:
         bound = meta.get(key)
         if bound is not None and not ok(value, bound):
-            out.add(path, f"must be {sign} {bound:g}, got {value:g}")
+            out.add(path, f"must be {sign} {bound:g}, got {_number(value)}")
 
 
 def _build(cls: type[T], raw: Mapping[str, Any], path: str, out: _Collector) -> T:
@@ -165,8 +180,10 @@ def _build(cls: type[T], raw: Mapping[str, Any], path: str, out: _Collector) -> 
     for name, f in fields.items():
         key_path = join_path(path, name)
         if name in raw:
+            before = len(out.problems)
             value = _convert(hints[name], raw[name], key_path, out)
-            _check_bounds(f.metadata, value, key_path, out)
+            if len(out.problems) == before:  # one error per broken value: no bounds on a non-number
+                _check_bounds(f.metadata, value, key_path, out)
             values[name] = value
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             out.add(key_path, "missing key")
@@ -182,48 +199,12 @@ def build(cls: type[T], raw: Any, source: str, path: str = "") -> T:
     """Validate ``raw`` against dataclass ``cls``; raise ConfigError listing every problem."""
     out = _Collector(source)
     if not isinstance(raw, Mapping):
-        out.add(path, f"must be a mapping, got {raw!r}")
+        out.add(path, f"must be a mapping, got {shown(raw)}")
         raise ConfigError(out.problems)
     result = _build(cls, raw, path, out)
     if out.problems:
         raise ConfigError(out.problems)
     return result
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that refuses a key given twice in one mapping (PyYAML keeps the last one
-    silently, so a second ``camera:`` block would quietly drop the first)."""
-
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
-        seen: dict[Any, yaml.Node] = {}
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if key in seen:
-                first = seen[key].start_mark
-                raise yaml.constructor.ConstructorError(
-                    None,
-                    None,
-                    f"key {key!r} given twice in one mapping (first at line {first.line + 1})",
-                    key_node.start_mark,
-                )
-            seen[key] = key_node
-        return super().construct_mapping(node, deep=deep)
-
-
-def read_yaml(path: Path) -> Any:
-    """Parse a YAML file; a syntax error or a repeated key becomes a ConfigError naming the line."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError([f"{path}: cannot read file: {exc.strerror}"]) from None
-    try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark
-        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
-        raise ConfigError([f"{where}: YAML syntax error: {exc.problem}"]) from None
-    except yaml.YAMLError as exc:
-        raise ConfigError([f"{path}: YAML syntax error: {exc}"]) from None
 
 
 _PATH_TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")

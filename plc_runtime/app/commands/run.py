@@ -39,6 +39,9 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_cell(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
     if scenario is not None:
         check_against_cell(scenario, cfg)
+    from plc_runtime.app.start_checks import check_start
+
+    check_start(cfg, args.journal)
     log.configure(args.log)
     robot = None
     if args.robot:
