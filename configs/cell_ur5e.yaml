@@ -25,9 +25,10 @@ rtde:
   port: 30004
   controller_version: [5, 15, 0, 0]        # e-Series, PolyScope 5.15
   base_rate_hz: 500
-  max_connections: 8                       # more are refused at once
+  max_connections: 10                      # 8 observers + the reserved slots; more are refused
+  reserved_slots: 2                        # kept for the robot link and an operator command (roles)
   allowed_clients: [127.0.0.0/8, "::1/128"] # client addresses (CIDR); add your network to serve it
-  idle_timeout_s: 10.0                     # a client with no recipe set up by then is closed
+  idle_timeout_s: 10.0                     # no recipe by then: closed; idle this long: evictable
   send_buffer_s: 1.0                       # a client that stops reading is closed at this much unsent data
   max_packages_per_s: 2000                 # a client sending more is read more slowly (TCP backpressure)
 

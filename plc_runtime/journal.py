@@ -45,6 +45,12 @@ def command(image: OutputImage, name: str, source: str) -> Event:
     return {**_head(image, "command"), "name": name, "source": source}
 
 
+def refusal_at(scan: int, t_s: float, peer: str, lacked: str, names: tuple[str, ...]) -> Event:
+    """An RTDE connection asked for what its role may not do (live runs only: ``peer`` varies)."""
+    head = {"scan": scan, "t_s": t_s, "event": "refused"}
+    return {**head, "peer": peer, "lacked": lacked, "names": list(names)}
+
+
 def diff(
     previous_in: InputImage | None,
     current_in: InputImage,
@@ -105,7 +111,7 @@ def encode(event: Event) -> str:
 
 
 def is_safety_transition(event: Event) -> bool:
-    return bool(event["event"] != "command")
+    return event["event"] not in ("command", "refused")
 
 
 class JournalWriter:

@@ -57,6 +57,15 @@ def poll(predicate, timeout_s: float, interval_s: float = 0.01, what: str = "con
         time.sleep(interval_s)
 
 
+def role_claim(host: str, role: str, port: int = 30004) -> str:
+    """The role claim a client of the daemon at ``host:port`` presents (from its token file)."""
+    from plc_runtime.rtde import roles
+
+    path = roles.default_token_path(host, port)
+    token = poll(lambda: roles.read_token(path, role), 10.0, what=f"the {role} token in {path}")  # type: ignore[arg-type]
+    return roles.claim_message(role, token)  # type: ignore[arg-type]
+
+
 class DaemonProcess:
     """``plc-runtime run`` as a child process bound to its own loopback address."""
 

@@ -2,7 +2,8 @@
 
 Exit codes (a contract for scripts, see ``commands/common.py``): 0 success; 1 a check failed
 or the daemon could not be reached; 2 invalid input (config, scenario, arguments), always as
-a message naming the file and key, never a traceback; 3 the robot client lost its link.
+a message naming the file and key, never a traceback; 3 the robot client lost its link; 4 the
+robot client's registers are held by another client.
 """
 
 from __future__ import annotations

@@ -27,9 +27,10 @@ from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.scenario import ScenarioConfig
 from plc_runtime.faults.link_loss import LinkLossController
 from plc_runtime.image import OutputImage
-from plc_runtime.journal import JournalWriter
+from plc_runtime.journal import JournalWriter, refusal_at
 from plc_runtime.robot.mirror import RobotMirror, controller_constants
 from plc_runtime.rtde.controller import ControllerState
+from plc_runtime.rtde.roles import TokenError, default_token_path, remove_tokens, write_tokens
 from plc_runtime.rtde.server import LoopThread, RtdeServer
 from plc_runtime.scan.clock import MonotonicClock
 from plc_runtime.scan.cycle import CellCycle
@@ -60,6 +61,7 @@ class Daemon:
         status_interval_s: float = 0.25,
         executor_class: type[ScanExecutor] = ScanExecutor,
         robot: RobotProcess | None = None,
+        token_file: str | None = None,
     ):
         self.cfg = cfg
         self.scenario = scenario
@@ -80,10 +82,28 @@ class Daemon:
         self.executor: ScanExecutor | None = None
         self.server: RtdeServer | None = None
         self.serving = threading.Event()
+        self.token_file = token_file  # default: per host and port (rtde/roles.py)
+        self.token_path: Path | None = None
 
     def _latest(self) -> OutputImage:
         assert self.cycle is not None and self.cycle.latest is not None
         return self.cycle.latest
+
+    def _write_tokens(self, port: int, loop_thread: LoopThread) -> None:
+        assert self.server is not None and self.journal is not None
+        try:
+            self.token_path = Path(self.token_file or default_token_path(self.cfg.rtde.host, port))
+            write_tokens(self.token_path, self.server.grants.tokens)
+        except TokenError as exc:
+            loop_thread.run(self.server.close())
+            loop_thread.stop()
+            self.journal.close()
+            raise DaemonError(str(exc)) from None
+
+    def _journal_refusal(self, peer: str, lacked: str, names: tuple[str, ...]) -> None:
+        latest = self.cycle.latest if self.cycle is not None else None
+        if self.journal is not None and latest is not None:
+            self.journal.record([refusal_at(latest.scan, latest.t_s, peer, lacked, names)])
 
     def stop(self) -> None:
         if self.executor is not None:
@@ -150,6 +170,9 @@ class Daemon:
             cfg.rtde, self.controller, self._latest, robot_mirror=self.mirror.sample, paced_by_scan=True
         )
         self.cycle.on_publish = self.server.notify_scan
+        self.server.on_refusal = self._journal_refusal
+        if cfg.rtde.port != 0:  # the tokens exist before anyone can connect (a client may be waiting)
+            self._write_tokens(cfg.rtde.port, loop_thread)
         try:
             loop_thread.run(self.server.start())
         except OSError as exc:
@@ -158,6 +181,8 @@ class Daemon:
             raise DaemonError(
                 f"cannot serve RTDE on {cfg.rtde.host}:{cfg.rtde.port}: {exc.strerror or exc}"
             ) from None
+        if cfg.rtde.port == 0:
+            self._write_tokens(self.server.port, loop_thread)
         status_task = asyncio.run_coroutine_threadsafe(self._status_loop(), loop_thread.loop)
         self.serving.set()
         if on_serving is not None:
@@ -184,6 +209,8 @@ class Daemon:
             finally:
                 loop_thread.stop()
                 self.journal.close()
+                if self.token_path is not None:
+                    remove_tokens(self.token_path)
                 gc.unfreeze()
         if self.out.isatty():
             self.out.write("\n")

@@ -23,6 +23,7 @@ class RobotProcess:
         self.overrides = list(overrides)
         self.lines: list[str] = []
         self._proc: subprocess.Popen[str] | None = None
+        self.token_file: str | None = None  # the daemon's --token-file, if it has one
         self._reader: threading.Thread | None = None
 
     def start(self, host: str, port: int) -> None:
@@ -39,6 +40,8 @@ class RobotProcess:
         ]
         for item in self.overrides:
             command += ["--set", item]
+        if self.token_file is not None:
+            command += ["--token-file", self.token_file]
         self._proc = subprocess.Popen(command, stdout=subprocess.PIPE, text=True, bufsize=1)
         self._reader = threading.Thread(target=self._read, name="robot-client-output", daemon=True)
         self._reader.start()

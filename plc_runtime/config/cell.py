@@ -42,7 +42,7 @@ class ScanConfig:
         default=0.050, metadata=rule(gt=0, le=10, doc="A scan executing longer than this trips the watchdog")
     )
     watchdog_sensitivity: int = field(
-        default=10, metadata=rule(ge=1, le=10_000, doc="This many consecutive overruns trip the watchdog")
+        default=10, metadata=rule(ge=1, le=1_000_000, doc="This many consecutive overruns trip the watchdog")
     )
     spin_s: float = field(
         default=0.0003, metadata=rule(ge=0, doc="Real-time mode: busy-wait this long before each deadline")
@@ -57,6 +57,18 @@ class ScanConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class RolesConfig:
+    robot: tuple[str, ...] = field(
+        default=(),
+        metadata=rule(doc="Addresses (CIDR) whose connections get the robot role; else by token"),
+    )
+    operator: tuple[str, ...] = field(
+        default=(),
+        metadata=rule(doc="Addresses (CIDR) whose connections get the operator role; else by token"),
+    )
+
+
+@dataclass(frozen=True, slots=True)
 class RtdeConfig:
     host: str = field(default="127.0.0.1", metadata=rule(doc="Bind address of the RTDE server"))
     port: int = field(default=30004, metadata=rule(ge=0, le=65535, doc="TCP port (0 = any free port)"))
@@ -67,7 +79,14 @@ class RtdeConfig:
         default=125.0, metadata=rule(gt=0, le=1000, doc="Controller cycle (125 CB3, 500 e-Series)")
     )
     max_connections: int = field(
-        default=8, metadata=rule(ge=1, le=1024, doc="More connections are refused at once")
+        default=10,
+        metadata=rule(ge=1, le=1024, doc="Connections at once, reserved slots included; more are refused"),
+    )
+    reserved_slots: int = field(
+        default=2,
+        metadata=rule(
+            ge=0, le=64, doc="Of max_connections, kept for connections with a role (robot link, operator)"
+        ),
     )
     allowed_clients: tuple[str, ...] = field(
         default=("127.0.0.0/8", "::1/128"), metadata=rule(doc="Client address allow-list (CIDR)")
@@ -75,7 +94,9 @@ class RtdeConfig:
     idle_timeout_s: float = field(
         default=10.0,
         metadata=rule(
-            gt=0, le=3600, doc="Close a connection that sets up no recipe (O or I) within this time"
+            gt=0,
+            le=3600,
+            doc="Close a client with no recipe by then; evict an observer idle this long for a newcomer",
         ),
     )
     send_buffer_s: float = field(
@@ -84,6 +105,7 @@ class RtdeConfig:
             gt=0, le=60, doc="Close a client whose unsent output exceeds this many seconds of its stream"
         ),
     )
+    roles: RolesConfig = field(default_factory=RolesConfig)
     max_packages_per_s: int = field(
         default=2000,
         metadata=rule(

@@ -8,7 +8,9 @@ arm at once) and then answers every data package with ``RobotStep.step``.
 Watchdog: no fresh data package within ``RobotStep.watchdog_s`` (or the connection closing)
 means the link is lost: the arm stops (category 1) and holds, a line containing ``link lost``
 is printed, and ``run`` reports it (``plc-runtime robot`` exits 3); with ``reconnect`` it
-keeps the arm held and retries every ``retry_s`` until the controller answers again.
+keeps the arm held and retries every ``retry_s`` until the controller answers again. A setup
+refused with IN_USE (another client holds the robot registers, or this one lacks the robot
+role) is not a lost link: ``registers_held`` is set and ``plc-runtime robot`` exits 4.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from dataclasses import dataclass
 from typing import Any, TextIO
 
 from plc_runtime.robot.step import INPUT_NAMES, OUTPUT_NAMES, RobotStep
-from plc_runtime.rtde.client import RtdeClient, RtdeError
+from plc_runtime.rtde.client import InputsInUse, RtdeClient, RtdeError
 
 
 @dataclass
@@ -31,6 +33,8 @@ class ClientOptions:
     retry_s: float = 0.5
     status_interval_s: float = 1.0
     duration_s: float | None = None  # None = until stopped
+    # the robot role's claim (rtde/roles.py): read from the token file at every connection
+    role_claim: Callable[[], str | None] | None = None
 
 
 class RobotClient:
@@ -40,7 +44,8 @@ class RobotClient:
         self.robot = robot
         self.options = options
         self.out = out
-        self.rtde = RtdeClient(options.host, options.port, timeout_s=2.0)
+        self.rtde = RtdeClient(options.host, options.port, timeout_s=2.0, role_claim=options.role_claim)
+        self.registers_held = False  # the setup was refused IN_USE: another client has the robot registers
         self.recipe_id = 0
         self.link_losses = 0
         # Called after every step with (package values, received, applied) in CLOCK_MONOTONIC ns:
@@ -90,6 +95,11 @@ class RobotClient:
         robot, options = self.robot, self.options
         try:
             await self._setup()
+        except InputsInUse as exc:
+            self.registers_held = True
+            self._say(f"robot registers held by another client at {options.host}:{options.port}: {exc}")
+            await self._drop()
+            return False
         except RtdeError as exc:
             self._say(f"link lost: cannot set up RTDE with {options.host}:{options.port}: {exc}")
             await self._drop()

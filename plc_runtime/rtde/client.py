@@ -12,7 +12,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
 from plc_runtime.rtde import codec
@@ -24,6 +24,11 @@ class RtdeError(Exception):
     """The controller refused a request, or the connection failed."""
 
 
+class InputsInUse(RtdeError):
+    """An input recipe was refused with IN_USE: another connection holds the names, or this
+    connection's role may not write them (docs/rtde.md, "Roles")."""
+
+
 class _Closed:
     """Put in the reply queue when the connection ends, so waiting requests fail at once."""
 
@@ -31,8 +36,17 @@ class _Closed:
 class RtdeClient:
     """One RTDE connection to ``host:port``."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 30004, timeout_s: float = 2.0):
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 30004,
+        timeout_s: float = 2.0,
+        role_claim: str | Callable[[], str | None] | None = None,
+    ):
         self.host = host
+        # a text message sent after every negotiation (a role's token); a callable is asked each
+        # time, so that a reconnection to a restarted daemon presents the new token
+        self.role_claim = role_claim
         self.port = port
         self.timeout_s = timeout_s
         self.session = codec.ClientSession()
@@ -193,6 +207,9 @@ class RtdeClient:
                 return await self.negotiate(1, fallback=False)
             raise RtdeError(f"protocol version {version} refused")
         self._protocol_wanted = version
+        claim = self.role_claim() if callable(self.role_claim) else self.role_claim
+        if claim is not None:
+            self._write(self.session.text_message(claim))  # no reply: read before any setup
         return version
 
     async def controller_version(self) -> tuple[int, int, int, int]:
@@ -215,7 +232,8 @@ class RtdeClient:
         reply = await self._reply(codec.SetupReply, "I")
         self._inputs.append(tuple(names))
         if not reply.valid or reply.recipe_id not in self.session.input_recipes:
-            raise RtdeError(f"input recipe refused: {_why(names, reply)}")
+            error = InputsInUse if codec.IN_USE in reply.types else RtdeError
+            raise error(f"input recipe refused: {_why(names, reply)}")
         return reply.recipe_id
 
     async def start(self) -> None:

@@ -161,11 +161,13 @@ class ControllerState:
         self._getters: dict[str, Getter] = self._build_getters()
 
     # -- input side -------------------------------------------------------------------------
-    def apply(self, names: Sequence[str], values: Sequence[Any]) -> list[str]:
+    def apply(self, names: Sequence[str], values: Sequence[Any], operator: bool = True) -> list[str]:
         """Apply one input data package (masks honoured); return notices for refused values.
 
         A refused value (NaN / inf where a number is needed) leaves its output unchanged; the
-        rest of the package still applies.
+        rest of the package still applies. The stop request (``input_bit_register_65``) is a
+        latch shared by every connection: TRUE from anyone sets it, FALSE clears it only from
+        a writer with the operator role (``operator``), and a Reset edge clears it.
         """
         notices: list[str] = []
         state = self.inputs
@@ -214,6 +216,14 @@ class ControllerState:
             elif name.startswith("input_double_register_"):
                 state.double_registers[int(name[22:])] = value
                 registers_touched = True
+            elif name == reg.IN_STOP_REQUEST:
+                if value or operator:
+                    stop_bit = 1 << 65
+                    bits = state.bit_registers
+                    state.bit_registers = (bits | stop_bit) if value else (bits & ~stop_bit)
+                elif state.bit_registers >> 65 & 1:  # an observer's FALSE withdraws nothing
+                    notices.append(f"{name}: FALSE needs the operator role; the stop stays requested")
+                registers_touched = True
             elif name.startswith("input_bit_register_"):
                 bit = 1 << int(name[19:])
                 state.bit_registers = (state.bit_registers | bit) if value else (state.bit_registers & ~bit)
@@ -230,6 +240,8 @@ class ControllerState:
         state, previous = self.inputs, self.scan_inputs
         bits = state.bit_registers
         reset = bool(bits >> 64 & 1)
+        if reset and not previous.reset:  # a Reset edge also releases the stop request
+            state.bit_registers = bits = bits & ~(1 << 65)
         heartbeat = state.int_registers[24]
         doubles = state.double_registers
         self.scan_inputs = RtdeInputs(

@@ -71,5 +71,5 @@ REGISTER_MAP: tuple[Register, ...] = (
     Register(IN_TARGET_QUADRANT, "input", "quadrant the next motion goes to (0 left, 1 right)"),
     Register(IN_ROBOT_STATUS, "input", "bit 0 Lyapunov violation, bit 1 arm at standstill"),
     Register(IN_RESET, "input", "Reset (rising edge); plc-runtime reset"),
-    Register(IN_STOP_REQUEST, "input", "stop request, category 2, held while TRUE; plc-runtime stop"),
+    Register(IN_STOP_REQUEST, "input", "stop request, category 2: anyone sets it, the operator releases"),
 )

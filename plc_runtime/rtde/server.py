@@ -26,7 +26,7 @@ import structlog
 
 from plc_runtime.config.cell import RtdeConfig
 from plc_runtime.image import OutputImage, forced_safe
-from plc_runtime.rtde import codec
+from plc_runtime.rtde import codec, roles
 from plc_runtime.rtde.controller import (
     UPTIME_ORIGIN_S,
     ControllerState,
@@ -39,12 +39,14 @@ from plc_runtime.rtde.controller import (
 _log = structlog.get_logger("rtde.server")  # configured by the application (app/log.py)
 
 ImageSource = Callable[[], OutputImage]
+RefusalSink = Callable[[str, str, tuple[str, ...]], None]  # peer, the role it lacked, the names
 RobotMirror = Callable[[RtdeInputs], RobotSample]
 
 NOTICES_LOGGED_PER_S = 10  # per connection; the rest are counted and summarised once a second
 REPLY_BUFFER_LIMIT = 256 * 1024  # unread setup replies: a client that floods requests and never reads
 KERNEL_SEND_BUFFER = 64 * 1024  # SO_SNDBUF per connection, so that "queued" stays near what we count
 READ_SLICE = 4096  # bytes handled between two checks of a connection's package budget
+PROBATION_S = 2.0  # a newcomer let into a reserved slot must show a role within this time
 
 
 def _home_robot(_: RtdeInputs) -> RobotSample:
@@ -99,6 +101,25 @@ class _Connection(asyncio.Protocol):
         self._budget_start = 0
         self._backlog = b""
         self.closed = False
+        self.roles: frozenset[roles.Role] = frozenset()
+        # in a reserved slot without a role (yet): closed at its first setup or after PROBATION_S
+        # unless it presents a role's token first; evicted first when a newcomer needs the slot
+        self.probation = False
+        self.connected_s = 0.0
+        self.last_active_s = 0.0  # the last complete package (partial ones do not count)
+        self._probation_handle: asyncio.TimerHandle | None = None
+
+    def is_observer(self) -> bool:
+        return not self.roles and not self.probation
+
+    def idle_s(self, now_s: float) -> float:
+        """How long this connection has been idle: no stream, no complete package (0 if streaming)."""
+        if self in self.server.streaming:
+            return 0.0
+        return now_s - self.last_active_s
+
+    def _may_write(self, name: str) -> bool:
+        return roles.may_write(self.roles, name)
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         assert isinstance(transport, asyncio.Transport)
@@ -108,10 +129,11 @@ class _Connection(asyncio.Protocol):
         self._notices.peer = self.peer
         server = self.server
         refusal = None
+        self.roles = server.grants.by_address(peer[0] if peer else "")
         if not server.allowed(peer[0] if peer else ""):
             refusal = "address not in rtde.allowed_clients"
-        elif len(server.connections) >= server.cfg.max_connections:
-            refusal = f"rtde.max_connections={server.cfg.max_connections} reached"
+        else:
+            self.probation, refusal = server.admit(bool(self.roles))
         if refusal is not None:
             _log.warning("connection refused", peer=self.peer, reason=refusal)
             server.refused[refusal.split(" ", 1)[0]] += 1
@@ -123,16 +145,30 @@ class _Connection(asyncio.Protocol):
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, KERNEL_SEND_BUFFER)
         server.next_id += 1
         self.session = codec.ServerSession(
-            server.next_id, server.cfg.controller_version, server.cfg.base_rate_hz, server.ownership
+            server.next_id,
+            server.cfg.controller_version,
+            server.cfg.base_rate_hz,
+            server.ownership,
+            may_write=self._may_write,
+            shared_inputs=roles.SHARED_INPUTS,
+            on_text=self._claim,
         )
         server.connections.add(self)
         loop = asyncio.get_running_loop()
+        self.connected_s = self.last_active_s = loop.time()
         self._idle_handle = loop.call_later(server.cfg.idle_timeout_s, self._idle_check)
+        if self.probation:
+            self._probation_handle = loop.call_later(PROBATION_S, self._probation_check)
         _log.info("client connected", peer=self.peer, connection=self.session.connection_id)
 
     def _idle_check(self) -> None:
         if self.session is not None and not self.session.setup_done and not self.closed:
             self.drop(f"no recipe set up within rtde.idle_timeout_s={self.server.cfg.idle_timeout_s:g} s")
+
+    def _probation_check(self) -> None:
+        self._probation_handle = None
+        if self.probation and not self.roles and not self.closed:
+            self.drop(self.server.slots_full_reason(), tell=True)
 
     def data_received(self, data: bytes) -> None:
         if self.session is None or self.transport is None or self.closed:
@@ -166,7 +202,16 @@ class _Connection(asyncio.Protocol):
                 )
                 self.server.throttled += 1
                 return
+            before = session.packages_received
             reply, events = session.receive_data(data[offset : offset + READ_SLICE])
+            if session.packages_received != before:
+                self.last_active_s = now
+            if self.probation:
+                if self.roles:
+                    self.probation = False  # a role: the reserved slot is its own now
+                elif session.setup_done or session.output is not None:
+                    self.drop(self.server.slots_full_reason(), tell=True)  # its setup is never answered
+                    return
             if reply:
                 transport.write(reply)
             for event in events:
@@ -188,7 +233,8 @@ class _Connection(asyncio.Protocol):
     def _handle(self, event: codec.ServerEvent) -> None:
         server = self.server
         if isinstance(event, codec.InputsWritten):
-            for notice in server.controller.apply(event.names, event.values):
+            operator = "operator" in self.roles
+            for notice in server.controller.apply(event.names, event.values, operator=operator):
                 server.notice_counts["input_refused"] += 1
                 self._notices.log(server.now(), codec.Notice("warning", notice, "input_refused"))
         elif isinstance(event, codec.StreamingChanged):
@@ -214,6 +260,25 @@ class _Connection(asyncio.Protocol):
         elif isinstance(event, codec.CloseConnection):
             server.notice_counts["closed"] += 1
             self.drop(event.reason)
+        elif isinstance(event, codec.AccessRefused):
+            for lacked in ("robot", "operator"):
+                names = tuple(n for n in event.names if roles.role_needed(n) == lacked)
+                if names:
+                    server.refuse(self.peer, lacked, names)
+
+    def _claim(self, message: str) -> None:
+        """A role claim (``plc-runtime-role ROLE TOKEN``) grants the role if the token is right."""
+        claim = roles.parse_claim(message)
+        if claim is None:
+            self._handle(codec.Notice("info", f"M from client: {message[:200]!r}", "text_message"))
+            return
+        role, token = claim
+        granted = self.server.grants.by_token(role, token)
+        if granted is None:
+            self.server.refuse(self.peer, role if role in roles.GRANTED_ROLES else "observer", ("token",))
+            return
+        self.roles = self.roles | {granted}
+        _log.info("role granted", peer=self.peer, role=granted, by="token")
 
     def send_data(self, package: bytes, rate_hz: float) -> None:
         """Queue one data package, or close a client that has stopped reading (never wait)."""
@@ -227,12 +292,23 @@ class _Connection(asyncio.Protocol):
         transport.write(package)
         self.server.packages_sent += 1
 
-    def drop(self, reason: str) -> None:
-        """Close this connection at once (RST) for ``reason``; the others are not touched."""
+    def drop(self, reason: str, tell: bool = False) -> None:
+        """Close this connection at once (RST) for ``reason``; the others are not touched.
+
+        With ``tell`` the client is first sent ``reason`` as a text message (``M``) and the close
+        is orderly (FIN after the message), with an RST a second later if it does not read.
+        """
         if self.closed:
             return
         _log.warning("client closed", peer=self.peer, reason=reason)
         self.server.dropped[reason.split(":", 1)[0]] += 1
+        transport = self.transport
+        if tell and transport is not None and self.session is not None:
+            transport.write(codec.encode_text(self.session.protocol, f"closed: {reason}"))
+            transport.close()
+            asyncio.get_running_loop().call_later(1.0, transport.abort)
+            self._forget()
+            return
         self.abort()
 
     def abort(self) -> None:
@@ -250,7 +326,7 @@ class _Connection(asyncio.Protocol):
         if self.closed:
             return
         self.closed = True
-        for handle in (self._idle_handle, self._resume_handle):
+        for handle in (self._idle_handle, self._resume_handle, self._probation_handle):
             if handle is not None:
                 handle.cancel()
         if self.session is not None:
@@ -292,6 +368,10 @@ class RtdeServer:
         self.robot_mirror = robot_mirror
         self.paced_by_scan = paced_by_scan
         self.ownership = codec.InputOwnership()
+        self.grants = roles.RoleGrants(cfg.roles.robot, cfg.roles.operator)
+        self.on_refusal: RefusalSink | None = None  # the daemon journals every refusal
+        self.refusals: Counter[str] = Counter()  # by the role lacked
+        self.evicted = 0  # idle observers closed for a newcomer
         self.connections: set[_Connection] = set()
         self.streaming: dict[_Connection, None] = {}  # started connections, in start order
         self.next_id = 0
@@ -328,6 +408,59 @@ class RtdeServer:
         if isinstance(ip, ipaddress.IPv6Address) and ip.ipv4_mapped is not None:
             ip = ip.ipv4_mapped  # a dual-stack socket reports IPv4 clients as ::ffff:a.b.c.d
         return any(ip.version == n.version and ip in n for n in self._networks)
+
+    # -- slots ------------------------------------------------------------------------------
+    def observer_slots(self) -> int:
+        return max(0, self.cfg.max_connections - self.cfg.reserved_slots)
+
+    def slots_full_reason(self) -> str:
+        return (
+            f"observer slots full: {self.observer_slots()} (rtde.max_connections - rtde.reserved_slots), "
+            f"none idle for rtde.idle_timeout_s={self.cfg.idle_timeout_s:g} s"
+        )
+
+    def admit(self, has_role: bool) -> tuple[bool, str | None]:
+        """Whether a newcomer gets in: (on probation, refusal reason or None).
+
+        Observers get ``observer_slots``; the rest are reserved for connections with a role. A
+        newcomer without an address role that finds the observer slots full evicts the observer
+        idle longest, if idle for ``idle_timeout_s``; else it gets a reserved slot on probation
+        (it must present a token first); a newcomer finding every slot taken evicts the oldest
+        connection on probation, then an idle observer, else it is refused.
+        """
+        full = len(self.connections) >= self.cfg.max_connections
+        observers = [c for c in self.connections if c.is_observer()]
+        if not has_role and len(observers) < self.observer_slots() and not full:
+            return False, None
+        if not has_role and self._evict_idle_observer(observers):
+            return False, None
+        if not full:
+            return not has_role, None
+        waiting = sorted((c for c in self.connections if c.probation), key=lambda c: c.connected_s)
+        if waiting:
+            waiting[0].drop("its reserved slot was needed by a newcomer", tell=True)
+            return not has_role, None
+        if self._evict_idle_observer(observers):
+            return not has_role, None
+        return False, f"rtde.max_connections={self.cfg.max_connections} reached"
+
+    def _evict_idle_observer(self, observers: list[_Connection]) -> bool:
+        now = self.now()
+        idle = [(c.idle_s(now), c) for c in observers]
+        idle = [(s, c) for s, c in idle if s >= self.cfg.idle_timeout_s]
+        if not idle:
+            return False
+        idle_s, victim = max(idle, key=lambda item: item[0])
+        self.evicted += 1
+        victim.drop(f"evicted: idle {idle_s:.1f} s while the observer slots were full", tell=True)
+        return True
+
+    def refuse(self, peer: str, lacked: str, names: tuple[str, ...]) -> None:
+        """A connection asked for what its role may not do: log and journal it."""
+        self.refusals[lacked] += 1
+        _log.warning("role refused", peer=peer, lacked=lacked, names=list(names[:8]), count=len(names))
+        if self.on_refusal is not None:
+            self.on_refusal(peer, lacked, names)
 
     def now(self) -> float:
         return self._loop.time() if self._loop is not None else 0.0
@@ -457,6 +590,8 @@ class RtdeServer:
             mirror_errors=self.mirror_errors,
             dropped=dict(self.dropped),
             refused=dict(self.refused),
+            role_refusals=dict(self.refusals),
+            evicted=self.evicted,
         )
 
 

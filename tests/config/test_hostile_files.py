@@ -142,17 +142,17 @@ CASES = [
     ),
     Case(
         "uncapped_connections",
-        variant("max_connections: 8", "max_connections: 99999999999999999999999999"),
+        variant("max_connections: 10", "max_connections: 99999999999999999999999999"),
         "rtde.max_connections: must be <= 1024",
     ),
     Case(
         "int_of_5000_digits",
-        variant("max_connections: 8", "max_connections: " + "9" * 5000),
+        variant("max_connections: 10", "max_connections: " + "9" * 5000),
         "YAML syntax error",
     ),
     Case(
         "zero_connections",
-        variant("max_connections: 8", "max_connections: 0"),
+        variant("max_connections: 10", "max_connections: 0"),
         "rtde.max_connections: must be >= 1",
     ),
     Case("port_out_of_range", variant("port: 30004", "port: 70000"), "rtde.port: must be <= 65535"),

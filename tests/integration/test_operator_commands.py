@@ -15,7 +15,7 @@ rtde_receive = pytest.importorskip("rtde_receive")
 from plc_runtime.image import FAULT_BITS  # noqa: E402
 from plc_runtime.rtde import registers  # noqa: E402
 from plc_runtime.rtde.client import RtdeClient  # noqa: E402
-from tests.conftest import CONFIGS, poll  # noqa: E402
+from tests.conftest import CONFIGS, poll, role_claim  # noqa: E402
 
 NORMAL, PROTECTIVE_STOP, SAFEGUARD_STOP = 1, 3, 5
 
@@ -43,7 +43,7 @@ def state(receive) -> tuple[float, int, int, int]:  # type: ignore[no-untyped-de
 
 async def write_robot_status(host: str, bits: int) -> None:
     """What the robot client does: write input int register 26 (bit 0 = Lyapunov violation)."""
-    client = RtdeClient(host)
+    client = RtdeClient(host, role_claim=role_claim(host, "robot"))
     await client.connect()
     try:
         await client.negotiate()

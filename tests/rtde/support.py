@@ -8,13 +8,17 @@ import struct
 from collections.abc import AsyncIterator, Awaitable, Callable
 from typing import Any
 
-from plc_runtime.config.cell import RtdeConfig
+from plc_runtime.config.cell import RolesConfig, RtdeConfig
 from plc_runtime.image import OutputImage, SafetyMode, Zone
 from plc_runtime.rtde import codec
 from plc_runtime.rtde.controller import ControllerState, RobotSample, RtdeInputs
 from plc_runtime.rtde.server import RtdeServer
 
 E_SERIES = {"controller_version": (5, 15, 0, 0), "base_rate_hz": 500.0}
+# The protocol tests write every register from 127.0.0.1: by default their server grants every
+# role by address. The role tests pass ``roles=NO_ROLES`` (tokens only, as the shipped cells).
+EVERY_ROLE = RolesConfig(robot=("127.0.0.0/8",), operator=("127.0.0.0/8",))
+NO_ROLES = RolesConfig()
 
 
 def image(t_s: float = 0.0, fraction: float = 1.0, mode: SafetyMode = SafetyMode.NORMAL) -> OutputImage:
@@ -54,7 +58,7 @@ async def serve_factory() -> AsyncIterator[ServeFactory]:
         robot_mirror: Callable[[RtdeInputs], RobotSample] | None = None,
         **cfg: Any,
     ) -> RtdeServer:
-        settings: dict[str, Any] = {"host": "127.0.0.1", "port": 0, **E_SERIES, **cfg}
+        settings: dict[str, Any] = {"host": "127.0.0.1", "port": 0, "roles": EVERY_ROLE, **E_SERIES, **cfg}
         server = RtdeServer(
             dataclasses.replace(RtdeConfig(), **settings),
             ControllerState(),
@@ -69,6 +73,16 @@ async def serve_factory() -> AsyncIterator[ServeFactory]:
     yield serve
     for server in servers:
         await server.close()
+
+
+async def until(predicate: Callable[[], Any], timeout_s: float = 2.0, what: str = "condition") -> None:
+    """Poll ``predicate`` on the event loop (the server runs on it too) until true or fail."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout_s
+    while not predicate():
+        if loop.time() > deadline:
+            raise AssertionError(f"{what} not reached within {timeout_s} s")
+        await asyncio.sleep(0.005)
 
 
 class RawClient:

@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.load import load_cell
+from plc_runtime.rtde.roles import Role, claim_message, default_token_path, read_token
 
 # Exit codes: a contract for scripts.
 EXIT_OK = 0
 EXIT_FAILED = 1  # a check failed, or the daemon could not be reached
 EXIT_INVALID = 2  # invalid input: config, scenario or arguments
 EXIT_LINK_LOST = 3  # the robot client lost its RTDE link
+EXIT_REGISTERS_HELD = 4  # the robot client's registers are held by another client (IN_USE)
 
 
 def add_cell_argument(parser: argparse.ArgumentParser, optional: bool = False) -> None:
@@ -28,6 +31,20 @@ def add_set_argument(parser: argparse.ArgumentParser, help_text: str = SET_HELP)
     parser.add_argument(
         "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE", help=help_text
     )
+
+
+def add_token_argument(parser: argparse.ArgumentParser, role: str) -> None:
+    parser.add_argument(
+        "--token-file",
+        help=f"the daemon's token file (default: the one of --host and --port); presents the {role} token",
+    )
+
+
+def role_claim(args: argparse.Namespace, role: Role) -> str | None:
+    """The claim of ``role`` for the daemon at ``args.host:args.port``, or None without a token."""
+    path = Path(args.token_file) if args.token_file else default_token_path(args.host, args.port)
+    token = read_token(path, role)
+    return claim_message(role, token) if token is not None else None
 
 
 def load(args: argparse.Namespace) -> CellConfig:

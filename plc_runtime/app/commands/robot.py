@@ -1,4 +1,9 @@
-"""``plc-runtime robot [CELL] [--host H] [--port P] [--reconnect]``: the UR5 kinematic client over RTDE."""
+"""``plc-runtime robot [CELL] [--host H] [--port P] [--reconnect]``: the UR5 kinematic client over RTDE.
+
+It presents the robot role's token from the daemon's token file (found by host and port, or
+``--token-file``). Exit codes: 0, 2 invalid config, 3 link lost, 4 robot registers held by
+another client (its setup was refused IN_USE).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +13,15 @@ import signal
 import sys
 from typing import Any
 
-from plc_runtime.app.commands.common import EXIT_LINK_LOST, EXIT_OK, add_cell_argument, load
+from plc_runtime.app.commands.common import (
+    EXIT_LINK_LOST,
+    EXIT_OK,
+    EXIT_REGISTERS_HELD,
+    add_cell_argument,
+    add_token_argument,
+    load,
+    role_claim,
+)
 
 
 def register(commands: Any) -> None:
@@ -25,6 +38,7 @@ def register(commands: Any) -> None:
     parser.add_argument(
         "--duration", type=float, help="stop after this many seconds (default: until SIGINT/SIGTERM)"
     )
+    add_token_argument(parser, "robot")
     parser.set_defaults(handler=run)
 
 
@@ -35,7 +49,11 @@ def run(args: argparse.Namespace) -> int:
     cfg = load(args)
     robot = RobotStep(cfg)  # a ConfigError (e.g. an unreachable task point) exits 2
     options = ClientOptions(
-        host=args.host, port=args.port, reconnect=args.reconnect, duration_s=args.duration
+        host=args.host,
+        port=args.port,
+        reconnect=args.reconnect,
+        duration_s=args.duration,
+        role_claim=lambda: role_claim(args, "robot"),
     )
     client = RobotClient(robot, options, sys.stdout)
 
@@ -46,4 +64,7 @@ def run(args: argparse.Namespace) -> int:
         return await client.run()
 
     link_lost = asyncio.run(main())
+    if client.registers_held:
+        print("plc-runtime robot: robot registers held by another client", file=sys.stderr)
+        return EXIT_REGISTERS_HELD
     return EXIT_LINK_LOST if link_lost else EXIT_OK

@@ -25,6 +25,10 @@ def register(commands: Any) -> None:
         action="store_true",
         help="also run the UR5 kinematic client (plc-runtime robot) against this daemon, as a child process",
     )
+    parser.add_argument(
+        "--token-file",
+        help="write the role tokens here (default: per host and port, docs/rtde.md, 'Roles')",
+    )
     parser.add_argument("--log", choices=("json", "console"), default="json", help="log format on stderr")
     parser.set_defaults(handler=run)
 
@@ -48,7 +52,15 @@ def run(args: argparse.Namespace) -> int:
         from plc_runtime.app.robot_process import RobotProcess
 
         robot = RobotProcess(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
-    daemon = Daemon(cfg, scenario, journal_path=args.journal, duration_s=args.duration, robot=robot)
+        robot.token_file = args.token_file
+    daemon = Daemon(
+        cfg,
+        scenario,
+        journal_path=args.journal,
+        duration_s=args.duration,
+        robot=robot,
+        token_file=args.token_file,
+    )
     try:
         daemon.run()
     except DaemonError as exc:

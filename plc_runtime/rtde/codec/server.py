@@ -73,7 +73,19 @@ class CloseConnection:
     reason: str
 
 
-ServerEvent = InputsWritten | StreamingChanged | Notice | CloseConnection
+@dataclass(frozen=True, slots=True)
+class AccessRefused:
+    """An input setup asked for names this connection may not write (``may_write`` said no)."""
+
+    recipe_number: int
+    names: tuple[str, ...]
+
+
+ServerEvent = InputsWritten | StreamingChanged | Notice | CloseConnection | AccessRefused
+
+
+def _anyone(name: str) -> bool:
+    return True
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,8 +141,16 @@ class ServerSession:
         ownership: InputOwnership,
         output_type: Callable[[str], str | None] = variables.output_type,
         input_type: Callable[[str], str | None] = variables.input_type,
+        may_write: Callable[[str], bool] = _anyone,
+        shared_inputs: frozenset[str] = frozenset(),
+        on_text: Callable[[str], None] | None = None,
     ):
         self.connection_id = connection_id
+        self.may_write = may_write  # the connection's role: a name it may not write is IN_USE
+        self.shared_inputs = shared_inputs  # written by many connections at once, owned by none
+        # A client's text message, handed over at once: a role claim in it must count for the
+        # setups that follow in the same read, before any event is handled.
+        self.on_text = on_text
         self.controller_version = controller_version
         self.base_rate_hz = base_rate_hz
         self.ownership = ownership
@@ -214,7 +234,13 @@ class ServerSession:
                 self.started = False
                 events.append(StreamingChanged(False))
         elif package_type == TEXT_MESSAGE:
-            events.append(Notice("info", f"M from client: {decode_text(payload)[:200]!r}", "text_message"))
+            message = decode_text(payload)
+            if self.protocol >= 2 and payload and 1 + payload[0] <= len(payload):
+                message = decode_text(payload[1 : 1 + payload[0]])  # v2: length-prefixed message
+            if self.on_text is not None:
+                self.on_text(message[:255])  # the server logs it, unless it holds a token
+            else:
+                events.append(Notice("info", f"M from client: {message[:200]!r}", "text_message"))
         else:
             events.append(
                 Notice(
@@ -311,12 +337,16 @@ class ServerSession:
                 )
             )
         types: list[str] = []
+        forbidden: list[str] = []
         for name in names:
             input_type = self._input_type(name)
             owner = self.ownership.owner(name)
             if input_type is None:
                 types.append(NOT_FOUND)
-            elif owner is not None and owner != self.connection_id:
+            elif not self.may_write(name):
+                types.append(IN_USE)  # as a UR refuses: the connection is kept
+                forbidden.append(name)
+            elif owner is not None and owner != self.connection_id and name not in self.shared_inputs:
                 types.append(IN_USE)
             else:
                 types.append(input_type)
@@ -341,9 +371,11 @@ class ServerSession:
                 )
             )
         replies.append(frame(SETUP_INPUTS, reply_payload))
+        if forbidden:
+            events.append(AccessRefused(number, tuple(forbidden)))
         if recipe is not None:
             self.input_recipes[recipe_id] = recipe
-            self.ownership.claim(self.connection_id, names)
+            self.ownership.claim(self.connection_id, [n for n in names if n not in self.shared_inputs])
             self.setup_done = True
             return
         missing = [n for n, t in zip(names, types, strict=True) if t == NOT_FOUND]
@@ -394,6 +426,17 @@ class ServerSession:
         """Encode one output data package for this connection's recipe (values in recipe order)."""
         assert self.output is not None
         return encode_data(self.output.recipe, self.protocol, values)
+
+
+def encode_text(protocol: int, message: str, source: str = "plc_runtime", level: int = 2) -> bytes:
+    """A text message from the controller (``M``): why a connection is about to be closed.
+
+    v2: length-prefixed message and source and a warning level (2 = error); v1: the text only.
+    """
+    m, s = message.encode("ascii", "replace")[:255], source.encode("ascii", "replace")[:255]
+    if protocol >= 2:
+        return frame(TEXT_MESSAGE, U8.pack(len(m)) + m + U8.pack(len(s)) + s + U8.pack(level))
+    return frame(TEXT_MESSAGE, m)
 
 
 def encode_data(recipe: Recipe, protocol: int, values: Sequence[Any]) -> bytes:
