@@ -27,7 +27,7 @@ from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.scenario import ScenarioConfig
 from plc_runtime.faults.link_loss import LinkLossController
 from plc_runtime.image import OutputImage
-from plc_runtime.journal import JournalWriter, refusal_at
+from plc_runtime.journal import JournalWriter, fault_at, refusal_at
 from plc_runtime.robot.mirror import RobotMirror, controller_constants
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.rtde.roles import TokenError, default_token_path, remove_tokens, write_tokens
@@ -100,6 +100,11 @@ class Daemon:
             self.journal.close()
             raise DaemonError(str(exc)) from None
 
+    def _journal_fault(self, kind: str, phase: str) -> None:
+        latest = self.cycle.latest if self.cycle is not None else None
+        if self.journal is not None and latest is not None:
+            self.journal.record([fault_at(latest.scan, latest.t_s, kind, phase, device="rtde")])
+
     def _journal_refusal(self, peer: str, lacked: str, names: tuple[str, ...]) -> None:
         latest = self.cycle.latest if self.cycle is not None else None
         if self.journal is not None and latest is not None:
@@ -171,6 +176,7 @@ class Daemon:
         )
         self.cycle.on_publish = self.server.notify_scan
         self.server.on_refusal = self._journal_refusal
+        self.server.on_fault = self._journal_fault
         if cfg.rtde.port != 0:  # the tokens exist before anyone can connect (a client may be waiting)
             self._write_tokens(cfg.rtde.port, loop_thread)
         try:

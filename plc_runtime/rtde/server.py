@@ -372,6 +372,9 @@ class RtdeServer:
         self.on_refusal: RefusalSink | None = None  # the daemon journals every refusal
         self.refusals: Counter[str] = Counter()  # by the role lacked
         self.evicted = 0  # idle observers closed for a newcomer
+        self.on_fault: Callable[[str, str], None] | None = None  # (kind, phase): the daemon journals it
+        self.stall_events: Counter[str] = Counter()  # the stall fallback's starts and ends
+        self._stall_logged_s = -1e9
         self.connections: set[_Connection] = set()
         self.streaming: dict[_Connection, None] = {}  # started connections, in start order
         self.next_id = 0
@@ -501,6 +504,22 @@ class RtdeServer:
                 self._next_s += missed * self.period_s
         self._timer = self._loop.call_at(self._next_s, self._on_timer)
 
+    def _stall_changed(self, phase: str) -> None:
+        """The stall fallback engages or lets go: journal it (every time), warn (at most once a second)."""
+        self.stall_events[phase] += 1
+        if self.on_fault is not None:
+            self.on_fault("scan_stalled", phase)
+        now = self.now()
+        if now - self._stall_logged_s >= 1.0:
+            self._stall_logged_s = now
+            _log.warning(
+                "scan stalled: streaming the safe state" if phase == "start" else "scan resumed",
+                phase=phase,
+                stall_s=self.stall_s,
+                starts=self.stall_events["start"],
+                ends=self.stall_events["end"],
+            )
+
     def view(self, stalled: bool = False) -> CycleView:
         """The snapshot of the current cycle: every field of its packages comes from it."""
         image = self.images()
@@ -532,8 +551,12 @@ class RtdeServer:
                 # the timer's count, so that timestamps never step back.
                 self._scan_offset += self.cycle + 1 - cycle
                 cycle = self.cycle + 1
+            if self._in_fallback:
+                self._stall_changed("end")
             self._in_fallback = False
         elif stalled:
+            if not self._in_fallback:
+                self._stall_changed("start")
             self._in_fallback = True
         if cycle <= self.cycle:
             return

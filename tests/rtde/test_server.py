@@ -101,6 +101,8 @@ async def test_pause_stops_the_stream_and_start_resumes_it(serve: ServeFactory) 
 async def test_scan_paced_cycle_falls_back_to_a_safe_stream_when_the_scan_stalls(serve: ServeFactory) -> None:
     images = ImageSource()
     server = await serve(images, paced_by_scan=True)
+    faults: list[tuple[str, str]] = []
+    server.on_fault = lambda kind, phase: faults.append((kind, phase))
     client = await client_for(server, ["timestamp", "speed_scaling", "safety_mode", "output_bit_register_64"])
     t_s = 0.0
 
@@ -125,6 +127,8 @@ async def test_scan_paced_cycle_falls_back_to_a_safe_stream_when_the_scan_stalls
                 break
     assert stalled["speed_scaling"] == 0.0 and stalled["output_bit_register_64"] is True
     assert server.stalled_cycles > 0
+    # journaled once per stall, however long (a loaded machine may add short stalls before it)
+    assert faults[-1] == ("scan_stalled", "start")
     before = await client.receive()
     assert (await client.receive())["timestamp"] > before["timestamp"]  # still streaming at the base rate
     scan_task = asyncio.create_task(scan(0.3))
@@ -132,6 +136,8 @@ async def test_scan_paced_cycle_falls_back_to_a_safe_stream_when_the_scan_stalls
         while (await client.receive())["safety_mode"] != SafetyMode.NORMAL:
             pass
     await scan_task
+    assert faults[-1] == ("scan_stalled", "end")
+    assert faults == [("scan_stalled", phase) for _ in range(len(faults) // 2) for phase in ("start", "end")]
     await client.close()
 
 
