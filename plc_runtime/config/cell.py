@@ -106,6 +106,18 @@ class RtdeConfig:
         ),
     )
     roles: RolesConfig = field(default_factory=RolesConfig)
+    max_bytes_per_s: int = field(
+        default=1_000_000,
+        metadata=rule(
+            ge=1024, le=100_000_000, doc="A client sending more bytes a second is throttled, then closed"
+        ),
+    )
+    max_setups_per_s: int = field(
+        default=50,
+        metadata=rule(
+            ge=1, le=10_000, doc="A client sending more O / I setups a second is throttled, then closed"
+        ),
+    )
     max_packages_per_s: int = field(
         default=2000,
         metadata=rule(

@@ -46,6 +46,7 @@ NOTICES_LOGGED_PER_S = 10  # per connection; the rest are counted and summarised
 REPLY_BUFFER_LIMIT = 256 * 1024  # unread setup replies: a client that floods requests and never reads
 KERNEL_SEND_BUFFER = 64 * 1024  # SO_SNDBUF per connection, so that "queued" stays near what we count
 READ_SLICE = 4096  # bytes handled between two checks of a connection's package budget
+BUDGET_WINDOWS_BEFORE_CLOSE = 5  # seconds in a row over its budget: then the client is closed
 PROBATION_S = 2.0  # a newcomer let into a reserved slot must show a role within this time
 
 
@@ -99,6 +100,10 @@ class _Connection(asyncio.Protocol):
         self._notices = _NoticeLog(self.peer)
         self._budget_window_s = -1.0
         self._budget_start = 0
+        self._budget_setups_start = 0
+        self._window_bytes = 0
+        self._window_over = False  # this budget window went over (throttled)
+        self._over_windows = 0  # budget windows in a row that went over
         self._backlog = b""
         self.closed = False
         self.roles: frozenset[roles.Role] = frozenset()
@@ -180,21 +185,35 @@ class _Connection(asyncio.Protocol):
             self.abort()
 
     def _consume(self, data: bytes) -> None:
-        """Handle ``data`` slice by slice within this connection's package budget.
+        """Handle ``data`` slice by slice within this connection's budget.
 
-        A client sending more than ``max_packages_per_s`` has the rest of its bytes kept and
-        its reading paused until the next second: the kernel buffers fill and TCP slows it
-        down. So a flood costs the loop (and the scan, which shares the GIL with it) a bounded
-        amount of work, and is never a reason to drop the client.
+        The budget is per second: ``max_packages_per_s`` packages, ``max_bytes_per_s`` bytes and
+        ``max_setups_per_s`` O / I setups, checked before each slice is decoded (a slice is at
+        most ``READ_SLICE`` bytes, and a name list too long to fit one is refused unread). A
+        client over any of them has the rest of its bytes kept and its reading paused until
+        the next second: the kernel buffers fill and TCP slows it down. So a flood costs the
+        loop (and the scan, which shares the GIL with it) a bounded amount of work. A client
+        over budget ``BUDGET_WINDOWS_BEFORE_CLOSE`` seconds in a row is closed with a text
+        message, logged and journaled once (``refused``, ``lacked`` = ``budget``).
         """
         session, transport = self.session, self.transport
         assert session is not None and transport is not None
-        budget = self.server.cfg.max_packages_per_s
+        cfg = self.server.cfg
         for offset in range(0, len(data), READ_SLICE):
             now = self.server.now()
             if now - self._budget_window_s >= 1.0:
+                self._over_windows = self._over_windows + 1 if self._window_over else 0
                 self._budget_window_s, self._budget_start = now, session.packages_received
-            if session.packages_received - self._budget_start >= budget:
+                self._budget_setups_start, self._window_bytes = session.setups_received, 0
+                self._window_over = False
+            over = self._over_budget(session, cfg)
+            if over is not None and self._over_windows >= BUDGET_WINDOWS_BEFORE_CLOSE - 1:
+                reason = f"over its budget ({over}) for {BUDGET_WINDOWS_BEFORE_CLOSE} s in a row"
+                self.server.refuse(self.peer, "budget", (over,))
+                self.drop(reason, tell=True)
+                return
+            if over is not None:
+                self._window_over = True
                 self._backlog = data[offset:]
                 transport.pause_reading()
                 self._resume_handle = asyncio.get_running_loop().call_at(
@@ -203,6 +222,7 @@ class _Connection(asyncio.Protocol):
                 self.server.throttled += 1
                 return
             before = session.packages_received
+            self._window_bytes += min(READ_SLICE, len(data) - offset)
             reply, events = session.receive_data(data[offset : offset + READ_SLICE])
             if session.packages_received != before:
                 self.last_active_s = now
@@ -221,6 +241,16 @@ class _Connection(asyncio.Protocol):
             if transport.get_write_buffer_size() > REPLY_BUFFER_LIMIT:
                 self.drop(f"not reading its replies: over {REPLY_BUFFER_LIMIT} bytes unsent")
                 return
+
+    def _over_budget(self, session: codec.ServerSession, cfg: RtdeConfig) -> str | None:
+        """Which of this window's budgets is used up (checked before the next slice is decoded)."""
+        if session.packages_received - self._budget_start >= cfg.max_packages_per_s:
+            return "rtde.max_packages_per_s"
+        if self._window_bytes >= cfg.max_bytes_per_s:
+            return "rtde.max_bytes_per_s"
+        if session.setups_received - self._budget_setups_start >= cfg.max_setups_per_s:
+            return "rtde.max_setups_per_s"
+        return None
 
     def _resume(self) -> None:
         self._resume_handle = None
@@ -295,8 +325,9 @@ class _Connection(asyncio.Protocol):
     def drop(self, reason: str, tell: bool = False) -> None:
         """Close this connection at once (RST) for ``reason``; the others are not touched.
 
-        With ``tell`` the client is first sent ``reason`` as a text message (``M``) and the close
-        is orderly (FIN after the message), with an RST a second later if it does not read.
+        With ``tell`` the client is first sent ``reason`` as a text message (``M``), then FIN;
+        what it still sends is read and discarded (closing the socket while data arrives would
+        reset it, and a reset loses the unread message), and a second later it is reset.
         """
         if self.closed:
             return
@@ -305,7 +336,8 @@ class _Connection(asyncio.Protocol):
         transport = self.transport
         if tell and transport is not None and self.session is not None:
             transport.write(codec.encode_text(self.session.protocol, f"closed: {reason}"))
-            transport.close()
+            transport.write_eof()
+            transport.resume_reading()  # data_received discards everything once closed
             asyncio.get_running_loop().call_later(1.0, transport.abort)
             self._forget()
             return

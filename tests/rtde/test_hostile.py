@@ -58,15 +58,20 @@ CASES = {
     "non-ASCII names": Case(
         outputs("tïmestamp,\u20ac".encode() + b"\xff"), "not_found", ("O", b"\x00NOT_FOUND,NOT_FOUND")
     ),
-    "10 kB of valid names": Case(
-        outputs(b"timestamp," * 1000), "long_name_list", ("O", b"\x01" + b",".join([b"DOUBLE"] * 1000))
+    "3 kB of valid names": Case(
+        outputs(b"timestamp," * 300), "long_name_list", ("O", b"\x01" + b",".join([b"DOUBLE"] * 300))
     ),
-    "10 kB of unknown names": Case(
-        outputs(b"nope," * 2000), "not_found", ("O", b"\x00" + b",".join([b"NOT_FOUND"] * 2000))
+    "3 kB of unknown names": Case(
+        outputs(b"nope," * 600), "not_found", ("O", b"\x00" + b",".join([b"NOT_FOUND"] * 600))
+    ),
+    "10 kB of valid names": Case(outputs(b"timestamp," * 1000), "names_over_limit", ("O", b"\x00")),
+    "65 kB of input names": Case(
+        codec.frame(codec.SETUP_INPUTS, b",".join([b"input_int_register_30"] * 3000)[:65000]),
+        "names_over_limit",
+        ("I", b"\x00"),
     ),
     "O with an empty name list": Case(outputs(b","), "no_names", ("O", b"\x00")),
-    "a recipe too large for a package": Case(outputs(b"actual_q," * 1400), "recipe_too_large"),
-    "a list whose reply cannot be framed": Case(outputs(b"a," * 30000), "closed"),
+    "a list whose reply cannot be framed": Case(outputs(b"a," * 30000), "names_over_limit"),
     "I naming an input another connection owns": Case(
         frame("I", SLIDER), "in_use", ("I", b"\x00IN_USE,IN_USE")
     ),

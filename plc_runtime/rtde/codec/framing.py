@@ -12,6 +12,10 @@ MAX_PACKAGE = 65535
 
 
 NAME_LIST_LIMIT = 2048  # the guide's limit; longer lists are processed but noted
+# Longer name lists are refused before they are parsed: twice the guide's limit leaves room for
+# a client that relies on a controller's tolerance, and bounds a setup's work to a few hundred
+# names (a 65 kB list of 6 500 names cost the loop, and the scan, milliseconds per package).
+MAX_NAME_LIST_BYTES = 2 * NAME_LIST_LIMIT
 
 
 MAX_INPUT_RECIPES = 255  # recipe ids are a uint8; 0 means "refused"

@@ -16,6 +16,7 @@ from plc_runtime.rtde.codec.framing import (
     HEADER,
     IN_USE,
     MAX_INPUT_RECIPES,
+    MAX_NAME_LIST_BYTES,
     MAX_PACKAGE,
     MIN_FREQUENCY_HZ,
     NAME_LIST_LIMIT,
@@ -164,6 +165,7 @@ class ServerSession:
         self.next_input_id = 1  # the number the next I request uses up, success or not
         self.setup_done = False  # a valid recipe (O or I) exists: the idle timeout no longer applies
         self.packages_received = 0  # whole packages handled, good or bad
+        self.setups_received = 0  # O and I packages handled (the server budgets them per second)
         self.framer = Framer()
 
     # -- bytes in ---------------------------------------------------------------------------
@@ -217,8 +219,10 @@ class ServerSession:
         elif package_type == GET_URCONTROL_VERSION:
             replies.append(self._version_reply)
         elif package_type == SETUP_OUTPUTS:
+            self.setups_received += 1
             self._setup_outputs(payload, replies, events)
         elif package_type == SETUP_INPUTS:
+            self.setups_received += 1
             self._setup_inputs(payload, replies, events)
         elif package_type == START:
             ok = self.output is not None
@@ -263,9 +267,17 @@ class ServerSession:
                 self._refuse_outputs(events)
                 replies.append(frame(SETUP_OUTPUTS, U8.pack(0)))
                 return
+            if self._names_over_limit("O", len(payload) - 8, events):
+                self._refuse_outputs(events)
+                replies.append(frame(SETUP_OUTPUTS, U8.pack(0)))
+                return
             frequency = F64.unpack_from(payload)[0]
             names = parse_names(payload[8:])
         else:
+            if self._names_over_limit("O", len(payload), events):
+                self._refuse_outputs(events)
+                replies.append(frame(SETUP_OUTPUTS, b""))
+                return
             frequency = self.base_rate_hz  # v1 cannot ask for a frequency: the maximum is used
             names = parse_names(payload)
         if len(payload) > NAME_LIST_LIMIT:
@@ -326,7 +338,24 @@ class ServerSession:
             self.started = False
             events.append(StreamingChanged(False))
 
+    def _names_over_limit(self, request: str, size: int, events: list[ServerEvent]) -> bool:
+        if size <= MAX_NAME_LIST_BYTES:
+            return False
+        events.append(
+            Notice(
+                "warning",
+                f"{request}: name list of {size} bytes over {MAX_NAME_LIST_BYTES}, refused unread",
+                "names_over_limit",
+            )
+        )
+        return True
+
     def _setup_inputs(self, payload: bytes, replies: list[bytes], events: list[ServerEvent]) -> None:
+        if self._names_over_limit("I", len(payload), events):
+            number = self.next_input_id  # a refused recipe still uses up its number
+            self.next_input_id = min(number + 1, MAX_INPUT_RECIPES + 1)
+            replies.append(frame(SETUP_INPUTS, U8.pack(0)))
+            return
         names = parse_names(payload)
         if len(payload) > NAME_LIST_LIMIT:
             events.append(
