@@ -55,6 +55,7 @@ class Recipe:
     vector_lengths: tuple[int, ...]  # 0 for a scalar
     pack: Callable[[Sequence[Any]], bytes] = field(repr=False)
     _regroup: Callable[[tuple[Any, ...]], tuple[Any, ...]] = field(repr=False)
+    bool_offsets: tuple[int, ...] = ()  # byte offsets of BOOL fields: only 0 and 1 are valid there
 
     @classmethod
     def of(cls, names: Sequence[str], types: Sequence[str]) -> Recipe:
@@ -67,12 +68,26 @@ class Recipe:
     def unpack(self, payload: bytes | bytearray | memoryview, offset: int = 0) -> tuple[Any, ...]:
         return self._regroup(self.codec.unpack_from(payload, offset))
 
+    def bad_bool(self, payload: bytes | bytearray | memoryview, offset: int = 0) -> int | None:
+        """The offset of a BOOL byte other than 0 / 1 (it would not re-encode to itself), or None."""
+        for at in self.bool_offsets:
+            if payload[offset + at] > 1:
+                return at
+        return None
+
 
 @functools.lru_cache(maxsize=512)
 def _recipe(names: tuple[str, ...], types: tuple[str, ...]) -> Recipe:
     codec = struct.Struct(">" + "".join(variables.TYPE_FORMATS[t] for t in types))
     lengths = tuple(variables.TYPE_LENGTHS.get(t, 0) for t in types)
-    return Recipe(names, types, codec, lengths, _compile_pack(codec, lengths), _compile_regroup(lengths))
+    bools, at = [], 0
+    for t in types:
+        if t == "BOOL":
+            bools.append(at)
+        at += struct.calcsize(">" + variables.TYPE_FORMATS[t])
+    return Recipe(
+        names, types, codec, lengths, _compile_pack(codec, lengths), _compile_regroup(lengths), tuple(bools)
+    )
 
 
 def parse_names(payload: bytes) -> tuple[str, ...]:

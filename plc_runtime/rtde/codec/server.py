@@ -448,6 +448,16 @@ class ServerSession:
                 )
             )
             return
+        bad = recipe.bad_bool(payload, 1)
+        if bad is not None:
+            events.append(
+                Notice(
+                    "warning",
+                    f"U: recipe {recipe_id}: BOOL byte 0x{payload[1 + bad]:02x} at {bad} not 0 or 1, dropped",
+                    "bad_bool",
+                )
+            )
+            return
         events.append(InputsWritten(recipe_id, recipe.names, recipe.unpack(payload, 1)))
 
     # -- bytes out --------------------------------------------------------------------------
