@@ -97,4 +97,6 @@ def test_a_flood_of_malformed_packets_never_interrupts_a_good_client(daemon_fact
     (summary,) = [json.loads(line) for line in err.splitlines() if '"rtde closed"' in line]
     assert summary["throttled"] >= 1  # the flooder was read more slowly, not dropped
     handled = sum(summary["notices"].values())
-    assert 2000 <= handled <= 2000 * 4  # about max_packages_per_s x the 2.5 s it flooded
+    # two of the ten kinds are setups (O): rtde.max_setups_per_s (50) throttles the flooder to
+    # about 250 packages a second, below max_packages_per_s; either way its work is bounded
+    assert 400 <= handled <= 2000 * 4

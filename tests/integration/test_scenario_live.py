@@ -72,7 +72,11 @@ def test_a_scenario_runs_live_with_its_faults_journalled_and_seen_over_rtde(
     code, _, err = daemon.stop()
     assert code == 0, err
     events = [json.loads(line) for line in daemon.journal.read_text().splitlines()]
-    injected = [(e["kind"], e["phase"]) for e in events if e["event"] == "fault"]
+    faults = [e for e in events if e["event"] == "fault"]
+    injected = [(e["kind"], e["phase"]) for e in faults if e.get("device") != "rtde"]
+    # the injected overrun stalls the scan: the RTDE side's fallback shows as start / end pairs
+    stalls = [e["phase"] for e in events if e["event"] == "fault" and e["kind"] == "scan_stalled"]
+    assert stalls == ["start", "end"] * (len(stalls) // 2)
     assert injected == [
         ("ossd_stuck_low", "start"),
         ("ossd_stuck_low", "end"),
