@@ -29,11 +29,12 @@ from plc_runtime.config.scenario import ScenarioConfig
 from plc_runtime.faults.link_loss import LinkLossController
 from plc_runtime.image import OutputImage
 from plc_runtime.io.psenscan.transport import HostLink, close_links, open_links
-from plc_runtime.journal import JournalWriter
+from plc_runtime.journal import JournalWriter, fault_at, refusal_at
 from plc_runtime.ops.published import Published
 from plc_runtime.robot.mirror import RobotMirror, controller_constants
 from plc_runtime.robot.stopping import zone_stop_table
 from plc_runtime.rtde.controller import ControllerState
+from plc_runtime.rtde.roles import TokenError, default_token_path, remove_tokens, write_tokens
 from plc_runtime.rtde.server import LoopThread, RtdeServer
 from plc_runtime.scan.clock import MonotonicClock
 from plc_runtime.scan.cycle import CellCycle
@@ -66,6 +67,7 @@ class Daemon:
         robot: RobotProcess | None = None,
         observers: ObserverFactory | None = None,
         plant: PlantOptions | None = None,
+        token_file: str | None = None,
     ):
         self.cfg = cfg
         self.scenario = scenario
@@ -90,6 +92,8 @@ class Daemon:
         self.psenscan_startup_s = 2.0  # how long the first scan waits for network scanners' first frames
         self.plant_options = plant or PlantOptions()  # HMI, metrics, OPC UA, Modbus, notify (app/plant.py)
         self.plant: PlantInterfaces | None = None
+        self.token_file = token_file  # default: per host and port (rtde/roles.py)
+        self.token_path: Path | None = None
 
     def _latest(self) -> OutputImage:
         assert self.cycle is not None and self.cycle.latest is not None
@@ -111,6 +115,26 @@ class Daemon:
             server=self.server,
             controller=self.controller,
         )
+    def _write_tokens(self, port: int, loop_thread: LoopThread) -> None:
+        assert self.server is not None and self.journal is not None
+        try:
+            self.token_path = Path(self.token_file or default_token_path(self.cfg.rtde.host, port))
+            write_tokens(self.token_path, self.server.grants.tokens)
+        except TokenError as exc:
+            loop_thread.run(self.server.close())
+            loop_thread.stop()
+            self.journal.close()
+            raise DaemonError(str(exc)) from None
+
+    def _journal_fault(self, kind: str, phase: str) -> None:
+        latest = self.cycle.latest if self.cycle is not None else None
+        if self.journal is not None and latest is not None:
+            self.journal.record([fault_at(latest.scan, latest.t_s, kind, phase, device="rtde")])
+
+    def _journal_refusal(self, peer: str, lacked: str, names: tuple[str, ...]) -> None:
+        latest = self.cycle.latest if self.cycle is not None else None
+        if self.journal is not None and latest is not None:
+            self.journal.record([refusal_at(latest.scan, latest.t_s, peer, lacked, names)])
 
     def stop(self) -> None:
         if self.executor is not None:
@@ -225,6 +249,10 @@ class Daemon:
             cfg.rtde, self.controller, self._latest, robot_mirror=self.mirror.sample, paced_by_scan=True
         )
         self.cycle.on_publish = self.server.notify_scan
+        self.server.on_refusal = self._journal_refusal
+        self.server.on_fault = self._journal_fault
+        if cfg.rtde.port != 0:  # the tokens exist before anyone can connect (a client may be waiting)
+            self._write_tokens(cfg.rtde.port, loop_thread)
         try:
             loop_thread.run(self.server.start())
         except OSError as exc:
@@ -234,8 +262,11 @@ class Daemon:
             raise DaemonError(
                 f"cannot serve RTDE on {cfg.rtde.host}:{cfg.rtde.port}: {exc.strerror or exc}"
             ) from None
+        if cfg.rtde.port == 0:
+            self._write_tokens(self.server.port, loop_thread)
         self.plant.published.server = self.server
         self.plant.rtde_port = self.server.port
+        self.plant.daemon_token_path = self.token_path  # the HMI's Reset checks the operator's token
         try:
             loop_thread.run(self.plant.start(), timeout_s=60.0)
         except PlantError as exc:
@@ -278,6 +309,8 @@ class Daemon:
                 if psenscan_thread is not None:
                     psenscan_thread.stop()
                 self.journal.close()
+                if self.token_path is not None:
+                    remove_tokens(self.token_path)
                 gc.unfreeze()
         if self.out.isatty():
             self.out.write("\n")

@@ -48,6 +48,7 @@ class PlantInterfaces:
         self.published = published
         self.rtde_host = rtde_host
         self.rtde_port = rtde_port
+        self.daemon_token_path: Path | None = None  # the role tokens the daemon wrote (its --token-file)
         self.notifier = Notifier()
         self.servers: list[Any] = []
         self.lines: list[str] = []  # what the daemon prints about them once they serve
@@ -78,7 +79,11 @@ class PlantInterfaces:
             raise _missing_extra("--hmi", "hmi", exc) from None
         token = None
         if self.options.hmi_control:
-            path = self.options.token_path or default_token_path(self.rtde_host, self.rtde_port)
+            path = (
+                self.options.token_path
+                or self.daemon_token_path
+                or default_token_path(self.rtde_host, self.rtde_port)
+            )
             try:
                 token = OperatorToken(path)
             except (OSError, ValueError) as exc:

@@ -1,10 +1,10 @@
 """The operator token the HMI's Reset and Stop buttons need: where its file is, creating it, checking it.
 
-The file holds one line, a random token; the directory is 0700 and the file 0600, so only the
-daemon's user (and root) can read it. Its default place is
-``$XDG_RUNTIME_DIR/plc-runtime/HOST-PORT/operator.token`` (HOST and PORT of the RTDE server),
-or ``/tmp/plc-runtime-UID/HOST-PORT/operator.token`` where ``XDG_RUNTIME_DIR`` is not set
-(docs/hmi.md).
+By default it is the operator role's token in the file the daemon writes at start for its RTDE
+host and port (``ROLE TOKEN`` lines, 0600 in a 0700 directory: ``rtde/roles.py``, docs/rtde.md
+"Roles"), the same token ``plc-runtime reset`` and ``stop --release`` present, so the HMI and
+the commands share one secret. ``--operator-token FILE`` names another file instead: one line, a
+token (created with a random one, 0600, when the file does not exist) (docs/hmi.md).
 """
 
 from __future__ import annotations
@@ -12,18 +12,14 @@ from __future__ import annotations
 import hmac
 import os
 import secrets
-import tempfile
 from pathlib import Path
+
+from plc_runtime.rtde import roles
 
 
 def default_token_path(host: str, port: int) -> Path:
-    runtime = os.environ.get("XDG_RUNTIME_DIR")
-    base = (
-        Path(runtime) / "plc-runtime"
-        if runtime
-        else Path(tempfile.gettempdir()) / f"plc-runtime-{os.getuid()}"
-    )
-    return base / f"{host}-{port}" / "operator.token"
+    """The daemon's role tokens for ``host:port``, whose operator line the HMI checks."""
+    return roles.default_token_path(host, port)
 
 
 def ensure_token(path: Path) -> str:
@@ -47,11 +43,22 @@ class OperatorToken:
 
     def __init__(self, path: Path):
         self.path = path
-        ensure_token(path)
+        if not path.exists():
+            ensure_token(path)
+        if self._expected() is None:
+            raise ValueError("holds neither an operator line nor a single token")
+
+    def _expected(self) -> str | None:
+        """The operator line of a role-token file, or the one token of a file of its own."""
+        token = roles.read_token(self.path, "operator")
+        if token is not None:
+            return token
+        try:
+            words = self.path.read_text(encoding="utf-8").split()
+        except (OSError, UnicodeDecodeError):
+            return None
+        return words[0] if len(words) == 1 else None
 
     def check(self, presented: str) -> bool:
-        try:
-            expected = self.path.read_text(encoding="utf-8").strip()
-        except OSError:
-            return False
-        return bool(expected) and hmac.compare_digest(expected.encode(), presented.strip().encode())
+        expected = self._expected()
+        return expected is not None and hmac.compare_digest(expected.encode(), presented.strip().encode())

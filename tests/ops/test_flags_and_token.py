@@ -49,8 +49,13 @@ def test_the_token_file_is_created_private_and_checked(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))
-    path = default_token_path("127.0.0.1", 30004)
-    assert path == tmp_path / "plc-runtime" / "127.0.0.1-30004" / "operator.token"
+    # by default the HMI checks the operator line of the daemon's role tokens
+    assert default_token_path("127.0.0.1", 30004) == tmp_path / "plc-runtime" / "127.0.0.1-30004" / "tokens"
+    roles_file = tmp_path / "roles"
+    roles_file.write_text("robot r0b0t\noperator 0p3rat0r\n")
+    assert OperatorToken(roles_file).check("0p3rat0r") and not OperatorToken(roles_file).check("r0b0t")
+    # --operator-token FILE: a file of its own, created with a random token
+    path = tmp_path / "plc-runtime" / "own" / "operator.token"
     token = OperatorToken(path)
     assert stat.S_IMODE(path.stat().st_mode) == 0o600
     assert stat.S_IMODE(path.parent.stat().st_mode) == 0o700

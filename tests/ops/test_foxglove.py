@@ -5,71 +5,76 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import jsonschema
+import pytest
 
+from plc_runtime.app.cli import main
 from plc_runtime.ops import recording_channels as ch
 from plc_runtime.ops.recording_read import read_recording
 from tests.conftest import ROOT
 
 SCHEMAS = ROOT / "tests" / "data" / "foxglove"
-RECORDING = ROOT / "tests" / "data" / "walk_through.mcap"
+RECORDING = ROOT / "tests" / "data" / "walk_through.mcap"  # recorded live
+FAST_WALK = ROOT / "tests" / "data" / "fast_walk.yaml"
 LAYOUT = ROOT / "docs" / "foxglove-layout.json"
-# foxglove.SceneEntity's fields (schemas/jsonschema/SceneEntity.json)
-ENTITY_KEYS = {
-    "timestamp",
-    "frame_id",
-    "id",
-    "lifetime",
-    "frame_locked",
-    "metadata",
-    "arrows",
-    "cubes",
-    "spheres",
-    "cylinders",
-    "lines",
-    "triangles",
-    "texts",
-    "models",
-}
-TIME = {
-    "type": "object",
-    "properties": {
-        "sec": {"type": "integer", "minimum": 0},
-        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999},
-    },
-    "required": ["sec", "nsec"],
-}
+
+
+def _schema(name: str) -> dict[str, Any]:
+    schema: dict[str, Any] = json.loads((SCHEMAS / f"{name}.json").read_text(encoding="utf-8"))
+    jsonschema.Draft202012Validator.check_schema(schema)
+    return schema
 
 
 def _validator(name: str) -> jsonschema.Draft202012Validator:
-    schema = json.loads((SCHEMAS / f"{name}.json").read_text(encoding="utf-8"))
-    jsonschema.Draft202012Validator.check_schema(schema)
-    return jsonschema.Draft202012Validator(schema)
+    return jsonschema.Draft202012Validator(_schema(name))
 
 
-def test_scene_updates_validate_against_foxglove_schemas() -> None:
-    lines, spheres, time = (
-        _validator("LinePrimitive"),
-        _validator("SpherePrimitive"),
-        jsonschema.Draft202012Validator(TIME),
-    )
-    updates = [m.data for m in read_recording(RECORDING).messages if m.topic == ch.SCENE]
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A recording the recorder writes now: fast_walk for 3 s under simulate --record."""
+    folder = tmp_path_factory.mktemp("foxglove")
+    path = folder / "walk.mcap"
+    args = ["simulate", str(FAST_WALK), "--set", "duration_s=3", "--out", str(folder / "out")]
+    assert main([*args, "--no-progress", "--no-trace", "--record", str(path)]) == 0
+    return path
+
+
+@pytest.fixture(params=["checked_in", "simulated"])
+def recording(request: pytest.FixtureRequest) -> Path:
+    if request.param == "checked_in":
+        return RECORDING
+    path: Path = request.getfixturevalue("simulated")
+    return path
+
+
+def test_the_shipped_primitives_are_the_ones_scene_update_embeds() -> None:
+    entity = _schema("SceneUpdate")["properties"]["entities"]["items"]
+    assert entity["title"] == "foxglove.SceneEntity"
+    for name, key in (("LinePrimitive", "lines"), ("SpherePrimitive", "spheres")):
+        standalone = {k: v for k, v in _schema(name).items() if k != "$comment"}
+        assert entity["properties"][key]["items"] == standalone
+
+
+def test_scene_updates_validate_against_foxglove_scene_update(recording: Path) -> None:
+    schema = _schema("SceneUpdate")
+    scene_update = jsonschema.Draft202012Validator(schema)
+    entity_keys = set(schema["properties"]["entities"]["items"]["properties"])
+    updates = [m.data for m in read_recording(recording).messages if m.topic == ch.SCENE]
     assert len(updates) > 10
     counted = {"lines": 0, "spheres": 0}
     for update in updates:
+        scene_update.validate(update)  # the whole message: update, entities, primitives, timestamps
+        # the published schema requires no field and allows unknown ones: the keys are checked here
         assert set(update) == {"deletions", "entities"}
         ids = {entity["id"] for entity in update["entities"]}
         assert {"quadrants", "fields", "skeleton"} <= ids
         for entity in update["entities"]:
-            assert set(entity) <= ENTITY_KEYS and entity["frame_id"] == "cell"
-            time.validate(entity["timestamp"])
-            for line in entity["lines"]:
-                lines.validate(line)
-                counted["lines"] += 1
-            for sphere in entity["spheres"]:
-                spheres.validate(sphere)
-                counted["spheres"] += 1
+            assert set(entity) == entity_keys and entity["frame_id"] == "cell"
+            assert set(entity["timestamp"]) == {"sec", "nsec"} == set(entity["lifetime"])
+            counted["lines"] += len(entity["lines"])
+            counted["spheres"] += len(entity["spheres"])
     assert counted["lines"] > 0 and counted["spheres"] > 0  # the fields and the walking person's joints
 
 

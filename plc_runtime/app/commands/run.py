@@ -29,6 +29,10 @@ def register(commands: Any) -> None:
     )
     add_record_arguments(parser)
     add_plant_arguments(parser)
+    parser.add_argument(
+        "--token-file",
+        help="write the role tokens here (default: per host and port, docs/rtde.md, 'Roles')",
+    )
     parser.add_argument("--log", choices=("json", "console"), default="json", help="log format on stderr")
     parser.set_defaults(handler=run)
 
@@ -44,12 +48,16 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_cell(args.cell, cell_overrides)
     if scenario is not None:
         check_against_cell(scenario, cfg)
+    from plc_runtime.app.start_checks import check_start
+
+    check_start(cfg, args.journal)
     log.configure(args.log)
     robot = None
     if args.robot:
         from plc_runtime.app.robot_process import RobotProcess
 
         robot = RobotProcess(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
+        robot.token_file = args.token_file
     try:
         plant = plant_options(args)
     except ValueError as exc:
@@ -57,7 +65,13 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_INVALID
     recorder = open_recorder(args, cfg, cell_overrides, args.scenario)
     daemon = Daemon(
-        cfg, scenario, journal_path=args.journal, duration_s=args.duration, robot=robot, plant=plant,
+        cfg,
+        scenario,
+        journal_path=args.journal,
+        duration_s=args.duration,
+        robot=robot,
+        token_file=args.token_file,
+        plant=plant,
         observers=recorder.observers if recorder is not None else None,
     )
     try:

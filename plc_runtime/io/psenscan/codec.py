@@ -29,7 +29,10 @@ STOP_REQUEST_BYTES = 20
 REPLY_BYTES = 16
 MASTER_ONLY = 0b00001000  # the enable masks of the start request: bit 3 = the master device
 
-# additional fields of a monitoring frame
+# additional fields of a monitoring frame: the driver's enum AdditionalFieldHeaderID
+# (standalone/include/psen_scan_v2_standalone/data_conversion_layer/monitoring_frame_deserialization.h);
+# 0x01 (io_pin_data) from the capture in standalone/test/include/.../communication_layer/udp_frame_dumps.h
+# (WithIntensitiesAndDiagnostics: byte 21 = 0x01, length 0x003f = 62 + 1). docs/psenscan.md has the details.
 FIELD_IO_PIN_DATA = 0x01
 FIELD_SCAN_COUNTER = 0x02
 FIELD_ZONE_SET = 0x03
@@ -43,22 +46,30 @@ NO_SIGNAL_ARRIVED = 59956  # a distance value: no echo (decoded as math.inf)
 SIGNAL_TOO_LATE = 59958
 INTENSITY_MASK = 0b0011_1111_1111_1111  # the top two bits of an intensity are channel bits
 
-# I/O pin data: three (reserved 4 + physical inputs 10) chunks, reserved 4 + logical inputs 8,
-# reserved 4 + outputs 4
+# I/O pin data (the driver's io_constants.h RAW_CHUNK_*_IN_BYTES, read in this order by io::deserializePins in
+# standalone/src/data_conversion_layer/monitoring_frame_deserialization.cpp): three (reserved 4 + physical
+# inputs 10) chunks, reserved 4 + logical inputs 8, reserved 4 + outputs 4 = 62 bytes
 IO_PHYSICAL_BYTES = 3 * (4 + 10)
 IO_LOGICAL_INPUT_BYTES = 8
 IO_OUTPUT_BYTES = 4
 IO_PIN_DATA_BYTES = IO_PHYSICAL_BYTES + 4 + IO_LOGICAL_INPUT_BYTES + 4 + IO_OUTPUT_BYTES
+IO_LOGICAL_INPUT_AT = IO_PHYSICAL_BYTES + 4  # 46: offset of the logical inputs in the payload
+IO_OUTPUT_AT = IO_LOGICAL_INPUT_AT + IO_LOGICAL_INPUT_BYTES + 4  # 58: offset of the outputs
 # diagnostics: 4 unused bytes, then 9 bytes per device (master, subscriber 1..3)
 DIAGNOSTIC_OFFSET_BYTES = 4
 DIAGNOSTIC_DEVICE_BYTES = 9
 DIAGNOSTIC_DEVICES = 4
 DIAGNOSTICS_BYTES = DIAGNOSTIC_OFFSET_BYTES + DIAGNOSTIC_DEVICE_BYTES * DIAGNOSTIC_DEVICES
 
-# output byte 0 of the I/O pin data: bit -> meaning (the scanner's own field evaluation)
+# output byte 0 of the I/O pin data: bit -> meaning (the scanner's own field evaluation), the driver's
+# io_constants.h OUTPUT_BITS row 0 (bit 5 unused); byte 3 bit 4 "REFERENCE POINTS VIOLATION" (row 3)
 SAFETY_INTRUSION_BITS = (0, 2, 4)  # "Safety 1/2/3 intrusion"
 INTERLOCK_BITS = (1, 3)  # "INTERLOCK 1/2"
 WARNING_INTRUSION_BITS = (6, 7)  # "Warning 1/2 intrusion"
+REFERENCE_POINTS_BYTE, REFERENCE_POINTS_BIT = 3, 4
+# logical input (byte, bit) of "Zone Set Switching Input 1" .. "8": io_constants.h LOGICAL_INPUT_BITS
+# (rows 4 and 5; logical input bytes 0..3 are all unused)
+ZONE_SWITCHING_INPUTS = ((4, 6), (4, 7), (5, 0), (5, 1), (5, 2), (5, 3), (5, 4), (5, 5))
 
 
 class PsenscanDecodeError(ValueError):
@@ -223,8 +234,8 @@ def decode_control(data: bytes) -> StartRequest | None:
 # -- monitoring frames --------------------------------------------------------------------------
 @dataclass(frozen=True, slots=True)
 class IoPinData:
-    """The I/O pin data field: raw physical inputs, logical inputs (zone bits, switching inputs,
-    reset, muting) and outputs (the scanner's own intrusion and interlock states)."""
+    """The I/O pin data field: raw physical inputs, logical inputs (zone set switching inputs, muting,
+    override, reset, restart) and outputs (the scanner's own intrusion and interlock states)."""
 
     physical: bytes = bytes(IO_PHYSICAL_BYTES)
     logical_input: bytes = bytes(IO_LOGICAL_INPUT_BYTES)
@@ -250,12 +261,14 @@ class IoPinData:
 
     @property
     def zone_bits(self) -> int:
-        """Logical input byte 0: the zone bits (the switching inputs' decoded zone)."""
-        return self.logical_input[0]
+        """The zone set switching inputs 1..8 as bits 0..7 (logical input bytes 4 and 5)."""
+        return sum(
+            (self.logical_input[byte] >> bit & 1) << n for n, (byte, bit) in enumerate(ZONE_SWITCHING_INPUTS)
+        )
 
     @property
     def reference_points_violation(self) -> bool:
-        return bool(self.output[3] >> 4 & 1)
+        return bool(self.output[REFERENCE_POINTS_BYTE] >> REFERENCE_POINTS_BIT & 1)
 
     @classmethod
     def from_states(
@@ -265,7 +278,9 @@ class IoPinData:
         interlock: Sequence[bool] = (),
         zone_bits: int = 0,
     ) -> IoPinData:
-        """Build the field from intrusion states (True = intruded); at most 3 safety, 2 warning fields."""
+        """Build the field from intrusion states (True = intruded); at most 3 safety, 2 warning fields.
+
+        ``zone_bits`` bit n sets "Zone Set Switching Input n+1" (``ZONE_SWITCHING_INPUTS``)."""
         byte = 0
         for bits, states in (
             (SAFETY_INTRUSION_BITS, safety),
@@ -276,8 +291,10 @@ class IoPinData:
                 raise ValueError(f"the protocol carries at most {len(bits)} such fields, got {len(states)}")
             for bit, state in zip(bits, states, strict=False):
                 byte |= int(bool(state)) << bit
-        logical = bytes([zone_bits & 0xFF]) + bytes(IO_LOGICAL_INPUT_BYTES - 1)
-        return cls(logical_input=logical, output=bytes([byte, 0, 0, 0]))
+        logical = bytearray(IO_LOGICAL_INPUT_BYTES)
+        for n, (at, bit) in enumerate(ZONE_SWITCHING_INPUTS):
+            logical[at] |= (zone_bits >> n & 1) << bit
+        return cls(logical_input=bytes(logical), output=bytes([byte, 0, 0, 0]))
 
 
 @dataclass(frozen=True, slots=True)
@@ -421,12 +438,10 @@ def _decode_field(field_id: int, payload: bytes, values: dict[str, object]) -> N
         values["zone_set"] = payload[0]
     elif field_id == FIELD_IO_PIN_DATA:
         _expect("I/O pin data", payload, IO_PIN_DATA_BYTES)
-        logical_at = IO_PHYSICAL_BYTES + 4
-        output_at = logical_at + IO_LOGICAL_INPUT_BYTES + 4
         values["io"] = IoPinData(
             payload[:IO_PHYSICAL_BYTES],
-            payload[logical_at : logical_at + IO_LOGICAL_INPUT_BYTES],
-            payload[output_at : output_at + IO_OUTPUT_BYTES],
+            payload[IO_LOGICAL_INPUT_AT : IO_LOGICAL_INPUT_AT + IO_LOGICAL_INPUT_BYTES],
+            payload[IO_OUTPUT_AT : IO_OUTPUT_AT + IO_OUTPUT_BYTES],
         )
     elif field_id == FIELD_DIAGNOSTICS:
         _expect("diagnostics", payload, DIAGNOSTICS_BYTES)

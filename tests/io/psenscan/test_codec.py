@@ -103,7 +103,8 @@ def test_frame_without_measurements_by_hand() -> None:
 
 def test_frame_with_io_zone_set_measurements_by_hand() -> None:
     physical = bytes(42)
-    logical = bytes([0b0000_0010]) + bytes(7)  # zone bit 1
+    # logical bytes 0..3 unused; byte 4 bit 7 = "Zone Set Switching Input 2" (driver: io_constants.h)
+    logical = bytes(4) + bytes([0b1000_0000, 0, 0, 0])
     outputs = bytes([0b0100_0001, 0, 0, 0b0001_0000])  # safety 1 intrusion, warning 1, reference points
     io_payload = physical + bytes(4) + logical + bytes(4) + outputs
     data = (
@@ -142,6 +143,38 @@ def test_diagnostics_field_by_hand() -> None:
     frame = decode_monitoring_frame(data)
     assert frame.diagnostics == (DiagnosticBit(0, 2, 0), DiagnosticBit(2, 4, 3))
     assert encode_monitoring_frame(frame) == data
+
+
+def test_io_pin_data_at_the_driver_offsets_by_hand() -> None:
+    """The I/O field as the driver's capture has it (udp_frame_dumps.h, WithIntensitiesAndDiagnostics): id
+    0x01 at frame byte 21, length 0x003f, payload from byte 24; logical inputs at payload 46..53, outputs
+    at 58..61. Values here: "Zone Set Switching Input 1" (logical byte 4 bit 6) and 3, 8 (byte 5 bits 0, 5);
+    outputs 0x55 = Safety 1, 2, 3 and Warning 1 intrusion."""
+    payload = bytearray(62)
+    payload[46 + 4] = 0b0100_0000
+    payload[46 + 5] = 0b0010_0001
+    payload[58] = 0x55
+    payload[58 + 3] = 0b0001_0000  # "REFERENCE POINTS VIOLATION"
+    data = FIXED + bytes([0x01, 0x3F, 0x00]) + bytes(payload) + bytes([0x05, 0x01, 0x00, 0x09, 0, 0, 0])
+    assert data[21] == 0x01 and len(FIXED) == 21
+    frame = decode_monitoring_frame(data)
+    io = frame.io
+    assert io is not None
+    assert [io.safety_intrusion(i) for i in range(3)] == [True, True, True]
+    assert [io.warning_intrusion(i) for i in range(2)] == [True, False]
+    assert not io.interlock(0) and not io.interlock(1)
+    assert io.zone_bits == 0b1000_0101 and io.reference_points_violation
+    assert IoPinData.from_states([True] * 3, [True, False], zone_bits=0b1000_0101).logical_input == bytes(
+        payload[46:54]
+    )
+    assert encode_monitoring_frame(frame) == data
+
+
+@pytest.mark.parametrize("n", range(8))
+def test_zone_switching_inputs_are_logical_bytes_4_and_5(n: int) -> None:
+    logical = IoPinData.from_states(zone_bits=1 << n).logical_input
+    assert logical[:4] == bytes(4) and logical[6:] == bytes(2)  # unused / not zone inputs
+    assert logical[4:6] == (bytes([0x40 << n, 0]) if n < 2 else bytes([0, 1 << (n - 2)]))
 
 
 @pytest.mark.parametrize(
