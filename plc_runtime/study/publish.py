@@ -45,11 +45,16 @@ FAILS_CHECK = "the cell layout fails plc-runtime check"
 
 
 def failing_check(point: PointResult) -> bool:
-    """Whether any mode's cell fails ``plc-runtime check`` (its counted checks)."""
+    """Whether any mode's cell fails ``plc-runtime check`` (its counted checks, with the robot's
+    measured stopping table as ``check`` takes it)."""
     from plc_runtime.logic.check import cell_checks
+    from plc_runtime.robot.stopping import stopping_table
 
     return any(
-        not r.passed for cfg in point.cells.values() for r in cell_checks(cfg) if not r.informative
+        not r.passed
+        for cfg in point.cells.values()
+        for r in cell_checks(cfg, stopping_table(cfg))
+        if not r.informative
     )
 
 

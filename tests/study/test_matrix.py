@@ -162,14 +162,18 @@ def test_the_sensitivity_perturbs_each_parameter_by_20_percent_of_its_value() ->
 
 
 def test_a_study_on_a_layout_that_fails_check_says_so() -> None:
+    from plc_runtime.logic.check import cell_checks
+    from plc_runtime.robot.stopping import stopping_table
     from plc_runtime.study.publish import failing_check
     from plc_runtime.study.study import PointResult
 
-    good = shipped()
-    short = load_cell(ROOT / "configs" / "cell.yaml", ["scanners[0].protective_field.depth_m=0.9"])
+    shipped_cell = shipped()
     scenario = load_scenario_for_test()
-    assert not failing_check(PointResult((), Path("."), scenario, {"pfl": good}))
-    assert failing_check(PointResult((), Path("."), scenario, {"pfl": good, "proposed": short}))
+    # the shipped cell itself fails check on its split line (docs/safety.md 4.5): a study on it says so
+    results = cell_checks(shipped_cell, stopping_table(shipped_cell))
+    failed = {r.name for r in results if not r.passed and not r.informative}
+    assert failed == {"split_line"}
+    assert failing_check(PointResult((), Path("."), scenario, {"proposed": shipped_cell}))
 
 
 def load_scenario_for_test():  # type: ignore[no-untyped-def]
