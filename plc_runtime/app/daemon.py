@@ -293,6 +293,7 @@ class Daemon:
         try:
             self.executor.run(until_t_s=self.duration_s)
         finally:
+            self.server.scan_ended = True  # the shutdown's last images are no stall (docs/rtde.md)
             for sig, handler in previous_handlers.items():
                 signal.signal(sig, handler)
             status_task.cancel()

@@ -407,6 +407,7 @@ class RtdeServer:
         self.on_fault: Callable[[str, str], None] | None = None  # (kind, phase): the daemon journals it
         self.stall_events: Counter[str] = Counter()  # the stall fallback's starts and ends
         self._stall_logged_s = -1e9
+        self.scan_ended = False  # the daemon's scan loop ended on purpose: no stall from here on
         self.connections: set[_Connection] = set()
         self.streaming: dict[_Connection, None] = {}  # started connections, in start order
         self.next_id = 0
@@ -537,7 +538,12 @@ class RtdeServer:
         self._timer = self._loop.call_at(self._next_s, self._on_timer)
 
     def _stall_changed(self, phase: str) -> None:
-        """The stall fallback engages or lets go: journal it (every time), warn (at most once a second)."""
+        """The stall fallback engages or lets go: journal it (every time), warn (at most once a second).
+
+        Once the scan loop ended on purpose (``scan_ended``, the daemon shutting down) the safe state
+        still streams until the clients are closed, but that is no stall to journal or warn of."""
+        if self.scan_ended:
+            return
         self.stall_events[phase] += 1
         if self.on_fault is not None:
             self.on_fault("scan_stalled", phase)

@@ -71,6 +71,7 @@ def test_sigterm_closes_clients_in_order_and_exits_zero(daemon_factory) -> None:
     poll(lambda: not receive.isConnected(), 3.0, what="client sees the close")
     lines = daemon.journal.read_text().splitlines()
     assert json.loads(lines[-1])["what"] == "safety_mode"  # flushed, whole lines only
+    assert not any('"scan_stalled"' in line for line in lines)  # shutting down is no stall
 
 
 def test_reset_command_reaches_the_running_daemon(daemon_factory) -> None:  # type: ignore[no-untyped-def]
