@@ -21,7 +21,7 @@ from plc_runtime.faults.injection import FaultInjector
 from plc_runtime.io.devices import DeviceSet
 from plc_runtime.journal import JournalWriter
 from plc_runtime.logic.program import CellProgram
-from plc_runtime.logic.stopping import StoppingTable
+from plc_runtime.robot.stopping import zone_stop_table
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.scan.clock import Clock
 from plc_runtime.scan.cycle import CellCycle, GeometrySource, ObservedCycle, ScanObserver
@@ -60,6 +60,13 @@ class Scan:
         return self.parts.cell
 
 
+def cell_program(cfg: CellConfig, program_class: type[CellProgram] | None = None) -> CellProgram:
+    """The cell's program as every scan runs it: with the zone stop's rows of the stopping table
+    measured on the robot model (the larger of those and the specified stop governs, docs/safety.md).
+    Whatever runs the program outside a scan (replay, verify) takes it from here too."""
+    return (program_class or CellProgram)(cfg, zone_stop_table(cfg))  # looked up at the call
+
+
 def build_scan(
     cfg: CellConfig,
     scenario: ScenarioConfig | None,
@@ -72,7 +79,6 @@ def build_scan(
     geometry: GeometrySource | None = None,
     observers: ObserverFactory | None = None,
     executor_class: type[ScanExecutor] = ScanExecutor,
-    stopping: StoppingTable | None = None,
     scanner_transport: str = "direct",
 ) -> Scan:
     """Compose the scan of ``cfg`` (with ``scenario``'s people and fault plan, if any).
@@ -86,7 +92,7 @@ def build_scan(
         else DeviceSet(cfg, scanner_transport=scanner_transport)
     )
     controller = controller if controller is not None else ControllerState()
-    program = CellProgram(cfg, stopping)
+    program = cell_program(cfg)
     injector = FaultInjector(devices.plan, journal, stall, on_link)
     cell = CellCycle(program, devices, controller, journal, geometry=geometry)
     parts = ScanParts(cfg, scenario, clock, devices, controller, program, journal, injector, cell)

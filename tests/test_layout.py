@@ -25,7 +25,7 @@ ALLOWED: dict[str, set[str]] = {
     "robot": {"config", "logic", "rtde"},
     "scan": {"config", "io", "logic", "rtde"},
     "faults": {"config", "rtde", "scan"},
-    "wiring": {"config", "faults", "io", "logic", "rtde", "scan"},
+    "wiring": {"config", "faults", "io", "logic", "rtde", "robot", "scan"},
     "sim": BELOW_SIM,
     "study": BELOW_SIM | {"sim"},
     "ops": {"config", "rtde", "scan"},  # the plant interfaces and the recorder: published images, stats, RTDE

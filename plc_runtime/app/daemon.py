@@ -32,7 +32,6 @@ from plc_runtime.io.psenscan.transport import HostLink, close_links, open_links
 from plc_runtime.journal import JournalWriter, fault_at, refusal_at
 from plc_runtime.ops.published import Published
 from plc_runtime.robot.mirror import RobotMirror, controller_constants
-from plc_runtime.robot.stopping import zone_stop_table
 from plc_runtime.rtde.controller import ControllerState
 from plc_runtime.rtde.roles import TokenError, default_token_path, remove_tokens, write_tokens
 from plc_runtime.rtde.server import LoopThread, RtdeServer
@@ -197,7 +196,6 @@ class Daemon:
             on_link=controller.set_link_lost if isinstance(controller, LinkLossController) else None,
             geometry=self.mirror.geometry,
             executor_class=self.executor_class,
-            stopping=zone_stop_table(cfg),
             observers=self.observers,
         )
         self.cycle = scan.cell

@@ -29,7 +29,6 @@ from plc_runtime.io.psenscan.transport import HostLink, close_links, open_links
 from plc_runtime.journal import JournalWriter
 from plc_runtime.journal import link as journal_link
 from plc_runtime.robot.mirror import RobotMirror
-from plc_runtime.robot.stopping import zone_stop_table
 from plc_runtime.rtde.client import RtdeError
 from plc_runtime.rtde.controller import ControllerState, RtdeInputs
 from plc_runtime.rtde.server import LoopThread
@@ -163,7 +162,6 @@ class Bridge:
             stall=time.sleep,
             controller=self.controller,
             geometry=self.geometry,
-            stopping=zone_stop_table(cfg),
             observers=self.observers,
         )
         self.cycle, self.executor = scan.cell, scan.executor

@@ -31,7 +31,6 @@ from plc_runtime.image import InputImage, OutputImage
 from plc_runtime.io.devices import DeviceSet
 from plc_runtime.journal import JournalWriter
 from plc_runtime.robot.step import RobotStep
-from plc_runtime.robot.stopping import zone_stop_table
 from plc_runtime.scan.clock import VirtualClock
 from plc_runtime.scan.cycle import CellCycle, ScanObserver
 from plc_runtime.scan.stats import ScanStats
@@ -179,7 +178,6 @@ def simulate(
         journal=journal,
         stall=clock.advance,
         observers=observers,
-        stopping=zone_stop_table(cfg),
         scanner_transport=scanner_transport,
     )
     executor, side = scan.executor, sides[0]

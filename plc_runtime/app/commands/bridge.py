@@ -7,7 +7,7 @@ import sys
 from typing import Any
 
 from plc_runtime.app import log
-from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_INVALID, EXIT_OK, add_cell_argument
+from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_INVALID, EXIT_OK, add_cell_argument, load_live
 from plc_runtime.app.commands.record_option import add_record_arguments, close_recorder, open_recorder
 
 
@@ -43,21 +43,16 @@ def run(args: argparse.Namespace) -> int:
     from plc_runtime.app.status import status_line
     from plc_runtime.bridge.bridge import Bridge, BridgeError
     from plc_runtime.bridge.slider import SliderPolicy
-    from plc_runtime.config.load import load_cell
-    from plc_runtime.config.scenario import check_against_cell, load_scenario
 
-    scenario = load_scenario(args.scenario) if args.scenario else None
-    cfg = load_cell(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
-    if scenario is not None:
-        check_against_cell(scenario, cfg)
+    live = load_live(args)
+    cfg, scenario = live.cfg, live.scenario
     try:
         policy = SliderPolicy(args.slider_policy, args.slider_floor)
     except ValueError as exc:
         print(f"plc-runtime bridge: {exc}", file=sys.stderr)
         return EXIT_INVALID
     log.configure(args.log)
-    cell_overrides = [*(scenario.cell_overrides if scenario else ()), *args.overrides]
-    recorder = open_recorder(args, cfg, cell_overrides, args.scenario)
+    recorder = open_recorder(args, cfg, live.cell_overrides, args.scenario)
     bridge = Bridge(
         cfg,
         args.robot,

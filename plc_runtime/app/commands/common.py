@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.load import load_cell
+from plc_runtime.config.scenario import ScenarioConfig, check_against_cell, load_scenario
 from plc_runtime.rtde.roles import Role, claim_message, default_token_path, read_token
 
 # Exit codes: a contract for scripts.
@@ -49,3 +51,24 @@ def role_claim(args: argparse.Namespace, role: Role) -> str | None:
 
 def load(args: argparse.Namespace) -> CellConfig:
     return load_cell(args.cell, args.overrides)
+
+
+@dataclass(frozen=True)
+class LiveCell:
+    """A live command's cell with its optional scenario; ``cell_overrides`` are the scenario's own
+    overrides of the cell followed by ``--set``, in the order they were applied."""
+
+    cfg: CellConfig
+    scenario: ScenarioConfig | None
+    cell_overrides: list[str]
+
+
+def load_live(args: argparse.Namespace) -> LiveCell:
+    """``run``, ``bridge`` and ``scanner-emulator``: the cell, with the scenario's cell overrides
+    before ``--set``, checked against the scenario (its people and faults must fit the cell)."""
+    scenario = load_scenario(args.scenario) if args.scenario else None
+    cell_overrides = [*(scenario.cell_overrides if scenario else ()), *args.overrides]
+    cfg = load_cell(args.cell, cell_overrides)
+    if scenario is not None:
+        check_against_cell(scenario, cfg)
+    return LiveCell(cfg, scenario, cell_overrides)

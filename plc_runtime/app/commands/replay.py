@@ -61,13 +61,11 @@ def replay(recording: Any, cfg: Any, recorded_cfg: Any) -> ReplayResult:
     """Feed the recording's inputs to a fresh program of ``cfg``; compare with what was recorded."""
     from plc_runtime.image import InputImage, OutputImage, forced_safe, speed_level
     from plc_runtime.journal import diff
-    from plc_runtime.logic.program import CellProgram
     from plc_runtime.ops import recording_channels as ch
     from plc_runtime.ops.recording_schema import decode_float
-    from plc_runtime.robot.stopping import zone_stop_table
+    from plc_runtime.wiring import cell_program
 
-    # the same measured stopping rows the live scan used (wiring.build_scan gets them so too)
-    program = CellProgram(cfg, stopping=zone_stop_table(cfg))
+    program = cell_program(cfg)  # as the live scan ran it
     result = ReplayResult()
     order = recording.scanners
     scanners: dict[str, Any] = {}

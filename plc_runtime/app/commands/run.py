@@ -7,7 +7,7 @@ import sys
 from typing import Any
 
 from plc_runtime.app import log
-from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_INVALID, EXIT_OK, add_cell_argument
+from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_INVALID, EXIT_OK, add_cell_argument, load_live
 from plc_runtime.app.commands.plant_args import add_plant_arguments, plant_options
 from plc_runtime.app.commands.record_option import add_record_arguments, close_recorder, open_recorder
 
@@ -39,15 +39,9 @@ def register(commands: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from plc_runtime.app.daemon import Daemon, DaemonError
-    from plc_runtime.config.load import load_cell
-    from plc_runtime.config.scenario import check_against_cell, load_scenario
 
-    scenario = load_scenario(args.scenario) if args.scenario else None
-    # the scenario's own cell overrides apply to the cell given here, before --set
-    cell_overrides = [*(scenario.cell_overrides if scenario else ()), *args.overrides]
-    cfg = load_cell(args.cell, cell_overrides)
-    if scenario is not None:
-        check_against_cell(scenario, cfg)
+    live = load_live(args)
+    cfg, scenario, cell_overrides = live.cfg, live.scenario, live.cell_overrides
     from plc_runtime.app.start_checks import check_start
 
     check_start(cfg, args.journal)
@@ -56,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     if args.robot:
         from plc_runtime.app.robot_process import RobotProcess
 
-        robot = RobotProcess(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
+        robot = RobotProcess(args.cell, cell_overrides)
         robot.token_file = args.token_file
     try:
         plant = plant_options(args)

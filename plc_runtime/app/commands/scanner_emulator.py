@@ -15,7 +15,7 @@ import signal
 import sys
 from typing import Any
 
-from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_OK, add_cell_argument
+from plc_runtime.app.commands.common import EXIT_FAILED, EXIT_OK, add_cell_argument, load_live
 
 
 def register(commands: Any) -> None:
@@ -32,15 +32,11 @@ def register(commands: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from plc_runtime.config.cell import psenscan_ip
-    from plc_runtime.config.load import load_cell
-    from plc_runtime.config.scenario import check_against_cell, load_scenario
     from plc_runtime.io.devices import DeviceSet
     from plc_runtime.io.psenscan.transport import EmulatedScanner, Epoch
 
-    scenario = load_scenario(args.scenario) if args.scenario else None
-    cfg = load_cell(args.cell, [*(scenario.cell_overrides if scenario else ()), *args.overrides])
-    if scenario is not None:
-        check_against_cell(scenario, cfg)
+    live = load_live(args)
+    cfg, scenario = live.cfg, live.scenario
     devices = DeviceSet.for_scenario(cfg, scenario) if scenario is not None else DeviceSet(cfg)
     duration_s = args.duration if args.duration is not None else (scenario.length_s if scenario else None)
     epoch = Epoch()  # the scenario begins at the first start request

@@ -27,8 +27,8 @@ from plc_runtime.logic.verify import search
 from plc_runtime.logic.verify.plan import DEFAULT_DEPTH, DEFAULT_MAX_STATES, Part, verify
 from plc_runtime.logic.verify.report import scenario, trace_lines
 from plc_runtime.logic.verify.search import Expansion, Explorer, MapFunction, State
-from plc_runtime.robot.stopping import zone_stop_table
 from plc_runtime.sim.progress import ProgressLine
+from plc_runtime.wiring import cell_program
 
 CHUNK = 64  # states per task sent to a worker
 
@@ -71,7 +71,7 @@ def _program(cfg: CellConfig) -> CellProgram:
     """The program as the daemon and simulate build it: with the robot's measured stopping rows
     (the class looked up at the call in the search's module, where a test may replace it)."""
     program_class: type[CellProgram] = getattr(search, "CellProgram")  # noqa: B009
-    return program_class(cfg, stopping=zone_stop_table(cfg))
+    return cell_program(cfg, program_class)
 
 
 def _expand(task: tuple[frozenset[str] | None, list[tuple[State, bool]]]) -> list[Expansion]:
