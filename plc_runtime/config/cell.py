@@ -93,6 +93,26 @@ class ScanConfig:
         default=0,
         metadata=rule(ge=0, le=99, doc="SCHED_FIFO priority of the scan thread, 0 = normal scheduling"),
     )
+    process: bool = field(
+        default=True,
+        metadata=rule(
+            doc="Run the scan in a process of its own, the image in shared memory (docs/architecture.md); "
+            "false: on the daemon's main thread"
+        ),
+    )
+    process_priority: int = field(
+        default=10,
+        metadata=rule(
+            ge=0,
+            le=99,
+            doc="SCHED_FIFO priority of the scan process (scan.process), 0 = normal scheduling; "
+            "where refused, normal (the daemon says so at start)",
+        ),
+    )
+    cpu: int = field(
+        default=-1,
+        metadata=rule(ge=-1, le=1023, doc="The CPU the scan process is pinned to, -1 = any"),
+    )
 
 
 @dataclass(frozen=True, slots=True)

@@ -160,6 +160,8 @@ class ControllerState:
         self.scan_inputs = RtdeInputs()
         self.robot = RobotSample()
         self._getters: dict[str, Getter] = self._build_getters()
+        # told every new RtdeInputs (the daemon copies them into the scan process's shared memory)
+        self.on_inputs: Callable[[RtdeInputs], None] | None = None
 
     # -- input side -------------------------------------------------------------------------
     def apply(
@@ -250,7 +252,7 @@ class ControllerState:
             state.bit_registers = bits = bits & ~(1 << 65)
         heartbeat = state.int_registers[24]
         doubles = state.double_registers
-        self.scan_inputs = RtdeInputs(
+        self.scan_inputs = inputs = RtdeInputs(
             reset=reset,
             reset_edges=previous.reset_edges + (1 if reset and not previous.reset else 0),
             stop_request=bool(bits >> 65 & 1),
@@ -267,6 +269,8 @@ class ControllerState:
             if (reset, bool(bits >> 65 & 1)) != (previous.reset, previous.stop_request)
             else previous.command_source,
         )
+        if self.on_inputs is not None:
+            self.on_inputs(inputs)
 
     # -- output side ------------------------------------------------------------------------
     def getters(self, names: Sequence[str]) -> list[Getter]:

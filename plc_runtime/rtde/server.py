@@ -469,6 +469,7 @@ class RtdeServer:
         self.stall_events: Counter[str] = Counter()  # the stall fallback's starts and ends
         self._stall_logged_s = -1e9
         self.scan_ended = False  # the daemon's scan loop ended on purpose: no stall from here on
+        self.scan_gone = False  # the scan will never publish again (its process died): safe from now on
         self.connections: set[_Connection] = set()
         self.streaming: dict[_Connection, None] = {}  # started connections, in start order
         self.next_id = 0
@@ -586,7 +587,10 @@ class RtdeServer:
     # -- pacing -----------------------------------------------------------------------------
     def notify_scan(self, image: OutputImage) -> None:
         """Called by the scan thread after each publish; starts a cycle when one is due."""
-        cycle = int(image.t_s * self.cfg.base_rate_hz + 1e-9)
+        self.notify_cycle(int(image.t_s * self.cfg.base_rate_hz + 1e-9))
+
+    def notify_cycle(self, cycle: int) -> None:
+        """The scan entered RTDE cycle ``cycle`` (a scan process tells it by number); thread-safe."""
         if cycle != self._last_notified and self._loop is not None:
             self._last_notified = cycle
             self._loop.call_soon_threadsafe(self._run_cycle, cycle, False)
@@ -594,7 +598,11 @@ class RtdeServer:
     def _on_timer(self) -> None:
         assert self._loop is not None
         now = self._loop.time()
-        if self.paced_by_scan and (self._last_notified < 0 or now - self._last_cycle_s <= self.stall_s):
+        if (
+            self.paced_by_scan
+            and not self.scan_gone
+            and (self._last_notified < 0 or now - self._last_cycle_s <= self.stall_s)
+        ):
             # The scan drives the cycle; only watch for a stall, from its first notification on
             # (the daemon serves before its scan loop starts, and that start is no stall).
             self._next_s = now + self.stall_s / 2
@@ -609,6 +617,17 @@ class RtdeServer:
                 self.cycle += missed
                 self._next_s += missed * self.period_s
         self._timer = self._loop.call_at(self._next_s, self._on_timer)
+
+    def scan_lost(self) -> None:
+        """The scan is gone for good (its process died): stream the safe state from this cycle on,
+        without waiting for the stall watch. Call it on the server's loop."""
+        self.scan_gone = True
+        if self._loop is None:
+            return
+        if self._timer is not None:
+            self._timer.cancel()
+        self._next_s = self._loop.time()
+        self._on_timer()
 
     def _stall_changed(self, phase: str) -> None:
         """The stall fallback engages or lets go: journal it (every time), warn (at most once a second).

@@ -11,14 +11,15 @@ import numpy.typing as npt
 _BIN_NS = 1_000  # histograms in 1 us bins
 
 
-_BINS = 200_000  # up to 200 ms; longer values land in the last bin (max is kept exactly)
+HISTOGRAM_BINS = _BINS = 200_000  # up to 200 ms; longer values land in the last bin (max is kept exactly)
 
 
 class Histogram:
     """Counts durations in 1 us bins; percentiles without keeping every sample."""
 
-    def __init__(self) -> None:
-        self.counts: npt.NDArray[np.int64] = np.zeros(_BINS, dtype=np.int64)
+    def __init__(self, counts: npt.NDArray[np.int64] | None = None) -> None:
+        # ``counts`` may live elsewhere (the scan process's shared memory, scan/shared.py)
+        self.counts: npt.NDArray[np.int64] = np.zeros(_BINS, dtype=np.int64) if counts is None else counts
         self.count = 0
         self.max_ns = 0
 

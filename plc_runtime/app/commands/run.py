@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         observers=recorder.observers if recorder is not None else None,
     )
     try:
-        daemon.run()
+        result = daemon.run()
     except DaemonError as exc:
         print(f"plc-runtime run: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -84,4 +84,7 @@ def run(args: argparse.Namespace) -> int:
         close_recorder(recorder, "run")
         if memtrace is not None:
             memtrace.stop()
+    if result.scan_lost:
+        print("plc-runtime run: the scan process died; the outputs were held safe", file=sys.stderr)
+        return EXIT_FAILED
     return EXIT_OK

@@ -1,0 +1,155 @@
+"""The memory the scan process shares with the daemon: channels without torn reads, packed inputs, stats."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import struct
+import time
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from plc_runtime.rtde.controller import RtdeInputs
+from plc_runtime.scan.clock import VirtualClock
+from plc_runtime.scan.executor import ScanExecutor
+from plc_runtime.scan.shared import (
+    INPUTS_BYTES,
+    Channel,
+    SharedRegion,
+    SharedStats,
+    pack_inputs,
+    region_size,
+    unpack_inputs,
+)
+
+_COUNT = struct.Struct("<Q")
+
+
+def _payload(number: int) -> bytes:
+    """Self-checking: the number, then (number % 200 + 1) * 37 bytes all equal to number % 251."""
+    return _COUNT.pack(number) + bytes([number % 251]) * ((number % 200 + 1) * 37)
+
+
+def _check(payload: bytes) -> int:
+    (number,) = _COUNT.unpack_from(payload)
+    assert payload == _payload(number), f"torn payload for write {number}"
+    return int(number)
+
+
+def test_a_channel_returns_the_latest_write_and_nothing_when_nothing_is_newer() -> None:
+    channel = Channel(SharedRegion(Channel.space(1024)), 1024)
+    assert channel.published() == 0 and channel.read() is None
+    assert channel.write(b"first") and channel.write(b"second")
+    assert channel.read() == (2, b"second")
+    assert channel.read(newer_than=2) is None
+    assert not channel.write(b"x" * 1025) and channel.too_large == 1
+    assert channel.read() == (2, b"second")
+
+
+def test_a_writer_stopped_mid_write_leaves_readers_the_last_complete_payload() -> None:
+    channel = Channel(SharedRegion(Channel.space(4096)), 4096)
+    channel.write(_payload(1))
+    channel.begin_write_for_test(_payload(2))  # half of write 2 is in the other slot, never finished
+    assert channel.read() == (1, _payload(1))
+    channel.write(_payload(3))  # the writer goes on: write 2's slot was never published
+    got = channel.read()
+    assert got is not None and _check(got[1]) == 3
+
+
+def _write_forever(channel: Channel, stop_at_s: float) -> None:
+    number = 0
+    while time.monotonic() < stop_at_s:
+        number += 1
+        channel.write(_payload(number))
+    os._exit(0)
+
+
+def test_a_reader_beside_a_writer_in_another_process_never_sees_a_torn_payload() -> None:
+    channel = Channel(SharedRegion(Channel.space(8192)), 8192)
+    writer = multiprocessing.get_context("fork").Process(
+        target=_write_forever, args=(channel, time.monotonic() + 1.5)
+    )
+    writer.start()
+    try:
+        last, reads, busy = 0, 0, 0
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            got = channel.read(tries=1)
+            if got is None:
+                busy += 1  # nothing newer, or the read overlapped the write: the reader keeps its last
+                continue
+            number = _check(got[1])
+            assert number == got[0] and number >= last
+            last, reads = number, reads + 1
+        assert reads > 1000 and last > reads / 2
+    finally:
+        writer.join(5.0)
+    assert writer.exitcode == 0
+
+
+finite = st.floats(allow_nan=False, allow_infinity=False)
+int64 = st.integers(min_value=-(2**63), max_value=2**63 - 1)
+
+
+@given(
+    st.builds(
+        RtdeInputs,
+        reset=st.booleans(),
+        reset_edges=int64,
+        stop_request=st.booleans(),
+        heartbeat=int64,
+        heartbeat_changes=int64,
+        target_quadrant=int64,
+        robot_status=int64,
+        q_rad=st.tuples(*[finite] * 6),
+        qd_rad_s=st.tuples(*[finite] * 6),
+        lyapunov_v=finite,
+        lyapunov_v_seed=finite,
+        command_source=st.sampled_from(["rtde", "hmi"]),
+    )
+)
+def test_packed_rtde_inputs_come_back_equal(inputs: RtdeInputs) -> None:
+    data = pack_inputs(inputs)
+    assert len(data) == INPUTS_BYTES
+    assert unpack_inputs(data) == inputs
+
+
+class _Nothing:
+    def run_scan(self, scan: int, t_ns: int, dt_ns: int, watchdog_tripped: bool) -> None:
+        pass
+
+    def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
+        pass
+
+
+def _count_scans(shared: SharedStats, scans: int) -> None:
+    executor = ScanExecutor(VirtualClock(), _Nothing(), 0.002, 0.05, 10)
+    executor.stats = shared.stats
+    executor.run(max_scans=scans)
+    shared.set_time_at_level({"full": 1.5, "stopped": 0.25})
+    shared.link_lost = True
+    os._exit(0)
+
+
+def test_what_the_executor_counts_in_another_process_the_daemon_reads() -> None:
+    shared = SharedStats(SharedRegion(region_size([])))
+    counter = multiprocessing.get_context("fork").Process(target=_count_scans, args=(shared, 300))
+    counter.start()
+    counter.join(10.0)
+    assert counter.exitcode == 0
+    stats = shared.stats
+    assert (stats.scans, stats.overruns, stats.skipped_periods, stats.watchdog_trips) == (300, 0, 0, 0)
+    assert stats.lateness.count == stats.execution.count == 300
+    assert int(stats.lateness.counts.sum()) == 300
+    assert stats.summary()["scans"] == 300
+    assert shared.time_at_level() == {"full": 1.5, "reduced": 0.0, "stopped": 0.25}
+    assert shared.link_lost
+
+
+def test_a_region_refuses_more_than_it_holds() -> None:
+    region = SharedRegion(128)
+    region.take(64)
+    with pytest.raises(ValueError, match="do not fit"):
+        region.take(65)
