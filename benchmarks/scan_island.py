@@ -38,6 +38,7 @@ from plc_runtime.config.load import load_cell  # noqa: E402
 from tests.conftest import free_loopback_host  # noqa: E402
 
 RECEIVERS = 8
+OVERRIDES: list[str] = []  # --set KEY=VALUE for both daemons
 PERIOD_US = 2000
 
 C_LOOP = r"""
@@ -217,6 +218,7 @@ def sitting(
         *("--robot", "--scenario", str(scenario), "--duration", f"{duration_s:g}"),
         *("--set", f"rtde.host={host}", "--set", f"scan.process={'true' if process else 'false'}"),
         *("--journal", str(tmp / f"journal_{int(process)}.jsonl")),
+        *(item for override in OVERRIDES for item in ("--set", override)),
     ]
     daemon = subprocess.Popen(command, cwd=tmp, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     receivers = c_loop = None
@@ -232,6 +234,7 @@ def sitting(
             ],
             cwd=ROOT,
             stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,  # ur_rtde's "End of file" when the daemon closes first
             text=True,
         )
         assert receivers.stdout is not None
@@ -256,6 +259,38 @@ def sitting(
         c_out, _ = c_loop.communicate(timeout=60)
         beside = c_row("C clock_nanosleep loop beside it", c_out)
     return daemon_row(name, out), beside
+
+
+def bare_scan(duration_s: float, scenario: str) -> int:
+    """The scan alone (``--bare-scan``): the daemon's scan of the same cell and person in a process of
+    its own at the scan process's scheduling, with no daemon, no RTDE and no robot client (the arm
+    at home); prints its statistics as the daemon's summary lines."""
+    import gc
+
+    from plc_runtime.app.scan_process import realtime_setup
+    from plc_runtime.app.status import summary_lines
+    from plc_runtime.config.scenario import load_scenario
+    from plc_runtime.robot.mirror import RobotMirror
+    from plc_runtime.scan.clock import MonotonicClock
+    from plc_runtime.wiring import build_scan
+
+    cfg = load_cell(ROOT / "configs" / "cell_ur5e.yaml", OVERRIDES)
+    scan = build_scan(
+        cfg,
+        load_scenario(scenario),
+        clock=MonotonicClock(round(cfg.scan.spin_s * 1e9)),
+        journal=None,
+        stall=time.sleep,
+        geometry=RobotMirror(cfg).geometry,
+    )
+    got = realtime_setup(cfg.scan.process_priority, cfg.scan.cpu)
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    stats = scan.executor.run(until_t_s=duration_s)
+    print("\n".join(summary_lines(stats, scan.cell.transitions, cfg.scan.period_s)))
+    print("scan: " + "; ".join(got))
+    return 0
 
 
 def targets(island: Row, floor: Row | None) -> list[str]:
@@ -288,7 +323,12 @@ def main() -> int:
         "--duration", type=float, default=60.0, help="seconds per daemon run (600 for the report)"
     )
     parser.add_argument("--only", choices=("before", "after"), help="run one of the two sittings")
+    parser.add_argument("--bare-scan", nargs=2, metavar=("DURATION", "SCENARIO"), help=argparse.SUPPRESS)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a config override")
     args = parser.parse_args()
+    OVERRIDES.extend(args.set)
+    if args.bare_scan:
+        return bare_scan(float(args.bare_scan[0]), args.bare_scan[1])
     priority = load_cell(ROOT / "configs" / "cell_ur5e.yaml").scan.process_priority
     load_start = os.getloadavg()
     rows: list[Row] = []
@@ -306,6 +346,24 @@ def main() -> int:
             rows.append(daemon)
             if beside is not None:
                 rows.append(beside)
+        if not args.only:  # the program's own cost in real time, right after, without the load
+            sets = [item for override in OVERRIDES for item in ("--set", override)]
+            bare = subprocess.run(
+                [
+                    sys.executable,
+                    __file__,
+                    *sets,
+                    "--bare-scan",
+                    f"{min(args.duration, 60.0):g}",
+                    str(scenario),
+                ],
+                capture_output=True,
+                text=True,
+                check=False,
+            )
+            rows.append(
+                daemon_row("the scan alone (no daemon, RTDE, robot or receivers; <= 60 s)", bare.stdout)
+            )
     load_end = os.getloadavg()
     print(f"machine: {machine()}")
     print(

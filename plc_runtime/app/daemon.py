@@ -27,7 +27,7 @@ from typing import NoReturn, Protocol, TextIO
 from plc_runtime.app import log
 from plc_runtime.app.plant import PlantError, PlantInterfaces, PlantOptions
 from plc_runtime.app.robot_process import RobotProcess
-from plc_runtime.app.scan_process import ScanProcess, ScanProcessError
+from plc_runtime.app.scan_process import ScanProcess, ScanProcessError, fifo
 from plc_runtime.app.status import status_line, stream_lines, summary_lines
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.scenario import ScenarioConfig
@@ -223,6 +223,8 @@ class Daemon:
         last_plain = 0.0
         while True:
             await asyncio.sleep(self.status_interval_s)
+            if not tty and time.monotonic() - last_plain < 1.0:
+                continue  # a plain line once a second: no line built that nobody sees
             output, inputs = self._shown()
             stats = self._stats()
             line = status_line(
@@ -235,11 +237,10 @@ class Daemon:
             )
             if tty:
                 self.out.write("\r\033[K" + line)
-                self.out.flush()
-            elif time.monotonic() - last_plain >= 1.0:
+            else:
                 last_plain = time.monotonic()
                 self.out.write(line + "\n")
-                self.out.flush()
+            self.out.flush()
 
     def run(
         self, install_signals: bool = True, on_serving: Callable[[int], None] | None = None
@@ -272,6 +273,9 @@ class Daemon:
             assert self.executor is not None
             self.executor.run(max_scans=1)  # the first image exists before anyone can connect
 
+        # a full collection takes the interpreter lock for a long while: before anyone is served
+        gc.collect()
+        gc.freeze()
         self.server = RtdeServer(
             cfg.rtde, self.controller, self._latest, robot_mirror=self.mirror.sample, paced_by_scan=True
         )
@@ -311,23 +315,25 @@ class Daemon:
         if self.robot is not None:
             self.robot.start(cfg.rtde.host, self.server.port)
         loop_thread.run(self.plant.ready())
+        loop_scheduling = loop_thread.run(self._loop_priority()) if self.scan_process is not None else ""
         previous_handlers = {}
         if install_signals:
             for sig in (signal.SIGINT, signal.SIGTERM):
                 previous_handlers[sig] = signal.signal(sig, lambda signum, frame: self.stop())
         if self.scan_process is None:
             self._raise_priority(cfg.scan.realtime_priority)
-        gc.collect()
         gc.freeze()  # objects built so far never need collecting; keeps GC pauses short
         try:
             if self.scan_process is not None:
-                self._run_scan_process(self.scan_process, loop_thread)
+                self._run_scan_process(self.scan_process, loop_thread, loop_scheduling)
             else:
                 self._announce(f"scan: on the daemon's main thread ({in_process})")
                 assert self.executor is not None
                 self.executor.run(until_t_s=self.duration_s)
         finally:
             self.server.scan_ended = True  # the shutdown's last images are no stall (docs/rtde.md)
+            # the safe state streams from the next cycle on, not after the stall watch (no gap)
+            loop_thread.loop.call_soon_threadsafe(self.server.scan_lost)
             for sig, handler in previous_handlers.items():
                 signal.signal(sig, handler)
             status_task.cancel()
@@ -439,7 +445,14 @@ class Daemon:
         self.out.write(line + "\n")
         self.out.flush()
 
-    def _run_scan_process(self, scan_process: ScanProcess, loop_thread: LoopThread) -> None:
+    async def _loop_priority(self) -> str:
+        """The RTDE loop's scheduling beside a scan process (set on the loop's thread, after the
+        plant interfaces' start-up, which is slow and needs no priority)."""
+        return fifo(self.cfg.rtde.loop_priority, "rtde.loop_priority")
+
+    def _run_scan_process(
+        self, scan_process: ScanProcess, loop_thread: LoopThread, loop_scheduling: str
+    ) -> None:
         """Let the scan process run, say what it got, and wait for its end (or its death)."""
         scan_process.go()
         started_s = time.monotonic()
@@ -447,7 +460,9 @@ class Daemon:
         while not scan_process.reports and time.monotonic() < deadline and scan_process.process_alive():
             time.sleep(0.01)
         got = "; ".join(scan_process.reports) or "no report"
-        self._announce(f"scan: a process of its own (pid {scan_process.pid}): {got}")
+        self._announce(
+            f"scan: a process of its own (pid {scan_process.pid}): {got}; RTDE loop: {loop_scheduling}"
+        )
 
         def died() -> None:
             assert self.server is not None

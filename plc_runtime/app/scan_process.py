@@ -67,6 +67,7 @@ _log = log.get("scan_process")
 PAIR_EVERY_S = 0.02  # the image pair for the plant interfaces and the status line: 50 Hz
 GC_EVERY_S = 5.0  # a young-generation collection in the slack this often (automatic GC is off)
 GC_SLACK_NS = 1_000_000  # ... and only when this much of the period is left
+PAIR_SLACK_NS = 500_000  # the image pair is serialised only when this much of the period is left
 STOP_GRACE_S = 10.0  # asked to stop, the scan process gets this long before it is killed
 PARENT_CHECK_SCANS = 250  # how often the scan process looks whether the daemon is still there
 IMAGE_CAPACITY = 64 * 1024
@@ -74,6 +75,7 @@ PAIR_CAPACITY = 1024 * 1024
 _IMAGE_HEAD = struct.Struct("<Qq")  # published_ns, scan
 _FRAME = struct.Struct("<I")  # the journal pipe: length, then a pickled (kind, payload)
 _CYCLE = struct.Struct("<q")  # the notify pipe: the RTDE cycle the scan entered
+_ENDED = -1  # on the notify pipe: the scan loop ended on purpose (asked to, or its duration)
 _GO = b"g"
 
 
@@ -183,6 +185,7 @@ class _Publisher:
         self.gc_every = max(1, round(GC_EVERY_S / cfg.scan.period_s))
         self.parent = os.getppid()
         self.pending = False
+        self.pair_due = False
         self.publications = 0
         self.periods = 0
         self.collections = 0
@@ -202,8 +205,10 @@ class _Publisher:
         self.image.write(
             _IMAGE_HEAD.pack(cell.published_ns, output.scan) + pickle.dumps(output, pickle.HIGHEST_PROTOCOL)
         )
-        if final or self.publications % self.pair_every == 0:
-            self.pair.write(pickle.dumps((output, cell.latest_input), pickle.HIGHEST_PROTOCOL))
+        if self.publications % self.pair_every == 0:
+            self.pair_due = True
+        if final:
+            self.publish_pair()
         self.publications += 1
         self.shared.set_time_at_level(cell.time_at_level_s)
         self.shared.link_lost = self.controller.link_lost
@@ -214,9 +219,17 @@ class _Publisher:
             with contextlib.suppress(BlockingIOError):
                 os.write(self.notify_fd, _CYCLE.pack(cycle))
 
+    def publish_pair(self) -> None:
+        cell = self.cell
+        self.pair.write(pickle.dumps((cell.latest, cell.latest_input), pickle.HIGHEST_PROTOCOL))
+        self.pair_due = False
+
     def slack(self, deadline_ns: int) -> None:
         if self.pending:
             self.publish()
+        # the pair (about 0.1 ms to serialise) waits a period when a long scan left too little
+        if self.pair_due and deadline_ns - time.perf_counter_ns() > PAIR_SLACK_NS:
+            self.publish_pair()
         self.journal.flush()
         self.periods += 1
         if self.periods % self.gc_every == 0 and deadline_ns - time.perf_counter_ns() > GC_SLACK_NS:
@@ -235,18 +248,21 @@ def _die_with_parent() -> None:
         pass
 
 
+def fifo(priority: int, key: str) -> str:
+    """SCHED_FIFO at ``priority`` for the calling thread, if it may (``key`` names the setting)."""
+    if priority <= 0:
+        return f"normal scheduling ({key} 0)"
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        return f"normal scheduling (SCHED_FIFO {priority} refused: {exc})"
+    return f"SCHED_FIFO {priority}"
+
+
 def realtime_setup(priority: int, cpu: int) -> list[str]:
     """Real-time scheduling, locked memory and CPU affinity for this process, as far as it may have
     them; returns what it got, one phrase each (the daemon prints them)."""
-    got = []
-    if priority > 0:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            got.append(f"SCHED_FIFO {priority}")
-        except (OSError, AttributeError) as exc:
-            got.append(f"normal scheduling (SCHED_FIFO {priority} refused: {exc})")
-    else:
-        got.append("normal scheduling (scan.process_priority 0)")
+    got = [fifo(priority, "scan.process_priority")]
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         soft, _ = resource.getrlimit(resource.RLIMIT_MEMLOCK)
@@ -323,6 +339,8 @@ def _scan_main(
         clock.slack = publisher.slack
         executor.run(until_t_s=daemon.duration_s, should_stop=lambda: publisher.parent_gone)
         publisher.publish(final=True)
+        with contextlib.suppress(BlockingIOError):  # the end, on purpose: the RTDE side takes over now
+            os.write(notify_fd, _CYCLE.pack(_ENDED))
         collected = f"gc: {publisher.collections} collections in the slack, {publisher.collected} freed"
         journal.send("report", [collected])
     except SystemExit as exc:
@@ -482,7 +500,11 @@ class ScanProcess:
         if isinstance(self.controller, LinkLossController):
             self.controller.link_lost = self.shared.link_lost  # the RTDE mirror sees the scan's heartbeat
         for (cycle,) in _CYCLE.iter_unpack(data[:whole]):
-            server.notify_cycle(cycle)  # each in turn, as the in-process scan asks: none is skipped
+            if cycle == _ENDED:
+                server.scan_ended = True  # no stall: the safe state streams from now until the close
+                server.scan_lost()
+            else:
+                server.notify_cycle(cycle)  # each in turn, as the in-process scan asks: none is skipped
 
     def _on_journal(self, loop: asyncio.AbstractEventLoop) -> None:
         fd = self._fds["journal"]

@@ -137,6 +137,15 @@ class RtdeConfig:
     base_rate_hz: float = field(
         default=125.0, metadata=rule(gt=0, le=1000, doc="Controller cycle (125 CB3, 500 e-Series)")
     )
+    loop_priority: int = field(
+        default=5,
+        metadata=rule(
+            ge=0,
+            le=98,
+            doc="SCHED_FIFO priority of the daemon's RTDE loop thread (it also serves the plant "
+            "interfaces) when the scan has its own process; below scan.process_priority; 0 = normal",
+        ),
+    )
     max_connections: int = field(
         default=10,
         metadata=rule(ge=1, le=1024, doc="Connections at once, reserved slots included; more are refused"),

@@ -185,6 +185,11 @@ def cross_checks(cfg: CellConfig, source: str) -> list[str]:
             f"{source}: scan.watchdog_s: must be larger than scan.period_s ({cfg.scan.period_s:g}), "
             f"got {cfg.scan.watchdog_s:g}"
         )
+    if 0 < cfg.scan.process_priority <= cfg.rtde.loop_priority:
+        problems.append(
+            f"{source}: rtde.loop_priority: must be below scan.process_priority "
+            f"({cfg.scan.process_priority}), got {cfg.rtde.loop_priority}"
+        )
     speeds = cfg.speeds
     if not speeds.danger_fraction <= speeds.warning_fraction <= speeds.normal_fraction:
         problems.append(

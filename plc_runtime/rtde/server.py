@@ -619,8 +619,8 @@ class RtdeServer:
         self._timer = self._loop.call_at(self._next_s, self._on_timer)
 
     def scan_lost(self) -> None:
-        """The scan is gone for good (its process died): stream the safe state from this cycle on,
-        without waiting for the stall watch. Call it on the server's loop."""
+        """The scan is gone for good (its process died, or the daemon is shutting down): stream the
+        safe state from this cycle on, without waiting for the stall watch. Call it on the loop."""
         self.scan_gone = True
         if self._loop is None:
             return

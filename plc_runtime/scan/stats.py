@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,11 +33,21 @@ class Histogram:
 
     def percentile_us(self, p: float) -> float:
         """The p-th percentile in microseconds, to the microsecond below (0 if empty)."""
-        if self.count == 0:
-            return 0.0
-        rank = max(1, int(np.ceil(self.count * p / 100.0)))
-        index = int(np.searchsorted(np.cumsum(self.counts), rank))
-        return min(index * _BIN_NS, self.max_ns) / 1e3
+        return self.percentiles_us((p,))[0]
+
+    def percentiles_us(self, ps: Sequence[float]) -> list[float]:
+        """Several percentiles from one pass over the bins up to the maximum's (the status line,
+        the metrics and the summary read them while the scan runs: a few bins, not 200 000)."""
+        count, max_ns = self.count, self.max_ns
+        if count == 0:
+            return [0.0 for _ in ps]
+        cumulative = np.cumsum(self.counts[: min(max_ns // _BIN_NS, _BINS - 1) + 1])
+        values = []
+        for p in ps:
+            rank = max(1, int(np.ceil(count * p / 100.0)))
+            index = int(np.searchsorted(cumulative, rank))
+            values.append(min(index * _BIN_NS, max_ns) / 1e3)
+        return values
 
 
 @dataclass
@@ -49,17 +60,19 @@ class ScanStats:
     execution: Histogram = field(default_factory=Histogram)
 
     def summary(self) -> dict[str, float]:
+        lateness = self.lateness.percentiles_us((50, 99, 99.9))
+        execution = self.execution.percentiles_us((50, 99, 99.9))
         return {
             "scans": self.scans,
             "overruns": self.overruns,
             "skipped_periods": self.skipped_periods,
             "watchdog_trips": self.watchdog_trips,
-            "lateness_p50_us": self.lateness.percentile_us(50),
-            "lateness_p99_us": self.lateness.percentile_us(99),
-            "lateness_p99_9_us": self.lateness.percentile_us(99.9),
+            "lateness_p50_us": lateness[0],
+            "lateness_p99_us": lateness[1],
+            "lateness_p99_9_us": lateness[2],
             "lateness_max_us": self.lateness.max_ns / 1e3,
-            "execution_p50_us": self.execution.percentile_us(50),
-            "execution_p99_us": self.execution.percentile_us(99),
-            "execution_p99_9_us": self.execution.percentile_us(99.9),
+            "execution_p50_us": execution[0],
+            "execution_p99_us": execution[1],
+            "execution_p99_9_us": execution[2],
             "execution_max_us": self.execution.max_ns / 1e3,
         }

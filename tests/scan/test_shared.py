@@ -1,4 +1,5 @@
-"""The memory the scan process shares with the daemon: channels without torn reads, packed inputs, stats."""
+"""The memory the scan process shares with the daemon: channels without torn reads, packed inputs, stats;
+and the histograms' percentiles, which the daemon reads from that memory while the scan counts."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import os
 import struct
 import time
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -23,6 +25,7 @@ from plc_runtime.scan.shared import (
     region_size,
     unpack_inputs,
 )
+from plc_runtime.scan.stats import Histogram
 
 _COUNT = struct.Struct("<Q")
 
@@ -153,3 +156,15 @@ def test_a_region_refuses_more_than_it_holds() -> None:
     region.take(64)
     with pytest.raises(ValueError, match="do not fit"):
         region.take(65)
+
+
+@given(st.lists(st.integers(min_value=0, max_value=250_000_000), min_size=1, max_size=300))
+def test_percentiles_from_the_bins_up_to_the_maximum_are_those_of_every_bin(values: list[int]) -> None:
+    histogram = Histogram()
+    for value in values:
+        histogram.add(value)
+    everything = np.cumsum(histogram.counts)
+    for p in (0.1, 50, 99, 99.9, 100):
+        rank = max(1, int(np.ceil(len(values) * p / 100.0)))
+        expected = min(int(np.searchsorted(everything, rank)) * 1_000, max(values)) / 1e3
+        assert histogram.percentile_us(p) == expected
