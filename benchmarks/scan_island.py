@@ -263,25 +263,44 @@ def sitting(
 
 def bare_scan(duration_s: float, scenario: str) -> int:
     """The scan alone (``--bare-scan``): the daemon's scan of the same cell and person in a process of
-    its own at the scan process's scheduling, with no daemon, no RTDE and no robot client (the arm
-    at home); prints its statistics as the daemon's summary lines."""
+    its own at the scan process's scheduling, with no daemon, no RTDE and no robot client: the arm's
+    joints swing by 0.3 rad around home (new RTDE inputs every scan, as the robot client writes
+    them), so the forward kinematics and the distances to the arm run as in the daemon; prints its
+    statistics as the daemon's summary lines."""
     import gc
+    import math
 
     from plc_runtime.app.scan_process import realtime_setup
     from plc_runtime.app.status import summary_lines
     from plc_runtime.config.scenario import load_scenario
     from plc_runtime.robot.mirror import RobotMirror
+    from plc_runtime.rtde.controller import ControllerState, RtdeInputs
     from plc_runtime.scan.clock import MonotonicClock
-    from plc_runtime.wiring import build_scan
+    from plc_runtime.scan.cycle import ScanObserver
+    from plc_runtime.wiring import ScanParts, build_scan
 
     cfg = load_cell(ROOT / "configs" / "cell_ur5e.yaml", OVERRIDES)
+    controller = ControllerState()
+    home = cfg.robot.home_q_rad
+
+    class SwingingArm(ScanObserver):
+        def before_scan(self, scan: int, t_ns: int) -> None:
+            t_s = t_ns / 1e9
+            q = tuple(a + 0.3 * math.sin(0.5 * t_s + i) for i, a in enumerate(home))
+            controller.scan_inputs = RtdeInputs(heartbeat=scan, heartbeat_changes=scan + 1, q_rad=q)
+
+    def swing(parts: ScanParts) -> list[ScanObserver]:
+        return [SwingingArm()]
+
     scan = build_scan(
         cfg,
         load_scenario(scenario),
         clock=MonotonicClock(round(cfg.scan.spin_s * 1e9)),
         journal=None,
         stall=time.sleep,
+        controller=controller,
         geometry=RobotMirror(cfg).geometry,
+        observers=swing,
     )
     got = realtime_setup(cfg.scan.process_priority, cfg.scan.cpu)
     gc.collect()
@@ -362,7 +381,9 @@ def main() -> int:
                 check=False,
             )
             rows.append(
-                daemon_row("the scan alone (no daemon, RTDE, robot or receivers; <= 60 s)", bare.stdout)
+                daemon_row(
+                    "the scan alone, the arm swinging (no daemon, RTDE, clients; <= 60 s)", bare.stdout
+                )
             )
     load_end = os.getloadavg()
     print(f"machine: {machine()}")

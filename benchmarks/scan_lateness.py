@@ -4,7 +4,9 @@ Runs the daemon on configs/cell_ur5e.yaml (2 ms scan, RTDE at 500 Hz) for --dura
 with ur_rtde's RTDEReceiveInterface attached and read by a user thread, twice in one run: with
 the ScanExecutor (absolute deadlines, sleep then spin) and with a naive loop that sleeps one
 period after each scan (the baseline). Prints lateness (start against the absolute schedule),
-start-to-start period error, overruns and execution time.
+start-to-start period error, overruns and execution time. Its executors stamp every scan, so the
+scan runs on the daemon's main thread here (docs/architecture.md); the scan in a process of its
+own, under load, is ``benchmarks/scan_island.py``.
 """
 
 from __future__ import annotations

@@ -325,16 +325,17 @@ def _scan_main(
         )
         scan.cell.on_publish = publisher.on_publish
         signal.signal(signal.SIGTERM, lambda signum, frame: executor.stop())
-        executor.run(max_scans=1)  # the first image exists before anyone can connect
-        publisher.publish(final=True)
-        journal.flush()
-        if os.read(control_fd, 1) != _GO:
-            raise SystemExit(0)  # the daemon did not start (or died): nothing to run
+        # locked memory and the priority before the first scan: its first allocations are the slow ones
         got = realtime_setup(cfg.scan.process_priority, cfg.scan.cpu)
         gc.collect()
         gc.freeze()  # what start-up built is never collected
         frozen = gc.get_freeze_count()
         gc.disable()  # the scan makes no cyclic garbage; a young collection runs in the slack instead
+        executor.run(max_scans=1)  # the first image exists before anyone can connect
+        publisher.publish(final=True)
+        journal.flush()
+        if os.read(control_fd, 1) != _GO:
+            raise SystemExit(0)  # the daemon did not start (or died): nothing to run
         journal.send("report", [*got, f"gc: {frozen} objects frozen, automatic collection off"])
         clock.slack = publisher.slack
         executor.run(until_t_s=daemon.duration_s, should_stop=lambda: publisher.parent_gone)
