@@ -91,7 +91,12 @@ class ScanConfig:
     )
     realtime_priority: int = field(
         default=0,
-        metadata=rule(ge=0, le=99, doc="SCHED_FIFO priority of the scan thread, 0 = normal scheduling"),
+        metadata=rule(
+            ge=0,
+            le=99,
+            doc="SCHED_FIFO priority of the scan thread when it is the daemon's main thread "
+            "(scan.process false), 0 = normal scheduling",
+        ),
     )
     process: bool = field(
         default=True,
