@@ -34,11 +34,13 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import machine, table  # noqa: E402
+from benchmarks.scan_lateness import PLANT_PORTS, attach_plant_client  # noqa: E402
 from plc_runtime.config.load import load_cell  # noqa: E402
 from tests.conftest import free_loopback_host  # noqa: E402
 
 RECEIVERS = 8
 OVERRIDES: list[str] = []  # --set KEY=VALUE for both daemons
+PLANT: list[bool] = []  # --plant: the HMI, OPC UA and Modbus on, each with a client
 PERIOD_US = 2000
 
 C_LOOP = r"""
@@ -220,10 +222,24 @@ def sitting(
         *("--journal", str(tmp / f"journal_{int(process)}.jsonl")),
         *(item for override in OVERRIDES for item in ("--set", override)),
     ]
+    hmi, opcua, modbus = PLANT_PORTS
+    if PLANT:
+        command += [
+            "--hmi",
+            f"{host}:{hmi}",
+            "--opcua",
+            f"opc.tcp://{host}:{opcua}",
+            "--modbus",
+            f"{host}:{modbus}",
+        ]
     daemon = subprocess.Popen(command, cwd=tmp, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    receivers = c_loop = None
+    receivers = c_loop = plant = None
     try:
-        wait_for_port(host, 30004, 60.0)
+        wait_for_port(host, 30004, 120.0)
+        if PLANT:
+            wait_for_port(host, hmi, 120.0)
+            # the daemon's clock starts once the interfaces are up: the clients stop before it ends
+            plant = attach_plant_client(host, PLANT_PORTS, max(5.0, duration_s - 5.0))
         receivers = subprocess.Popen(
             [
                 sys.executable,
@@ -246,7 +262,9 @@ def sitting(
                 stdout=subprocess.PIPE,
                 text=True,
             )
-        out, _ = daemon.communicate(timeout=duration_s + 120)
+        out, _ = daemon.communicate(timeout=duration_s + 240)
+        if plant is not None:
+            print(f"{name}: plant clients: {plant.communicate(timeout=60)[0].strip()}")
     finally:
         if receivers is not None and receivers.poll() is None:
             receivers.send_signal(signal.SIGTERM)
@@ -254,6 +272,9 @@ def sitting(
         if daemon.poll() is None:
             daemon.kill()
             daemon.communicate()
+        if plant is not None and plant.poll() is None:
+            plant.kill()
+            plant.communicate()
     beside = None
     if c_loop is not None:
         c_out, _ = c_loop.communicate(timeout=60)
@@ -342,10 +363,15 @@ def main() -> int:
         "--duration", type=float, default=60.0, help="seconds per daemon run (600 for the report)"
     )
     parser.add_argument("--only", choices=("before", "after"), help="run one of the two sittings")
+    parser.add_argument(
+        "--plant", action="store_true", help="also the HMI + /metrics, OPC UA and Modbus on, a client each"
+    )
     parser.add_argument("--bare-scan", nargs=2, metavar=("DURATION", "SCENARIO"), help=argparse.SUPPRESS)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a config override")
     args = parser.parse_args()
     OVERRIDES.extend(args.set)
+    if args.plant:
+        PLANT.append(True)
     if args.bare_scan:
         return bare_scan(float(args.bare_scan[0]), args.bare_scan[1])
     priority = load_cell(ROOT / "configs" / "cell_ur5e.yaml").scan.process_priority
