@@ -11,7 +11,7 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
 $(INSTALLED): $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet -e '.[report,ops]'
+	$(BIN)/python -m pip install --quiet -e '.[report,ops,jit]'
 	touch $(INSTALLED)
 
 $(STAMP): $(INSTALLED)

@@ -22,12 +22,13 @@ scan: p99 <= 200 us.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
 import io
 import math
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -54,6 +55,7 @@ from plc_runtime.image import (  # noqa: E402
     Zone,
 )
 from plc_runtime.io.devices import DeviceFrames, DeviceSet  # noqa: E402
+from plc_runtime.logic import kernels  # noqa: E402
 from plc_runtime.logic.capsules import capsules_of, closest_m, columns_of  # noqa: E402
 from plc_runtime.logic.program import CellProgram  # noqa: E402
 from plc_runtime.robot.capsules import radii_m, tool_down_segments  # noqa: E402
@@ -289,7 +291,18 @@ def in_daemon(cfg: CellConfig, duration_s: float, host: str) -> tuple[np.ndarray
     return np.array(timed[0].durations[1:], dtype=np.int64), np.array(timed[0].cpu[1:], dtype=np.int64)
 
 
-def distance_rows(inputs: list[InputImage], floor_p99_us: float) -> list[list[object]]:
+@contextlib.contextmanager
+def numpy_path() -> Iterator[None]:
+    """The kernels as if numba were not installed (logic/kernels.py), for the rows measured without."""
+    saved = list(kernels._loaded)
+    kernels._loaded[:] = [None]
+    try:
+        yield
+    finally:
+        kernels._loaded[:] = saved
+
+
+def distance_rows(inputs: list[InputImage], floor_p99_us: float, path: str = "") -> list[list[object]]:
     """The camera's distance alone, once per scan with that scan's joints and robot, measured in this
     run: the 3 robot points as before the capsules (squared distances, one square root) and the
     closest pair over the 10 capsules (preparing the capsules, then the distance)."""
@@ -310,7 +323,10 @@ def distance_rows(inputs: list[InputImage], floor_p99_us: float) -> list[list[ob
     rows = []
     for name, function in (
         ("camera distance alone: 3 robot points (before)", points_distance),
-        ("camera distance alone: 10 capsules, prepared and measured", capsule_distance),
+        (
+            f"camera distance alone: 10 capsules, prepared and measured{', ' + path if path else ''}",
+            capsule_distance,
+        ),
     ):
         wall = np.empty(len(pairs), dtype=np.int64)
         cpu = np.empty(len(pairs), dtype=np.int64)
@@ -343,7 +359,7 @@ def main() -> None:
     floor = time_calls(floor_scan, inputs)
     floor_p99 = float(np.percentile(floor[0] / 1e3, 99))
     rows = [row("floor: build the OutputImage only", floor, None)]
-    without_camera = CellProgram(load_cell(cell))
+    without_camera = CellProgram(load_cell(cell, ["camera.enabled=false"]))
     rows.append(
         row(
             "program, camera disabled (scanners, e-stop, all FBs)",
@@ -361,6 +377,18 @@ def main() -> None:
         )
     )
     rows += distance_rows(inputs, floor_p99)
+    compiled = kernels.load()
+    if compiled is not None:  # the same program and distance on the numpy path, as without the jit extra
+        with numpy_path():
+            plain = CellProgram(load_cell(cell, CAMERA_ON))
+            rows.append(
+                row(
+                    "full program, numpy path (no jit extra)",
+                    time_calls(plain.scan, inputs),
+                    floor_p99,
+                )
+            )
+            rows += distance_rows(inputs, floor_p99, "numpy path")[1:]
     paced_floor_p99 = floor_p99
     if args.paced_scans > 0:
         paced_floor = time_calls(floor_scan, inputs[: args.paced_scans], paced=True)
@@ -385,6 +413,7 @@ def main() -> None:
             )
         )
     print(f"machine: {machine()}")
+    print(f"camera kernels: {compiled.version if compiled else 'numpy (the jit extra is not installed)'}")
     print(
         f"configs/cell.yaml, 2 ms scan; standalone {args.scans} scans back to back per row, paced "
         f"{args.paced_scans} scans, daemon {args.duration:g} s"

@@ -105,8 +105,11 @@ def test_logic_imports_only_numpy_the_image_and_config_types() -> None:
             names += [a.name for a in node.names] if isinstance(node, ast.Import) else []
             for name in names:
                 top = name.split(".")[0]
-                assert top in {"numpy", "plc_runtime", "__future__", "dataclasses", "enum", "math", "typing",
-                               "collections", "functools", "itertools", "bisect"}, f"{module}: imports {name}"
+                allowed = {"numpy", "plc_runtime", "__future__", "dataclasses", "enum", "math", "typing",
+                           "collections", "functools", "itertools", "bisect"}
+                if module.name == "kernels.py":
+                    allowed.add("numba")  # the compiled twins of the numpy paths (the jit extra)
+                assert top in allowed, f"{module}: imports {name}"
                 if top == "plc_runtime":
                     assert name.split(".")[1] in {"image", "config", "logic", "geometry"}, f"{module}: {name}"
 

@@ -22,6 +22,7 @@ import numpy as np
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.image import FloatArray, RobotGeometry, SkeletonFrame
 from plc_runtime.logic import capsules as arm
+from plc_runtime.logic import kernels
 from plc_runtime.logic.capsules import PLAUSIBLE_M, Capsules
 from plc_runtime.logic.distances import SeparationModel, approach_speed_mps
 from plc_runtime.logic.stopping import ZONE_STOP_CATEGORY, StoppingTable
@@ -48,29 +49,34 @@ class CameraResult:
     human_speed_mps: float
 
 
-def _checked_body(joints: object, valid: object) -> tuple[FloatArray, np.ndarray] | None:
-    """(joints, valid mask) of one tracked body if well formed and its valid joints plausible."""
+def _checked_body(
+    joints: object, valid: object
+) -> tuple[FloatArray, np.ndarray, FloatArray, FloatArray | None] | None:
+    """(joints, valid mask, the valid joints, the joints with the invalid ones zeroed or None) of one
+    tracked body if well formed and its valid joints plausible (finite, within PLAUSIBLE_M)."""
     if not isinstance(joints, np.ndarray) or not isinstance(valid, np.ndarray):
         return None
     if joints.shape != (JOINTS, 3) or valid.shape != (JOINTS,):
         return None
+    compiled = kernels.loaded()
+    if compiled is not None and kernels.fits(joints, valid) and valid.dtype == np.bool_:
+        used, clean = np.empty((JOINTS, 3)), np.empty((JOINTS, 3))
+        count = compiled.body(joints, valid, PLAUSIBLE_M, used, clean)
+        return None if count < 0 else (joints, valid, used[:count], clean)
     mask = valid.astype(bool)
     used = joints[mask]
-    if used.size and not float(np.abs(used).max()) < PLAUSIBLE_M:  # NaN, infinite or absurd
-        return None
-    return joints, mask
+    if used.size:
+        low_m, high_m = arm.extent(used)
+        if not (low_m > -PLAUSIBLE_M and high_m < PLAUSIBLE_M):  # NaN, infinite or absurd
+            return None
+    return joints, mask, used, None
 
 
 def robot_points_of(geometry: RobotGeometry | None) -> FloatArray | None:
     """The (3, 3) robot points (TCP, wrist, elbow) if they are usable, else None."""
-    if geometry is None:
+    if geometry is None or not arm.plausible(geometry.points_m, (3, 3)):
         return None
-    points = geometry.points_m
-    if not isinstance(points, np.ndarray) or points.shape != (3, 3):
-        return None
-    if not float(np.abs(points).max()) < PLAUSIBLE_M:  # also False for NaN
-        return None
-    return points
+    return geometry.points_m
 
 
 class CameraStage:
@@ -115,6 +121,8 @@ class CameraStage:
         self._measured_mps: float | None = None
         self._usable: FloatArray | None = None  # the valid joints of _frame, None if it is invalid
         self._columns: FloatArray | None = None  # _usable as (3, J, 1) for the capsule distance
+        # the closest pair for _closest: compiled when numba is there (loaded now, not in a scan)
+        self._pairs = arm.ClosestPair(compiled=camera.enabled)
         self._count = -1  # valid joints in _frame (-1: malformed)
         self._pending_speed: tuple[SkeletonFrame | None, np.ndarray | None, FloatArray | None] | None = None
         self._closest_of: tuple[FloatArray | None, Capsules | None, float] = (None, None, math.inf)
@@ -148,13 +156,14 @@ class CameraStage:
     def _closest(self, usable: FloatArray, capsules: Capsules | None) -> float:
         """``closest_m`` of the frame's usable joints, from their columns built once per frame."""
         if capsules is not None and self._columns is not None:
-            return arm.closest_m(self._columns, capsules, self.joint_radius_m)
+            return self._pairs.closest_m(self._columns, capsules, self.joint_radius_m)
         return self.closest_m(usable, capsules)
 
     @staticmethod
     def valid_joints(frame: SkeletonFrame) -> tuple[FloatArray, np.ndarray] | None:
         """(joints, valid) of the frame's first body if well formed and its valid joints plausible."""
-        return _checked_body(frame.joints_m, frame.valid)
+        body = _checked_body(frame.joints_m, frame.valid)
+        return None if body is None else (body[0], body[1])
 
     def _take(self, skeleton: SkeletonFrame) -> None:
         """A frame object not seen before: check it once (frames come at 30 Hz, scans at 500 Hz).
@@ -165,22 +174,25 @@ class CameraStage:
         newer = self._frame is None or skeleton.capture_t_s > self._frame.capture_t_s
         previous = (self._frame, self._mask, self._clean)
         self._frame = skeleton
-        first = self.valid_joints(skeleton)
+        first = _checked_body(skeleton.joints_m, skeleton.valid)
         bodies = [first]
         others = skeleton.other_bodies if isinstance(skeleton.other_bodies, tuple) else (None,)
         bodies += [
             _checked_body(*body) if isinstance(body, tuple) and len(body) == 2 else None for body in others
         ]
-        counts = [-1 if body is None else int(body[1].sum()) for body in bodies]
+        counts = [-1 if body is None else len(body[2]) for body in bodies]
         if first is None or any(count < 0 or 0 < count < self.min_joints for count in counts):
             self._mask = self._clean = self._usable = self._columns = None
             self._count = -1
             return
-        joints, mask = first
+        joints, mask, used, clean = first
         self._mask = mask
-        self._clean = np.where(mask[:, None], joints, 0.0)  # invalid joints zeroed: no NaN arithmetic
-        parts = [body[0][body[1]] for body in bodies if body is not None]
-        self._usable = np.ascontiguousarray(np.concatenate(parts)) if len(parts) > 1 else parts[0]
+        # invalid joints zeroed: no NaN arithmetic (only the approach speed reads them)
+        if clean is None and self.measured:
+            clean = np.where(mask[:, None], joints, 0.0)
+        self._clean = clean
+        parts = [body[2] for body in bodies if body is not None]
+        self._usable = np.ascontiguousarray(np.concatenate(parts)) if len(parts) > 1 else used
         self._columns = arm.columns_of(self._usable)
         self._count = sum(counts)
         if sum(count > 0 for count in counts) > 1:
@@ -205,6 +217,24 @@ class CameraStage:
             return
         dt_s = self._frame.capture_t_s - frame_before.capture_t_s
         if not dt_s > 0.0:
+            return
+        compiled = self._pairs.kernels
+        if (
+            compiled is not None
+            and capsules is not None
+            and len(capsules)
+            and kernels.fits(self._clean, clean_before)
+        ):
+            largest = compiled.approach(
+                self._clean,
+                clean_before,
+                self._mask & mask_before,
+                capsules.segments_m,
+                capsules.radius_m,
+                float(self.joint_radius_m),
+                float(self.warning_m),
+            )
+            self._measured_mps = float(largest / dt_s) if largest > -math.inf else 0.0
             return
         distances = self.joint_distances_m(np.concatenate((self._clean, clean_before)), capsules)
         d_now, d_before = distances[:JOINTS], distances[JOINTS:]
@@ -272,7 +302,6 @@ class CameraStage:
         if separation_bound < bound:
             bound, cause = separation_bound, "camera.separation"
         return CameraResult(CameraView.PERSON, bound, cause, closest_m, k_s, human_mps)
-
 
     def _separation_bound(self, closest_m: float, human_mps: float) -> float:
         """min(1, the largest safe speed / full speed), kept while d and v_h stay the same (a frame

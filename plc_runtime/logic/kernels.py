@@ -1,0 +1,195 @@
+"""The scan's compiled kernels: the closest pair between the arm's capsules and the person's joints,
+and the extent check of the robot's geometry, compiled with numba when the ``jit`` extra is installed.
+
+Each kernel does the same floating-point operations in the same order as the numpy path of
+logic/capsules.py (no fast-math: no reassociation, no fused multiply-add), so both give the same
+bits (tests/logic/test_kernels.py compares them); the numpy path costs one ufunc call per step,
+about 2 us each on a 2-core VM, the kernel one call for the whole query (docs/PERFORMANCE.md).
+``load()`` imports numba and compiles (or loads from numba's cache) on first use, which takes
+about a second: the program calls it when it is built, never inside a scan.
+Without numba (the ``jit`` extra not installed) the numpy path runs, with the same results.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from plc_runtime.image import FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class Kernels:
+    """The compiled functions (numba dispatchers)."""
+
+    closest: Callable[[FloatArray, FloatArray, FloatArray], float]
+    joint_closest: Callable[[FloatArray, FloatArray, FloatArray, FloatArray], None]
+    extent: Callable[[FloatArray], tuple[float, float]]
+    approach: Callable[[FloatArray, FloatArray, np.ndarray, FloatArray, FloatArray, float, float], float]
+    body: Callable[[FloatArray, np.ndarray, float, FloatArray, FloatArray], int]
+    version: str
+
+
+_loaded: list[Kernels | None] = []  # [] until load() ran, then [the kernels or None]
+
+
+def _surface(x: float, y: float, z: float, segments: FloatArray, radii: FloatArray, c: int) -> float:
+    """Centre-to-surface distance of the point (x, y, z) to capsule c: the steps of the numpy path
+    (capsules.Capsules.rows and capsules._Tiles.surface_m), one scalar at a time."""
+    sx, sy, sz = segments[c, 0, 0], segments[c, 0, 1], segments[c, 0, 2]
+    ax, ay, az = segments[c, 1, 0] - sx, segments[c, 1, 1] - sy, segments[c, 1, 2] - sz
+    length2 = (ax * ax + ay * ay) + az * az
+    inverse = 1.0 / (length2 if length2 > 1e-18 else 1e-18)
+    ox, oy, oz = x - sx, y - sy, z - sz
+    along = ((ox * ax + oy * ay) + oz * az) * inverse
+    along = along if along > 0.0 else 0.0
+    along = along if along < 1.0 else 1.0
+    ox, oy, oz = ox - along * ax, oy - along * ay, oz - along * az
+    return float(math.sqrt((ox * ox + oy * oy) + oz * oz) - radii[c])
+
+
+def _closest(columns: FloatArray, segments: FloatArray, radii: FloatArray) -> float:
+    """The smallest centre-to-surface distance over (3, J) joint columns and N capsules."""
+    best = math.inf
+    for j in range(columns.shape[1]):
+        x, y, z = columns[0, j], columns[1, j], columns[2, j]
+        for c in range(radii.shape[0]):
+            distance = _surface(x, y, z, segments, radii, c)
+            if distance < best:
+                best = distance
+    return best
+
+
+def _joint_closest(columns: FloatArray, segments: FloatArray, radii: FloatArray, out: FloatArray) -> None:
+    """``out[j]`` = the smallest centre-to-surface distance of joint j over the N capsules."""
+    for j in range(columns.shape[1]):
+        x, y, z = columns[0, j], columns[1, j], columns[2, j]
+        best = math.inf
+        for c in range(radii.shape[0]):
+            distance = _surface(x, y, z, segments, radii, c)
+            if distance < best:
+                best = distance
+        out[j] = best
+
+
+def _approach(
+    now: FloatArray,
+    before: FloatArray,
+    near: np.ndarray,
+    segments: FloatArray,
+    radii: FloatArray,
+    joint_radius_m: float,
+    warning_m: float,
+) -> float:
+    """The largest decrease of the distance (each joint to its nearest capsule, minus the joint's
+    radius) from ``before`` to ``now`` (both (J, 3)) among the joints marked in ``near`` (valid in
+    both frames) whose distance now is below ``warning_m``; -inf if there is none. The steps of
+    camera.CameraStage._update_speed's numpy path."""
+    largest = -math.inf
+    for j in range(now.shape[0]):
+        if not near[j]:
+            continue
+        d_now, d_before = math.inf, math.inf
+        for c in range(radii.shape[0]):
+            distance = _surface(now[j, 0], now[j, 1], now[j, 2], segments, radii, c)
+            if distance < d_now:
+                d_now = distance
+            distance = _surface(before[j, 0], before[j, 1], before[j, 2], segments, radii, c)
+            if distance < d_before:
+                d_before = distance
+        if joint_radius_m != 0.0:
+            d_now -= joint_radius_m
+            d_before -= joint_radius_m
+        if d_now < warning_m and d_before - d_now > largest:
+            largest = d_before - d_now
+    return largest
+
+
+def _body(joints: FloatArray, valid: np.ndarray, limit_m: float, used: FloatArray, clean: FloatArray) -> int:
+    """One tracked body's check and copies: its valid joints into the first rows of ``used`` and
+    every joint into ``clean`` with the invalid ones zeroed; the number of valid joints, or -1 if a
+    valid joint is NaN or not within ``limit_m`` of the cell origin on every axis (camera.py's
+    _checked_body does the same with numpy)."""
+    count = 0
+    for j in range(joints.shape[0]):
+        if valid[j]:
+            for k in range(3):
+                value = joints[j, k]
+                if not (-limit_m < value < limit_m):  # also False for NaN
+                    return -1
+                used[count, k] = value
+                clean[j, k] = value
+            count += 1
+        else:
+            clean[j, 0] = clean[j, 1] = clean[j, 2] = 0.0
+    return count
+
+
+def _extent(values: FloatArray) -> tuple[float, float]:
+    """(min, max) of every element; (nan, nan) if one is NaN (as numpy's min and max)."""
+    flat = values.ravel()
+    low, high = math.inf, -math.inf
+    for value in flat:
+        if value != value:
+            return math.nan, math.nan
+        if value < low:
+            low = value
+        if value > high:
+            high = value
+    return low, high
+
+
+def fits(*arrays: np.ndarray) -> bool:
+    """Whether the arrays have the layouts the kernels were compiled for (float64 or bool, C order):
+    any other would make numba compile a new version, which takes a second, inside a scan."""
+    return all(a.flags.c_contiguous and (a.dtype == np.float64 or a.dtype == np.bool_) for a in arrays)
+
+
+def loaded() -> Kernels | None:
+    """The kernels if ``load()`` has run in this process and found numba, else None (never compiles:
+    the paths that may run inside a scan take the kernels only once they are there)."""
+    return _loaded[0] if _loaded else None
+
+
+def load() -> Kernels | None:
+    """The compiled kernels, compiled (or loaded from numba's on-disk cache) and run once on the
+    first call; None without numba."""
+    if not _loaded:
+        _loaded.append(_compile())
+    return _loaded[0]
+
+
+def _compile() -> Kernels | None:
+    try:
+        import numba
+    except ImportError:  # the jit extra is not installed: the numpy path
+        return None
+    jit = numba.njit(cache=True, nogil=True)
+    # the kernels call _surface as a module global: numba compiles them against the compiled one
+    globals()["_surface"] = numba.njit(cache=True, nogil=True, inline="always")(_surface)
+    kernels = Kernels(
+        closest=jit(_closest),
+        joint_closest=jit(_joint_closest),
+        extent=jit(_extent),
+        approach=jit(_approach),
+        body=jit(_body),
+        version=f"numba {numba.__version__}",
+    )
+    _warm_up(kernels)
+    return kernels
+
+
+def _warm_up(kernels: Kernels) -> None:
+    """Compile for the array layouts the scan passes (C-contiguous float64)."""
+    columns, segments, radii = np.zeros((3, 1)), np.zeros((1, 2, 3)), np.zeros(1)
+    kernels.closest(columns, segments, radii)
+    kernels.joint_closest(columns, segments, radii, np.zeros(1))
+    kernels.extent(segments)
+    kernels.extent(radii)
+    kernels.extent(columns)
+    joints, valid = np.zeros((1, 3)), np.ones(1, dtype=np.bool_)
+    kernels.approach(joints, joints, valid, segments, radii, 0.0, 1.0)
+    kernels.body(joints, valid, 1.0, np.zeros((1, 3)), np.zeros((1, 3)))
