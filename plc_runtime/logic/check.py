@@ -64,6 +64,11 @@ class CheckResult:
     available_mm: float | None = None
     terms: dict[str, Any] = field(default_factory=dict)
 
+    @classmethod
+    def info(cls, title: str, lines: tuple[str, ...], **machine: Any) -> CheckResult:
+        """An informative result: printed as INFO, never failing the cell."""
+        return cls(title, lines, True, "INFO", informative=True, **machine)
+
 
 def full_stop(cfg: CellConfig, table: StoppingTable | None, speed_mps: float | None = None) -> GoverningStop:
     """The zone stop (category 2) at ``speed_mps`` (default: full speed) that every distance takes:
@@ -379,12 +384,9 @@ def scanner_separation_info(
         "measured from the robot's moving part where it is; the ISO 13855 distance above is measured from "
         "the envelope, which already holds the robot's own travel S_r + S_s"
     )
-    return CheckResult(
+    return CheckResult.info(
         f"ISO/TS 15066 protective separation, {scanner.name} path",
         tuple(lines),
-        True,
-        "INFO",
-        informative=True,
         name="separation_scanner",
         quadrant=scanner.quadrant,
     )
@@ -424,12 +426,9 @@ def camera_separation_info(cfg: CellConfig, table: StoppingTable | None = None) 
         f"camera.enabled = {str(camera.enabled).lower()}; the loop bounds the fraction to the speed whose "
         "S_p fits the measured distance"
     )
-    return CheckResult(
+    return CheckResult.info(
         "ISO/TS 15066 protective separation, camera loop",
         tuple(lines),
-        True,
-        "INFO",
-        informative=True,
         name="separation_camera",
     )
 
@@ -517,12 +516,9 @@ def runtime_latency_info(
         .replace("PASS  margin", "would pass by")
         .replace("s would pass", "s would fit"),
     )
-    return CheckResult(
+    return CheckResult.info(
         f"ISO 13855 with this runtime's own logic latency, {scanner.name}",
         lines,
-        True,
-        "INFO",
-        informative=True,
         name="runtime_latency",
         quadrant=scanner.quadrant,
     )
@@ -551,12 +547,9 @@ _NO_SPLIT_LINE = {
 
 def split_line_not_applicable(cfg: CellConfig, quadrant: Quadrant) -> CheckResult:
     """The split line outside the quadrant modes: shown, not counted."""
-    return CheckResult(
+    return CheckResult.info(
         f"split line, {quadrant} quadrant occupied (not applicable in mode {cfg.cell.mode})",
         (f"cell.mode {cfg.cell.mode}: {_NO_SPLIT_LINE[cfg.cell.mode]}",),
-        True,
-        "INFO",
-        informative=True,
         name="split_line",
         quadrant=quadrant,
     )
@@ -686,21 +679,19 @@ def stopping_table_info(cfg: CellConfig, table: StoppingTable) -> CheckResult:
         f"{stop.specified_time_s:.3f} s, measured {stop.measured_time_s:.3f} s: the {stop.governs} governs"
     )
     lines.append(
-        f"at V_c = {collaborative_speed(cfg):.2f} m/s: specified (braking) "
+        f"at V_c = {warning_speed_mps(cfg):.2f} m/s: specified (braking) "
         f"{collaborative.specified_time_s:.3f} s, "
         f"measured {collaborative.measured_time_s:.3f} s: the {collaborative.governs} governs"
     )
-    return CheckResult(
+    return CheckResult.info(
         "Stopping table (ISO 10218-1 Annex B), the robot model with its payload",
         tuple(lines),
-        True,
-        "INFO",
-        informative=True,
         name="stopping_table",
     )
 
 
-def collaborative_speed(cfg: CellConfig) -> float:
+def warning_speed_mps(cfg: CellConfig) -> float:
+    """The TCP speed of the warning zone (full speed x speeds.warning_fraction)."""
     return cfg.speeds.full_tcp_mps * cfg.speeds.warning_fraction
 
 
