@@ -20,6 +20,13 @@ from plc_runtime.logic import kernels
 PLAUSIBLE_M = 1000.0  # a joint or robot point farther than this from the cell origin is a bad value
 
 
+def _owned(values: FloatArray) -> FloatArray:
+    """``values`` as a C-ordered, writeable float64 array (copied only if it is not one already: the
+    compiled kernels take exactly that type, logic/kernels.py)."""
+    array: FloatArray = np.ascontiguousarray(values, dtype=np.float64)
+    return array if array.flags.writeable else array.copy()
+
+
 class Capsules:
     """N capsules: (N, 2, 3) segment ends and (N,) radii, and, made on first use, their rows for the
     numpy path: one contiguous (8, 1, N) array of the segment starts (3), the start-to-end vectors
@@ -29,8 +36,8 @@ class Capsules:
     __slots__ = ("_rows", "radius_m", "segments_m")
 
     def __init__(self, segments_m: FloatArray, radii_m: FloatArray):
-        self.segments_m: FloatArray = np.ascontiguousarray(segments_m, dtype=np.float64)
-        self.radius_m: FloatArray = np.ascontiguousarray(radii_m, dtype=np.float64)
+        self.segments_m: FloatArray = _owned(segments_m)
+        self.radius_m: FloatArray = _owned(radii_m)
         self._rows: FloatArray | None = None
 
     @classmethod
@@ -222,7 +229,7 @@ class ClosestPair:
         shape = (columns.shape[1], len(capsules))
         if 0 in shape:
             return math.inf
-        if self.kernels is not None:
+        if self.kernels is not None and kernels.fits(columns[:, :, 0]):
             distance = self.kernels.closest(columns[:, :, 0], capsules.segments_m, capsules.radius_m)
             return distance - joint_radius_m
         tiles = self._tiles

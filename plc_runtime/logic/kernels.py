@@ -33,6 +33,7 @@ class Kernels:
     version: str
 
 
+_COMPILED_DTYPES = (np.dtype(np.float64), np.dtype(np.bool_))
 _loaded: list[Kernels | None] = []  # [] until load() ran, then [the kernels or None]
 
 
@@ -143,9 +144,13 @@ def _extent(values: FloatArray) -> tuple[float, float]:
 
 
 def fits(*arrays: np.ndarray) -> bool:
-    """Whether the arrays have the layouts the kernels were compiled for (float64 or bool, C order):
-    any other would make numba compile a new version, which takes a second, inside a scan."""
-    return all(a.flags.c_contiguous and (a.dtype == np.float64 or a.dtype == np.bool_) for a in arrays)
+    """Whether the arrays have the types the kernels were compiled for (float64 or bool, C order,
+    writeable): any other would make numba compile a new version, which takes a second, inside a
+    scan (numba types a read-only array, a frozen or shared-memory buffer, as another type)."""
+    return all(
+        a.flags.c_contiguous and a.flags.writeable and a.flags.aligned and a.dtype in _COMPILED_DTYPES
+        for a in arrays
+    )
 
 
 def loaded() -> Kernels | None:

@@ -121,3 +121,35 @@ def test_a_camera_stage_gives_the_same_results_compiled_and_with_numpy(
     assert results_compiled == results_plain
     assert {r.view.value for r in results_plain} >= {"person", "invalid"}
     assert len({r.human_speed_mps for r in results_plain}) > 5  # the measured speed took part
+
+
+def test_read_only_and_odd_arrays_never_compile_a_new_kernel_version() -> None:
+    """A read-only, float32 or strided array (a frozen frame, a shared-memory buffer) would make numba
+    compile inside a scan: such arrays take the numpy path, with the same result."""
+    assert COMPILED is not None
+    cfg = cell("camera.enabled=true", "camera.measured_human_speed=true")
+    camera = CameraStage(cfg)
+    before = {
+        name: len(getattr(COMPILED, name).signatures) for name in ("closest", "extent", "body", "approach")
+    }
+    segments = np.array([[[0.0, 0.0, 0.1], [0.0, 0.2, 0.5]], [[0.0, 0.2, 0.5], [0.4, 0.2, 0.9]]])
+    segments.flags.writeable = False
+    radii = np.array([0.06, 0.05])
+    radii.flags.writeable = False
+    points = np.array([[0.4, 0.2, 0.9], [0.3, 0.2, 0.8], [0.0, 0.2, 0.5]])
+    points.flags.writeable = False
+    geometry = RobotGeometry(points_m=points, tcp_speed_mps=0.2, segments_m=segments, radii_m=radii)
+    capsules = capsules_of(geometry)
+    assert capsules is not None
+    for k, dtype in enumerate((np.float64, np.float32, np.float64)):
+        joints = np.array([[1.0 + 0.01 * k, 0.1, 0.1 + 1.7 * j / 31] for j in range(JOINTS)], dtype=dtype)
+        if k == 2:
+            joints = np.asfortranarray(joints)
+        joints.flags.writeable = False
+        valid = np.ones(JOINTS, dtype=bool)
+        valid.flags.writeable = False
+        frame = SkeletonFrame(frame=k, capture_t_s=k / 30.0, joints_m=joints, valid=valid)
+        result = camera(k / 30.0, frame, capsules)
+        assert result.view.value == "person" and math.isfinite(result.closest_m)
+    after = {name: len(getattr(COMPILED, name).signatures) for name in before}
+    assert after == before
