@@ -91,7 +91,32 @@ class ScanConfig:
     )
     realtime_priority: int = field(
         default=0,
-        metadata=rule(ge=0, le=99, doc="SCHED_FIFO priority of the scan thread, 0 = normal scheduling"),
+        metadata=rule(
+            ge=0,
+            le=99,
+            doc="SCHED_FIFO priority of the scan thread when it is the daemon's main thread "
+            "(scan.process false), 0 = normal scheduling",
+        ),
+    )
+    process: bool = field(
+        default=True,
+        metadata=rule(
+            doc="Run the scan in a process of its own, the image in shared memory (docs/architecture.md); "
+            "false: on the daemon's main thread"
+        ),
+    )
+    process_priority: int = field(
+        default=10,
+        metadata=rule(
+            ge=0,
+            le=99,
+            doc="SCHED_FIFO priority of the scan process (scan.process), 0 = normal scheduling; "
+            "where refused, normal (the daemon says so at start)",
+        ),
+    )
+    cpu: int = field(
+        default=-1,
+        metadata=rule(ge=-1, le=1023, doc="The CPU the scan process is pinned to, -1 = any"),
     )
 
 
@@ -116,6 +141,15 @@ class RtdeConfig:
     )
     base_rate_hz: float = field(
         default=125.0, metadata=rule(gt=0, le=1000, doc="Controller cycle (125 CB3, 500 e-Series)")
+    )
+    loop_priority: int = field(
+        default=5,
+        metadata=rule(
+            ge=0,
+            le=98,
+            doc="SCHED_FIFO priority of the daemon's RTDE loop thread (it also serves the plant "
+            "interfaces) when the scan has its own process; below scan.process_priority; 0 = normal",
+        ),
     )
     max_connections: int = field(
         default=10,
