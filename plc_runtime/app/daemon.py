@@ -27,7 +27,7 @@ from typing import NoReturn, Protocol, TextIO
 from plc_runtime.app import log
 from plc_runtime.app.plant import PlantError, PlantInterfaces, PlantOptions
 from plc_runtime.app.robot_process import RobotProcess
-from plc_runtime.app.scan_process import ScanProcess, ScanProcessError, fifo
+from plc_runtime.app.scan_process import ScanProcess, ScanProcessError, camera_kernels, fifo
 from plc_runtime.app.status import status_line, stream_lines, summary_lines
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.scenario import ScenarioConfig
@@ -168,6 +168,7 @@ class Daemon:
             server=self.server,
             controller=self.controller,
         )
+
     def _write_tokens(self, port: int, loop_thread: LoopThread) -> None:
         assert self.server is not None and self.journal is not None
         try:
@@ -327,7 +328,11 @@ class Daemon:
             if self.scan_process is not None:
                 self._run_scan_process(self.scan_process, loop_thread, loop_scheduling)
             else:
-                self._announce(f"scan: on the daemon's main thread ({in_process})")
+                compiled = camera_kernels(cfg)
+                self._announce(
+                    f"scan: on the daemon's main thread ({in_process})"
+                    + (f"; {compiled}" if compiled else "")
+                )
                 assert self.executor is not None
                 self.executor.run(until_t_s=self.duration_s)
         finally:

@@ -45,6 +45,7 @@ from plc_runtime.config.scenario import ScenarioConfig
 from plc_runtime.faults.link_loss import LinkLossController
 from plc_runtime.image import InputImage, OutputImage
 from plc_runtime.journal import Event, JournalWriter
+from plc_runtime.logic import kernels
 from plc_runtime.robot.mirror import RobotMirror
 from plc_runtime.rtde.controller import ControllerState, RtdeInputs
 from plc_runtime.rtde.server import RtdeServer
@@ -259,6 +260,17 @@ def fifo(priority: int, key: str) -> str:
     return f"SCHED_FIFO {priority}"
 
 
+def camera_kernels(cfg: CellConfig) -> str:
+    """How this process computes the camera's whole-arm distance ("" without a camera), once the
+    program is built (it loads the kernels: logic/kernels.py)."""
+    if not cfg.camera.enabled:
+        return ""
+    compiled = kernels.loaded()
+    if compiled is None:
+        return "camera distance: numpy (the jit extra is not installed: about 2x slower scans)"
+    return f"camera distance: compiled ({compiled.version})"
+
+
 def realtime_setup(priority: int, cpu: int) -> list[str]:
     """Real-time scheduling, locked memory and CPU affinity for this process, as far as it may have
     them; returns what it got, one phrase each (the daemon prints them)."""
@@ -336,7 +348,8 @@ def _scan_main(
         journal.flush()
         if os.read(control_fd, 1) != _GO:
             raise SystemExit(0)  # the daemon did not start (or died): nothing to run
-        journal.send("report", [*got, f"gc: {frozen} objects frozen, automatic collection off"])
+        report = [*got, f"gc: {frozen} objects frozen, automatic collection off", camera_kernels(cfg)]
+        journal.send("report", [line for line in report if line])
         clock.slack = publisher.slack
         executor.run(until_t_s=daemon.duration_s, should_stop=lambda: publisher.parent_gone)
         publisher.publish(final=True)
