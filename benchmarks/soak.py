@@ -1,5 +1,8 @@
 """Soak: the daemon's memory over a long run at 500 Hz with 8 ur_rtde receivers and the robot client.
 
+The daemon's memory is its own process's resident set plus its scan process's (the real-time
+island, docs/architecture.md); both are sampled and the slope is of their sum.
+
 Runs ``plc-runtime run configs/cell_ur5e.yaml --robot`` (2 ms scan, RTDE 500 Hz, the UR5
 kinematic client as its child) with 8 unmodified ``ur_rtde`` ``RTDEReceiveInterface`` clients
 at 500 Hz in another process, for ``--duration`` seconds (600 by default; an hour is
@@ -45,6 +48,21 @@ def rss_mb(pid: int) -> float:
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024.0
     raise RuntimeError(f"no VmRSS for pid {pid}")
+
+
+def scan_process_pid(daemon_pid: int) -> int | None:
+    """The daemon's scan process (app/scan_process.py): the child forked from it, so with the daemon's
+    own command line (the robot client, its other child, has another); None while the scan runs in
+    the daemon's process."""
+    command = Path(f"/proc/{daemon_pid}/cmdline").read_bytes()
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            text = status.read_text()
+            if f"\nPPid:\t{daemon_pid}\n" in text and (status.parent / "cmdline").read_bytes() == command:
+                return int(status.parent.name)
+        except OSError:
+            continue  # a process that just ended
+    return None
 
 
 def slope_mb_per_min(t_s: np.ndarray, rss: np.ndarray) -> float:
@@ -158,10 +176,14 @@ def main() -> int:
             if receivers.stdout.readline().strip() != "ready":
                 raise RuntimeError("the ur_rtde receivers did not start")
             start = time.monotonic()
+            scan_pid: int | None = None
             while (elapsed := time.monotonic() - start) < args.duration:
                 if daemon.poll() is not None:
                     raise RuntimeError(f"the daemon exited early ({daemon.returncode})")
-                samples.append((elapsed, rss_mb(daemon.pid)))
+                if scan_pid is None:
+                    scan_pid = scan_process_pid(daemon.pid)
+                scan_mb = rss_mb(scan_pid) if scan_pid is not None else 0.0
+                samples.append((elapsed, rss_mb(daemon.pid), scan_mb))
                 time.sleep(max(0.0, start + len(samples) * args.interval - time.monotonic()))
             receivers.send_signal(signal.SIGTERM)
             summary = json.loads(receivers.stdout.readline())
@@ -175,8 +197,10 @@ def main() -> int:
         daemon_lines = out_path.read_text().splitlines()
     load_end = os.getloadavg()
 
-    t_s = np.array([t for t, _ in samples])
-    rss = np.array([r for _, r in samples])
+    t_s = np.array([t for t, _, _ in samples])
+    rss_daemon = np.array([r for _, r, _ in samples])
+    rss_scan = np.array([r for _, _, r in samples])
+    rss = rss_daemon + rss_scan  # the daemon's memory is both processes'; the slope is of the sum
     window = t_s >= args.warmup
     middle = args.warmup + (args.duration - args.warmup) / 2
     slope = slope_mb_per_min(t_s[window], rss[window])
@@ -200,9 +224,16 @@ def main() -> int:
     for mark in marks:
         index = int(np.searchsorted(t_s, mark))
         if index < len(t_s):
-            rows.append([f"{t_s[index]:.0f}", f"{rss[index]:.2f}"])
-    rows.append([f"{t_s[-1]:.0f} (last)", f"{rss[-1]:.2f}"])
-    print(table(["t (s)", "RSS (MB)"], rows))
+            rows.append(
+                [
+                    f"{t_s[index]:.0f}",
+                    f"{rss_daemon[index]:.2f}",
+                    f"{rss_scan[index]:.2f}",
+                    f"{rss[index]:.2f}",
+                ]
+            )
+    rows.append([f"{t_s[-1]:.0f} (last)", f"{rss_daemon[-1]:.2f}", f"{rss_scan[-1]:.2f}", f"{rss[-1]:.2f}"])
+    print(table(["t (s)", "daemon RSS (MB)", "scan process RSS (MB)", "sum (MB)"], rows))
     print(
         table(
             ["slope after the warm-up", "MB/min"],
@@ -210,6 +241,11 @@ def main() -> int:
                 [f"{args.warmup:g} s .. end (least squares, {int(window.sum())} samples)", f"{slope:+.4f}"],
                 [f"first half ({args.warmup:g} .. {middle:.0f} s)", f"{first_half:+.4f}"],
                 [f"second half ({middle:.0f} s .. end)", f"{second_half:+.4f}"],
+                ["daemon alone, whole window", f"{slope_mb_per_min(t_s[window], rss_daemon[window]):+.4f}"],
+                [
+                    "scan process alone, whole window",
+                    f"{slope_mb_per_min(t_s[window], rss_scan[window]):+.4f}",
+                ],
             ],
         )
     )
