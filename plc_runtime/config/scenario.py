@@ -110,7 +110,10 @@ class WorkflowConfig(StationLayout):
     in ``autonomous`` the robot assembles and there is no operator."""
 
     units: int = field(
-        default=3, metadata=rule(ge=1, doc="Units to produce; the run ends when the last is done")
+        default=3,
+        metadata=rule(
+            ge=1, doc="Units to produce; the run ends when the last is done (not used with shift_s)"
+        ),
     )
     assembly_s: float = field(
         default=40.0, metadata=rule(gt=0, doc="The operator's assembly time per unit (mean)")
@@ -144,6 +147,15 @@ class WorkflowConfig(StationLayout):
             gt=0, doc="OEE's ideal cycle time; null = the robot's planned work per unit at full speed"
         ),
     )
+    shift_s: float | None = field(
+        default=None,
+        metadata=rule(
+            gt=0,
+            le=86400,
+            doc="A planned shift: the run makes units until it ends, and it is OEE's planned time; "
+            "null = the run makes `units` and its planned time is its steady-state length",
+        ),
+    )
     max_unit_s: float = field(
         default=600.0,
         metadata=rule(
@@ -157,7 +169,9 @@ class ScenarioConfig:
     name: str = field(metadata=rule(doc="Name of the scenario (output folder out/NAME/)"))
     duration_s: float | None = field(
         default=None,
-        metadata=rule(gt=0, doc="How long the scenario runs (default with a shift: the shift's length)"),
+        metadata=rule(
+            gt=0, doc="How long the scenario runs (default with a shift or workflow.shift_s: its length)"
+        ),
     )
     cell: str = field(default="../cell.yaml", metadata=rule(doc="Cell config, relative to this file"))
     seed: int = field(default=0, metadata=rule(ge=0, doc="Seed of every random choice of the run"))
@@ -205,6 +219,10 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> ScenarioCo
         problems.append(
             f"{source}: workflow: a workflow makes its own task and operator; give no shift or task with it"
         )
+    if scenario.workflow is not None and scenario.workflow.shift_s is not None and scenario.duration_s:
+        problems.append(
+            f"{source}: duration_s: a workflow with shift_s runs for its shift; give no duration_s with it"
+        )
     if scenario.duration_s is None and scenario.shift is None and scenario.workflow is None:
         problems.append(f"{source}: duration_s: missing key (or give a shift or a workflow)")
     for i, person in enumerate(scenario.persons):
@@ -221,7 +239,8 @@ def load_scenario(path: str | Path, overrides: Sequence[str] = ()) -> ScenarioCo
         scenario = expand_shift(scenario, scenario.shift)
     workflow = scenario.workflow
     if workflow is not None and scenario.duration_s is None:
-        scenario = replace(scenario, duration_s=workflow.units * workflow.max_unit_s)
+        length_s = workflow.shift_s if workflow.shift_s is not None else workflow.units * workflow.max_unit_s
+        scenario = replace(scenario, duration_s=length_s)
     names = [p.name for p in scenario.persons]
     for i, name in enumerate(names):
         if names.count(name) > 1:

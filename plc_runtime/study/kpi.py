@@ -8,7 +8,9 @@ KPI is taken over the run's steady state: from the completion of its first ``war
 - **CT**: the start-to-start time of the units, taken as the time between unit completions (the
   first unit from the task's start, t = 0); the warm-up units' CTs are left out.
 - **OEE** = availability x performance x quality with the standard loss classes. Planned time =
-  the steady-state window (the shift when the scenario sets ``workflow.shift_s``). Availability
+  the steady-state window; with ``workflow.shift_s`` the shift less its warm-up (from the last
+  warm-up unit's completion to the shift's end: the run makes units until then, and the unit in
+  progress at the end is no unit, good or reject, so it shows as lost performance). Availability
   loses breakdowns: the time in a latched fault or e-stop (a safety mode other than NORMAL,
   REDUCED or SAFEGUARD_STOP, which need a Reset); performance loses speed losses and minor stops
   (zone stops, reduced speed, waiting for the operator) as ideal CT x units / run time; quality
@@ -322,10 +324,14 @@ class RunKpi:
     person_productive_s: float = 0.0  # ... and moves on it
     all_cycle_times_s: tuple[float, ...] = ()  # every unit's, the warm-up included
     waits: tuple[UnitWait, ...] = ()  # every unit's
+    shift_s: float = 0.0  # the run's shift (0: none)
 
     @property
     def complete(self) -> bool:
-        return self.units == 0 or self.units_done + self.warmup_units >= self.units
+        """Every unit made; with a shift (``units`` 0): the run lasted its shift (no halt)."""
+        if self.units == 0:
+            return not self.halted
+        return self.units_done + self.warmup_units >= self.units
 
     @property
     def planned_time_s(self) -> float:
@@ -354,8 +360,9 @@ class RunKpi:
 
 def run_kpi(record: RunRecord, warmup_units: int = 0, planned_s: float | None = None) -> RunKpi:
     """One run's KPIs over its steady state: after its first ``warmup_units`` completions (if it
-    made fewer, the window is empty: no unit, no time). ``planned_s``: OEE's planned time when
-    the scenario sets a shift (then the window is [0, shift] less the warm-up)."""
+    made fewer, the window is empty: no unit, no time). ``planned_s``: OEE's planned time, by
+    default the run's shift (``workflow.shift_s``, in run.json) when it had one; the window is then
+    [0, shift] less the warm-up."""
     info = record.info
     end_s = info.end_s
     done = sorted(
@@ -373,6 +380,8 @@ def run_kpi(record: RunRecord, warmup_units: int = 0, planned_s: float | None = 
     weights = _weights(rows, end_s, info.rtde_period_s)
     waiting = sum(w for row, w in zip(rows, weights, strict=True) if row.job == WAIT_JOB)
     planned = math.nan
+    if planned_s is None and info.shift_s > 0:
+        planned_s = info.shift_s
     if planned_s is not None:
         planned = max(0.0, planned_s - start_s)
     return RunKpi(
@@ -403,6 +412,7 @@ def run_kpi(record: RunRecord, warmup_units: int = 0, planned_s: float | None = 
         person_productive_s=person.productive_s,
         all_cycle_times_s=tuple(all_cts),
         waits=tuple(unit_waits(record.events, info.units if info.units > 0 else 10**9)),
+        shift_s=info.shift_s,
     )
 
 
@@ -453,6 +463,7 @@ class ModeKpi:
     operator_wait_s: float = 0.0  # per run, steady-state units: the operator waited for the robot
     robot_wait_operator_s: float = 0.0  # per run, steady-state units: the robot waited for the operator
     ct_all_mean_s: float = math.nan  # every unit, the warm-up included
+    shift_s: float = 0.0  # workflow.shift_s of the runs (0: none; planned time = the steady state)
 
 
 def aggregate(runs: Sequence[RunKpi]) -> ModeKpi:
@@ -512,4 +523,5 @@ def aggregate(runs: Sequence[RunKpi]) -> ModeKpi:
         operator_wait_s=sum(w.operator_wait_s for run in runs for w in run.steady_waits) / n,
         robot_wait_operator_s=sum(w.robot_wait_s for run in runs for w in run.steady_waits) / n,
         ct_all_mean_s=_mean([ct for run in runs for ct in run.all_cycle_times_s]),
+        shift_s=runs[0].shift_s,
     )

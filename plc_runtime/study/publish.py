@@ -27,6 +27,7 @@ from plc_runtime.study.report import (
     sweep_figure,
     velocity_profile,
 )
+from plc_runtime.study.sensitivity import Sensitivity, sensitivity_csv, tornado_png
 from plc_runtime.study.study import PointResult, StudyResult
 from plc_runtime.study.summary import (
     CSV_COLUMNS,
@@ -75,7 +76,13 @@ def intro_lines(result: StudyResult, point: PointResult, command: str, markdown:
     code = (lambda text: f"`{text}`") if markdown else (lambda text: text)
     scenario = point.scenario
     workflow = scenario.workflow
+    shift_s = workflow.shift_s if workflow is not None else None
     units = workflow.units if workflow is not None else 0
+    per_run = (
+        f"units until the shift of {shift_s:g} s ends (workflow.shift_s)"
+        if shift_s is not None
+        else f"{units} units per run"
+    )
     seeds = sorted({run.seed for runs in point.runs.values() for run in runs})
     seed_text = f"{seeds[0]}" if len(seeds) == 1 else f"{seeds[0]} to {seeds[-1]}" if seeds else "none"
     cell = next(iter(point.cells.values()), None)
@@ -83,7 +90,7 @@ def intro_lines(result: StudyResult, point: PointResult, command: str, markdown:
         f"Command: {code(command)}",
         f"Scenario {code(study.scenario)} ({scenario.name}) on the cell {code(str(scenario.cell_path.name))}"
         + (f" ({cell.cell.name})" if cell is not None else "")
-        + f"; {units} units per run, {study.runs} run(s) per mode, seeds {seed_text} "
+        + f"; {per_run}, {study.runs} run(s) per mode, seeds {seed_text} "
         "(the same seeds in every mode).",
     ]
     if point.point:
@@ -113,11 +120,7 @@ def intro_lines(result: StudyResult, point: PointResult, command: str, markdown:
         if warmup
         else "No warm-up: the KPIs cover every unit from t = 0."
     )
-    lines.append(
-        "OEE's planned time is the run's steady-state length (from the warm-up's end to the last unit's "
-        "completion, or the time limit), not a shift length (a planned shift, workflow.shift_s, is not "
-        "implemented in this version)."
-    )
+    lines.append(planned_time_line(point, shift_s, warmup))
     lines.append(
         "OEE's losses: availability loses latched faults and e-stops; performance loses zone stops, reduced "
         "speed and waiting for the operator; quality loses rejects. Between modes OEE therefore follows "
@@ -128,6 +131,23 @@ def intro_lines(result: StudyResult, point: PointResult, command: str, markdown:
         "run folders under runs/ (journal.jsonl, workflow.jsonl, robot.csv.gz, edges.csv, run.json)."
     )
     return lines
+
+
+def planned_time_line(point: PointResult, shift_s: float | None, warmup: int) -> str:
+    """Which planned time OEE used, and its mean per run."""
+    means = ", ".join(f"{m.mode} {m.planned_s:.1f} s" for m in point.modes)
+    if shift_s is not None:
+        less = f" less the warm-up (from unit {warmup}'s completion to the shift's end)" if warmup else ""
+        return (
+            f"OEE's planned time is the shift, workflow.shift_s = {shift_s:g} s{less}; "
+            f"mean per run: {means}. "
+            "Each run makes units until the shift ends; a unit finished by then counts, the one in progress "
+            "at the end is no unit (neither good nor a reject) and shows as lost performance."
+        )
+    return (
+        "OEE's planned time is the run's steady-state length (the scenario sets no shift, workflow.shift_s): "
+        f"from the warm-up's end to the last unit's completion, or the time limit; mean per run: {means}."
+    )
 
 
 def _first_record(point: PointResult, preferred: str = "proposed") -> RunRecord | None:
@@ -188,8 +208,37 @@ def _configs(result: StudyResult) -> list[tuple[str, str]]:
     return texts
 
 
+def sensitivity_table(sensitivity: Sensitivity) -> Table:
+    rows = tuple(
+        (
+            r.label,
+            r.key,
+            f"{r.base_value:.6g}",
+            f"{r.low_value:.6g}",
+            f"{r.high_value:.6g}",
+            number(r.low_diff_s, 1),
+            number(r.high_diff_s, 1),
+            number(r.high_diff_s - r.low_diff_s, 1),
+        )
+        for r in sorted(sensitivity.rows, key=lambda r: -abs(r.high_diff_s - r.low_diff_s))
+    )
+    return Table(
+        "Sensitivity of CT(proposed) - CT(pfl), one parameter at a time (+-20 %)",
+        ("parameter", "key", "value", "at -20 %", "at +20 %", "diff at -20 % (s)", "diff at +20 % (s)",
+         "swing (s)"),
+        rows,
+        f"Base difference {number(sensitivity.base_s, 1)} s (steady-state mean CTs). "
+        + sensitivity.size_line()
+        + " The tornado chart: tornado.png; the studies: sensitivity/.",
+    )  # fmt: skip
+
+
 def _write_point(
-    point: PointResult, command: str, result: StudyResult, measured: MeasuredReaction | None
+    point: PointResult,
+    command: str,
+    result: StudyResult,
+    measured: MeasuredReaction | None,
+    sensitivity: Sensitivity | None = None,
 ) -> list[Table]:
     folder = point.folder
     folder.mkdir(parents=True, exist_ok=True)
@@ -199,6 +248,8 @@ def _write_point(
     (folder / "bottleneck.csv").write_text(bottleneck_csv(point), encoding="utf-8")
     tables = result_tables(point.modes, measured, quality_note(point.scenario))
     tables.insert(1, paired_table(paired, result.study.runs))
+    if sensitivity is not None:
+        tables.append(sensitivity_table(sensitivity))
     fails = f" ({FAILS_CHECK})" if failing_check(point) else ""
     lines = [
         f"# KPI study: {point.scenario.name}{fails}",
@@ -286,12 +337,31 @@ def sweep_csv(result: StudyResult, measured: MeasuredReaction | None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def publish(result: StudyResult, command: str, measured: MeasuredReaction | None) -> list[Path]:
-    """Write every output of the study; returns the files of the top folder."""
+def publish(
+    result: StudyResult,
+    command: str,
+    measured: MeasuredReaction | None,
+    sensitivity: Sensitivity | None = None,
+) -> list[Path]:
+    """Write every output of the study; returns the files of the top folder. With ``sensitivity``
+    also sensitivity.csv and tornado.png, and its table in kpi.md and report.html (of the first
+    point: the one it ran around)."""
     out = Path(result.study.out)
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
-    point_tables = [(_write_point(p, command, result, measured), p) for p in result.points]
+    sensitivity_figure: list[tuple[str, bytes]] = []
+    if sensitivity is not None:
+        body = sensitivity_csv(sensitivity.base_s, sensitivity.rows, sensitivity.runs, sensitivity.units or 0)
+        (out / "sensitivity.csv").write_text(body, encoding="utf-8")
+        tornado = tornado_png(sensitivity.base_s, sensitivity.rows)
+        (out / "tornado.png").write_bytes(tornado)
+        written += [out / "sensitivity.csv", out / "tornado.png"]
+        caption = "One-at-a-time sensitivity (+-20 %) of CT(proposed) - CT(pfl). " + sensitivity.size_line()
+        sensitivity_figure.append((caption, tornado))
+    point_tables = [
+        (_write_point(p, command, result, measured, sensitivity if i == 0 else None), p)
+        for i, p in enumerate(result.points)
+    ]
     title = f"KPI study: {result.points[0].scenario.name}" if result.points else "KPI study"
     if result.points and failing_check(result.points[0]):
         title += f" ({FAILS_CHECK})"
@@ -305,7 +375,7 @@ def publish(result: StudyResult, command: str, measured: MeasuredReaction | None
             title,
             intro_lines(result, point, command, markdown=False),
             html(tables),
-            [(caption, data) for _, caption, data in figures],
+            [(caption, data) for _, caption, data in figures] + sensitivity_figure,
             _configs(result),
         )
         (out / "report.html").write_text(page, encoding="utf-8")
@@ -321,6 +391,8 @@ def publish(result: StudyResult, command: str, measured: MeasuredReaction | None
         sweep_figures.append((f"{label} against {keys[0]}", data))
     (out / "sweep.csv").write_text(sweep_csv(result, measured), encoding="utf-8")
     table = sweep_table(result)
+    top_tables = [table] + ([sensitivity_table(sensitivity)] if sensitivity is not None else [])
+    sweep_figures += sensitivity_figure
     first = result.points[0]
     # the whole sweep's intro: the first point's lines without its own point line
     lines = [
@@ -328,7 +400,7 @@ def publish(result: StudyResult, command: str, measured: MeasuredReaction | None
     ]
     intro = [f"- {line}" for line in lines]
     (out / "kpi.md").write_text(
-        "\n".join([f"# {title} (sweep)", "", *intro, "", ""]) + markdown([table]), encoding="utf-8"
+        "\n".join([f"# {title} (sweep)", "", *intro, "", ""]) + markdown(top_tables), encoding="utf-8"
     )
     per_point = "".join(
         f"<h2>Point {' '.join(p.point)}</h2>" + html(tables).replace("<h2>", "<h3>").replace("</h2>", "</h3>")
@@ -337,7 +409,7 @@ def publish(result: StudyResult, command: str, measured: MeasuredReaction | None
     page = report_html(
         f"{title} (sweep)",
         intro_lines(result, first, command, markdown=False),
-        html([table]) + per_point,
+        html(top_tables) + per_point,
         sweep_figures,
         _configs(result),
     )

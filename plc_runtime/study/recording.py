@@ -11,7 +11,8 @@ and every scanner output edge with the scan that published the new speed (``Edge
   person's floor position (gzip without a time stamp, so the same run gives the same bytes);
 - ``edges.csv``: each OSSD or warning-output edge the program reacted to (a new speed, or a new
   zone of the scanner's quadrant), with the scan that published the reaction;
-- ``run.json``: the run's mode, seed, units, end and the config figures the KPIs need.
+- ``run.json``: the run's mode, seed, units (0 with a shift), end, shift and the config figures the
+  KPIs need.
 
 ``read_run`` gives back the same ``RunRecord``; the KPIs (``study/kpi.py``) are computed from it.
 """
@@ -88,6 +89,7 @@ class RunInfo:
     robot_assembles: bool
     operator: str = ""
     halted: str = ""  # why the run ended before its units ("" = it did not)
+    shift_s: float = 0.0  # workflow.shift_s: the run made units until it ended (0: no shift)
 
 
 @dataclass
@@ -268,10 +270,10 @@ class WorkflowRecorder(ScanObserver):
         info = RunInfo(
             mode=cfg.cell.mode,
             seed=scenario.seed,
-            units=config.units,
-            # not done: the time limit (the run's planned time); a run halted by a latched fault
-            # stays stopped from the halt to it (the journal's last mode is the stop), which its
-            # availability then shows
+            units=config.units if config.shift_s is None else 0,  # 0: units until the shift ends
+            # not done: the time limit (the run's planned time, a shift's end); a run halted by a
+            # latched fault stays stopped from the halt to it (the journal's last mode is the stop),
+            # which its availability then shows
             end_s=done[-1] if workflow.done else scenario.length_s,
             ideal_ct_s=ideal_ct_s(cfg, config),
             rt_sensor_s=max((s.response_time_s for s in cfg.scanners), default=0.0),
@@ -280,6 +282,7 @@ class WorkflowRecorder(ScanObserver):
             robot_assembles=workflow.operator is None and cfg.cell.mode == "autonomous",
             operator=workflow.operator.person.name if workflow.operator is not None else "",
             halted=self.halted or "",
+            shift_s=config.shift_s or 0.0,
         )
         return RunRecord(
             info, list(workflow.events), journal, list(self.rows), list(self.person_xy), self.edges.edges

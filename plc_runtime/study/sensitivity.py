@@ -1,8 +1,10 @@
 """One-at-a-time sensitivity of the proposed-vs-pfl CT difference (``kpi --sensitivity``), and its tornado.
 
 Each parameter that drives CT is set to 80 % and to 120 % of its value in the scenario and cell
-(the others at theirs), and the study reruns ``proposed`` and ``pfl`` with the same seeds, runs and
-units; the KPI is mean CT(proposed) - mean CT(pfl) over the steady-state units. The reach
+(the others at theirs), and the study reruns ``proposed`` and ``pfl`` with the same seeds and
+warm-up, at the study's runs and units or fewer (``kpi --sensitivity-runs``, ``--sensitivity-units``:
+the 11 two-mode studies cost about 4.4 times the five-mode study at the same size); the KPI is
+mean CT(proposed) - mean CT(pfl) over the steady-state units. The report says what it ran at. The reach
 frequency is 1 / ``workflow.reach_every_s``, so +20 % frequency is ``reach_every_s / 1.2``.
 "Collaborative speed" is ``speeds.warning_fraction`` (V_c: the warning zone's speed of
 proposed, quadrants and traditional); pfl's own speed comes from ISO/TS 15066 Annex A
@@ -53,6 +55,28 @@ class SensitivityRow:
     high_diff_s: float
 
 
+@dataclass(frozen=True)
+class Sensitivity:
+    """The one-at-a-time study as it ran: the base difference, one row per parameter, and its size."""
+
+    base_s: float
+    rows: tuple[SensitivityRow, ...]
+    runs: int  # per mode and setting
+    units: int | None  # per run (None: the scenario's; with a shift, units until it ends)
+    warmup_units: int
+    seeds: tuple[int, ...]
+
+    def size_line(self) -> str:
+        units = f"{self.units} units" if self.units is not None else "the scenario's units (or shift)"
+        first, last = (self.seeds[0], self.seeds[-1]) if self.seeds else (0, -1)
+        seeds = f"seed {first}" if first == last else f"seeds {first} to {last}" if self.seeds else "no seeds"
+        studies = 1 + 2 * len(self.rows)
+        return (
+            f"The sensitivity ran {studies} two-mode studies (proposed and pfl) at {self.runs} run(s) per "
+            f"mode and setting, {units} per run, {self.warmup_units} warm-up, {seeds}."
+        )
+
+
 def base_value(parameter: Parameter, scenario: ScenarioConfig, cfg: CellConfig) -> float:
     """The key's value in the loaded scenario (workflow.*) or cell (cell.*)."""
     root: object = cfg if parameter.key.startswith("cell.") else scenario
@@ -77,12 +101,29 @@ def ct_difference_s(result: StudyResult) -> float:
 
 
 def run_sensitivity(
-    study: Study, scenario: ScenarioConfig, cfg: CellConfig, stream: TextIO, show_progress: bool
-) -> tuple[float, list[SensitivityRow]]:
-    """(the base difference, one row per parameter); every study into ``study.out``/sensitivity/."""
+    study: Study,
+    scenario: ScenarioConfig,
+    cfg: CellConfig,
+    stream: TextIO,
+    show_progress: bool,
+    runs: int | None = None,
+    units: int | None = None,
+) -> Sensitivity:
+    """Every study into ``study.out``/sensitivity/, at ``runs`` runs and ``units`` units (None: the
+    study's)."""
     out = Path(study.out) / "sensitivity"
-    base_study = replace(study, modes=SENSITIVITY_MODES, sweep=(), out=str(out / "base"), traces=False)
-    base = ct_difference_s(run_study(base_study, stream, show_progress))
+    base_study = replace(
+        study,
+        modes=SENSITIVITY_MODES,
+        sweep=(),
+        out=str(out / "base"),
+        traces=False,
+        runs=runs if runs is not None else study.runs,
+        units=units if units is not None else study.units,
+    )
+    first = run_study(base_study, stream, show_progress)
+    base = ct_difference_s(first)
+    seeds = tuple(sorted({run.seed for runs_of in first.points[0].runs.values() for run in runs_of}))
     rows = []
     for parameter in PARAMETERS:
         value = base_value(parameter, scenario, cfg)
@@ -95,15 +136,19 @@ def run_sensitivity(
             diffs.append(ct_difference_s(run_study(spec, stream, show_progress)))
             values.append(key_value)
         rows.append(SensitivityRow(parameter.label, parameter.key, value, values[0], values[1], *diffs))
-    return base, rows
+    return Sensitivity(
+        base, tuple(rows), base_study.runs, base_study.units, base_study.warmup_units, seeds
+    )
 
 
-def sensitivity_csv(base_s: float, rows: Sequence[SensitivityRow]) -> str:
-    lines = ["parameter,key,base_value,low_value,high_value,base_diff_s,low_diff_s,high_diff_s"]
+def sensitivity_csv(base_s: float, rows: Sequence[SensitivityRow], runs: int = 0, units: int = 0) -> str:
+    """One line per parameter; ``runs`` and ``units`` are what each study ran at (0 units: the
+    scenario's, or its shift)."""
+    lines = ["parameter,key,base_value,low_value,high_value,base_diff_s,low_diff_s,high_diff_s,runs,units"]
     for r in rows:
         lines.append(
             f"{r.label},{r.key},{r.base_value:.6g},{r.low_value:.6g},{r.high_value:.6g},"
-            f"{base_s:.6g},{r.low_diff_s:.6g},{r.high_diff_s:.6g}"
+            f"{base_s:.6g},{r.low_diff_s:.6g},{r.high_diff_s:.6g},{runs},{units}"
         )
     return "\n".join(lines) + "\n"
 

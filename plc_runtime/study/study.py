@@ -9,6 +9,7 @@ the modes see the same units (each unit's assembly time and reject draw come fro
 stream: common random numbers), so run k of two modes is a pair (``paired.py``); the behaviour's
 stream perturbs each walk, and how many walks there are depends on the mode. The first
 ``warmup_units`` units of each run are run and plotted but left out of the KPIs (steady state).
+With ``workflow.shift_s`` a run makes units until its shift ends instead (``units`` stays None).
 With ``scheduler`` set the runs go to a Dask cluster instead (``cluster.py``); each run is a pure
 function of its spec, so the results are the same bytes whichever executor ran them.
 
@@ -44,7 +45,7 @@ from plc_runtime.sim.progress import WIDTH, Progress, ProgressLine
 from plc_runtime.sim.runner import RobotSide, simulate
 from plc_runtime.study.kpi import ModeKpi, RunKpi, aggregate, run_kpi
 from plc_runtime.study.recording import WorkflowRecorder, workflow_recorder
-from plc_runtime.study.workflow import planned_unit_s
+from plc_runtime.study.workflow import ideal_ct_s
 from plc_runtime.wiring import ScanParts
 
 MODES = ("pfl", "traditional", "quadrants", "proposed", "autonomous")
@@ -81,7 +82,7 @@ class Study:
     scenario: str
     overrides: tuple[str, ...] = ()
     modes: tuple[str, ...] = MODES
-    units: int | None = None  # None: the scenario's workflow.units
+    units: int | None = None  # None: the scenario's workflow.units (and with workflow.shift_s: must be None)
     runs: int = 1
     seed: int | None = None  # None: the scenario's seed
     out: str = "out/kpi"
@@ -182,21 +183,30 @@ def plan(study: Study) -> tuple[list[RunSpec], list[PointResult]]:
                     raise ConfigError(
                         [f"{study.scenario}: workflow: missing key (kpi runs the scenario's workflow)"]
                     )
-                if study.warmup_units >= scenario.workflow.units:
+                workflow = scenario.workflow
+                if workflow.shift_s is not None and study.units is not None:
                     raise ConfigError(
                         [
-                            f"--warmup-units: must be below the units per run ({scenario.workflow.units}), "
+                            f"--units: the scenario sets workflow.shift_s ({workflow.shift_s:g} s): its runs "
+                            f"make units until the shift ends; give no --units (got {study.units})"
+                        ]
+                    )
+                if workflow.shift_s is None and study.warmup_units >= workflow.units:
+                    raise ConfigError(
+                        [
+                            f"--warmup-units: must be below the units per run ({workflow.units}), "
                             f"got {study.warmup_units}"
                         ]
                     )
                 reach = unreachable_points(cfg, arm_model(cfg))
                 if reach:
                     raise ConfigError(reach)
-                if scenario.workflow.ideal_ct_s is None:
-                    try:
-                        planned_unit_s(cfg)  # OEE's ideal CT: fails here rather than after the runs
-                    except ValueError as exc:
-                        raise ConfigError([str(exc)]) from None
+                try:
+                    ideal_s = ideal_ct_s(cfg, workflow)  # OEE's: fails here rather than after the runs
+                except ValueError as exc:
+                    raise ConfigError([str(exc)]) from None
+                if workflow.shift_s is not None and workflow.shift_s <= (study.warmup_units + 1) * ideal_s:
+                    raise ConfigError([shift_too_short(study, workflow.shift_s, ideal_s, mode)])
             except ConfigError as exc:
                 problems += [p for p in exc.problems if p not in problems]
                 continue
@@ -226,6 +236,15 @@ def plan(study: Study) -> tuple[list[RunSpec], list[PointResult]]:
     if problems:
         raise ConfigError(problems)
     return specs, results
+
+
+def shift_too_short(study: Study, shift_s: float, ideal_s: float, mode: str) -> str:
+    """A shift that cannot hold the warm-up and one steady-state unit even at the ideal CT."""
+    return (
+        f"{study.scenario}: workflow.shift_s: must be above (warm-up units + 1) x the ideal CT of {mode} "
+        f"({study.warmup_units + 1} x {ideal_s:.3g} s = {(study.warmup_units + 1) * ideal_s:.4g} s: "
+        f"otherwise no unit is left for the KPIs), got {shift_s:g}"
+    )
 
 
 # -- the workers ----------------------------------------------------------------------------------
@@ -315,7 +334,7 @@ class StudyProgress:
 
     def line(self) -> str:
         done_units = sum(self.units.values())
-        share = done_units / self.total_units if self.total_units else 1.0
+        share = min(1.0, done_units / self.total_units) if self.total_units else 1.0
         if len(self.finished) == self.total_runs:
             share = 1.0
         filled = int(WIDTH * share)
@@ -330,7 +349,7 @@ class StudyProgress:
         )
 
     def draw(self) -> None:
-        share = sum(self.units.values()) / max(self.total_units, 1)
+        share = min(1.0, sum(self.units.values()) / max(self.total_units, 1))
         self.out.show(share, self.line, time.monotonic())
 
     def close(self) -> None:
@@ -366,13 +385,23 @@ def _run_all(specs: Sequence[RunSpec], jobs: int, progress: StudyProgress) -> li
     return outcomes
 
 
+def expected_units(scenario: ScenarioConfig) -> int:
+    """The units a run makes, for the progress bar: its ``units``; with a shift at most one per
+    assembly time (the bar ends at 100 % when the runs do, whatever they made)."""
+    workflow = scenario.workflow
+    if workflow is None:
+        return 0
+    if workflow.shift_s is not None:
+        return max(1, int(workflow.shift_s // workflow.assembly_s))
+    return workflow.units
+
+
 def run_study(study: Study, stream: TextIO = sys.stderr, show_progress: bool = True) -> StudyResult:
     specs, points = plan(study)
     units = {}
     for spec in specs:
         point = next(p for p in points if p.point == spec.point)
-        workflow = point.scenario.workflow
-        units[spec.index] = workflow.units if workflow is not None else 0
+        units[spec.index] = expected_units(point.scenario)
     jobs = study.jobs if study.jobs > 0 else (os.cpu_count() or 1)
     jobs = max(1, min(jobs, len(specs)))
     progress = StudyProgress(specs, units, stream, show_progress)

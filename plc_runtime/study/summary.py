@@ -34,7 +34,7 @@ CSV_COLUMNS = (
     "rt_controller_p99_ms", "rt_input_ms", "rt_rtde_ms", "reactions", "rt_controller_measured_ms",
     "rt_controller_measured_p99_ms", "time_full_s", "time_reduced_s", "time_stopped_s", "robot_wait_s",
     "fr_raw", "warmup_units", "planned_s", "breakdown_s", "operator_wait_s", "robot_wait_operator_s",
-    "ct_all_mean_s",
+    "ct_all_mean_s", "shift_s",
 )  # fmt: skip
 
 
@@ -114,6 +114,7 @@ def csv_text(modes: Sequence[ModeKpi], measured: MeasuredReaction | None) -> str
             number(m.operator_wait_s),
             number(m.robot_wait_operator_s),
             number(m.ct_all_mean_s),
+            number(m.shift_s),
         )
         lines.append(",".join(values))
     return "\n".join(lines) + "\n"
@@ -148,7 +149,8 @@ def result_tables(
     for m in modes:
         row: tuple[str, ...] = (
             m.mode,
-            f"{m.units} x {m.runs} runs"
+            (f"{m.units} x {m.runs} runs" if m.units else f"shift x {m.runs} runs ({m.units_done_mean:.1f} "
+             "steady-state units per run)")
             + (f", {m.warmup_units} warm-up" if m.warmup_units else "")
             + ("" if m.complete_runs == m.runs else f" ({m.complete_runs} complete)"),
             f"{number(m.ct_mean_s, 1)} +- {number(m.ct_std_s, 1)}",

@@ -7,8 +7,9 @@ finished a kit, which depends on the mode.
 
 - One **station** per quadrant holds one kit: empty -> filling (the robot sorts parts into it) ->
   ready (handed over) -> assembling (the operator) -> empty. ``StationBoard`` is the robot task's
-  ``StationPolicy``: the robot fills only empty or filling stations, at most ``units`` kits, and
-  with none to fill it waits above its feeder.
+  ``StationPolicy``: the robot fills only empty or filling stations, at most ``units`` kits (with
+  ``workflow.shift_s``: no limit, the shift's end ends the run), and with none to fill it waits
+  above its feeder.
 - The **operator** (``Operator``) waits outside the fields; when a kit is ready at a station the
   robot has left (neither its TCP nor its next motion in that quadrant), walks there (in along the
   station's lane), assembles for the unit's assembly time reaching over the table, and the unit is
@@ -45,6 +46,7 @@ from plc_runtime.config.scenario import WorkflowConfig
 from plc_runtime.io.person import Person
 from plc_runtime.robot.task import SortingTask
 
+SHIFT_UNITS = 2**62  # with workflow.shift_s the board has no last unit: the shift's end ends the run
 WAIT_STAND_S = 3600.0  # the operator outside stands "for ever" (until the next decision cuts it)
 UNIT_STREAM, REJECT_STREAM, BEHAVIOUR_STREAM = 300, 301, 302  # seed streams of the workflow
 
@@ -323,8 +325,9 @@ class Workflow:
         self.mode = cfg.cell.mode
         self.log = EventLog()
         robot_assembles = self.mode == "autonomous"
+        units = workflow.units if workflow.shift_s is None else SHIFT_UNITS
         self.board = StationBoard(
-            workflow.units, robot_assembles, self.log, QualityDraw(workflow.reject_probability, seed)
+            units, robot_assembles, self.log, QualityDraw(workflow.reject_probability, seed)
         )
         self.operator = (
             Operator(workflow, cfg.area.centre_y_m, self.board, self.log, seed)

@@ -3,7 +3,8 @@
 Runs the scenario's workflow in every mode, R runs each (seeds S, S+1, ...: paired across modes),
 on every core or a Dask cluster (``--scheduler``), and writes kpi.csv, paired.csv, kpi.md, the
 figures and report.html to DIR; ``--sweep KEY=V1,V2`` (one or two keys) reruns the comparison for
-every value and plots each KPI against it; ``--sensitivity`` the one-at-a-time tornado.
+every value and plots each KPI against it; ``--sensitivity`` the one-at-a-time tornado (at
+``--sensitivity-runs`` / ``--sensitivity-units``, by default the study's own size).
 docs/kpi.md.
 """
 
@@ -16,6 +17,8 @@ from typing import Any
 
 from plc_runtime.app.commands.common import EXIT_INVALID, EXIT_OK, add_set_argument
 
+DEFAULT_UNITS = 10  # --units without a shift
+
 
 def register(commands: Any) -> None:
     parser: argparse.ArgumentParser = commands.add_parser(
@@ -25,7 +28,12 @@ def register(commands: Any) -> None:
     parser.add_argument(
         "scenario", help="scenario with a workflow, e.g. configs/scenarios/stent_gun_kpi.yaml"
     )
-    parser.add_argument("--units", type=int, default=10, help="units per run (default 10)")
+    parser.add_argument(
+        "--units",
+        type=int,
+        help="units per run (default 10; none with a scenario that sets workflow.shift_s: its runs make "
+        "units until the shift ends)",
+    )
     parser.add_argument(
         "--warmup-units",
         type=int,
@@ -76,6 +84,18 @@ def register(commands: Any) -> None:
         "tornado.png",
     )
     parser.add_argument(
+        "--sensitivity-runs",
+        type=int,
+        metavar="N",
+        help="runs per mode and setting of the sensitivity (default: --runs); the report says what it ran at",
+    )
+    parser.add_argument(
+        "--sensitivity-units",
+        type=int,
+        metavar="N",
+        help="units per run of the sensitivity (default: --units)",
+    )
+    parser.add_argument(
         "--traces", action="store_true", help="also write every run's trace.csv (one row per scan)"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -93,6 +113,8 @@ def _arguments(args: argparse.Namespace) -> list[str]:
         ("--runs", args.runs, 1),
         ("--jobs", args.jobs, 0),
         ("--warmup-units", args.warmup_units, 0),
+        ("--sensitivity-runs", args.sensitivity_runs, 1),
+        ("--sensitivity-units", args.sensitivity_units, 1),
     )
     for name, value, low in numbers:
         if value is not None and value < low:
@@ -110,9 +132,22 @@ def _arguments(args: argparse.Namespace) -> list[str]:
             local_workers(args.scheduler)
         except ConfigError as exc:
             problems += exc.problems
+    if not args.sensitivity:
+        for name in ("--sensitivity-runs", "--sensitivity-units"):
+            if getattr(args, name[2:].replace("-", "_")) is not None:
+                problems.append(f"{name}: only with --sensitivity")
     if len(args.sweep) > 2:
         problems.append(f"--sweep: one or two keys, got {len(args.sweep)}")
     return problems
+
+
+def study_units(units: int | None, scenario: Any) -> int | None:
+    """--units as given; else 10, or None when the scenario sets a shift (units until it ends;
+    an explicit --units with a shift is refused by the study's plan)."""
+    if units is not None:
+        return units
+    workflow = scenario.workflow
+    return None if workflow is not None and workflow.shift_s is not None else DEFAULT_UNITS
 
 
 def run(args: argparse.Namespace) -> int:
@@ -140,12 +175,13 @@ def run(args: argparse.Namespace) -> int:
     if len(set(keys)) != len(keys):
         raise ConfigError([f"--sweep: each key once, got {', '.join(keys)}"])
     scenario = load_scenario(args.scenario, split_cell_overrides(args.overrides)[0])
+    units = study_units(args.units, scenario)
     out = args.out or str(Path("out") / "kpi" / scenario.name)
     study = Study(
         scenario=args.scenario,
         overrides=tuple(args.overrides),
         modes=tuple(m.strip() for m in args.modes.split(",")),
-        units=args.units,
+        units=units,
         runs=args.runs,
         seed=args.seed,
         out=out,
@@ -158,40 +194,43 @@ def run(args: argparse.Namespace) -> int:
     )
     measured = load_measured(args.reaction, scenario.cell_path.name) if args.reaction else None
     result = run_study(study, sys.stderr, show_progress=not args.no_progress)
+    sensitivity = None
+    if args.sensitivity:
+        sensitivity = _sensitivity(study, result, args, not args.no_progress)
     typed = getattr(args, "argv", [])
     after = typed[typed.index("kpi") + 1 :] if "kpi" in typed else [args.scenario]
-    written = publish(result, command_line(after), measured)
+    written = publish(result, command_line(after), measured, sensitivity)
     for point in result.points:
         label = (" at " + ", ".join(study.point_items(point.point))) if point.point else ""
         for m in point.modes:
+            made = f"units {m.units_done_mean:g}" + (f"/{m.units}" if m.units else " in the shift")
             print(
                 f"{m.mode:<12}{label}: CT {m.ct_mean_s:.1f} s (+- {m.ct_std_s:.1f}), OEE {m.oee.oee:.6g}, "
                 f"FR {m.fr:.6g}, RT controller {m.rt_controller_ms:.2f} ms, stops {m.stops:.1f} per run, "
-                f"units {m.units_done_mean:g}/{m.units}"
+                + made
             )
     print(
         f"{len([r for p in result.points for runs in p.runs.values() for r in runs])} runs, "
         f"{result.simulated_s:.0f} s simulated in {result.wall_s:.1f} s"
     )
-    if args.sensitivity:
-        written += _sensitivity(study, result, not args.no_progress)
+    if sensitivity is not None:
+        for row in sensitivity.rows:
+            print(
+                f"sensitivity {row.label}: CT(proposed) - CT(pfl) {row.low_diff_s:.1f} s at -20 %, "
+                f"{row.high_diff_s:.1f} s at +20 % (base {sensitivity.base_s:.1f} s)"
+            )
+        print(sensitivity.size_line())
     print("wrote " + ", ".join(str(path) for path in written))
     return EXIT_OK
 
 
-def _sensitivity(study: Any, result: Any, show_progress: bool) -> list[Path]:
-    """The one-at-a-time study around the first point, its table and tornado chart."""
-    from plc_runtime.study.sensitivity import run_sensitivity, sensitivity_csv, tornado_png
+def _sensitivity(study: Any, result: Any, args: argparse.Namespace, show_progress: bool) -> Any:
+    """The one-at-a-time study around the first point (``sensitivity.Sensitivity``), at
+    --sensitivity-runs and --sensitivity-units (default: the study's)."""
+    from plc_runtime.study.sensitivity import run_sensitivity
 
     point = result.points[0]
     cfg = next(iter(point.cells.values()))
-    base_s, rows = run_sensitivity(study, point.scenario, cfg, sys.stderr, show_progress)
-    out = Path(study.out)
-    (out / "sensitivity.csv").write_text(sensitivity_csv(base_s, rows), encoding="utf-8")
-    (out / "tornado.png").write_bytes(tornado_png(base_s, rows))
-    for row in rows:
-        print(
-            f"sensitivity {row.label}: CT(proposed) - CT(pfl) {row.low_diff_s:.1f} s at -20 %, "
-            f"{row.high_diff_s:.1f} s at +20 % (base {base_s:.1f} s)"
-        )
-    return [out / "sensitivity.csv", out / "tornado.png"]
+    return run_sensitivity(
+        study, point.scenario, cfg, sys.stderr, show_progress, args.sensitivity_runs, args.sensitivity_units
+    )
