@@ -88,7 +88,7 @@ def intro_lines(result: StudyResult, point: PointResult, command: str, markdown:
     cell = next(iter(point.cells.values()), None)
     lines = [
         f"Command: {code(command)}",
-        f"Scenario {code(study.scenario)} ({scenario.name}) on the cell {code(str(scenario.cell_path.name))}"
+        f"Scenario {code(study.scenario)} ({scenario.name}) on the cell {code(cell_file(result, point).name)}"
         + (f" ({cell.cell.name})" if cell is not None else "")
         + f"; {per_run}, {study.runs} run(s) per mode, seeds {seed_text} "
         "(the same seeds in every mode).",
@@ -150,6 +150,11 @@ def planned_time_line(point: PointResult, shift_s: float | None, warmup: int) ->
     )
 
 
+def cell_file(result: StudyResult, point: PointResult) -> Path:
+    """The cell file the runs used: ``--cell`` when given, else the scenario's."""
+    return Path(result.study.cell) if result.study.cell else point.scenario.cell_path
+
+
 def _first_record(point: PointResult, preferred: str = "proposed") -> RunRecord | None:
     """Run 0 of the preferred mode (else of the first mode that ran), read from its folder."""
     order = [preferred, *(m for m in point.run_folders if m != preferred)]
@@ -199,7 +204,7 @@ def _configs(result: StudyResult) -> list[tuple[str, str]]:
     scenario_path = Path(study.scenario)
     texts = [(f"scenario: {scenario_path}", scenario_path.read_text(encoding="utf-8"))]
     if result.points:
-        cell_path = result.points[0].scenario.cell_path
+        cell_path = cell_file(result, result.points[0])
         if cell_path.exists():
             texts.append((f"cell: {cell_path.name}", cell_path.read_text(encoding="utf-8")))
     overrides = [*study.overrides, *(f"--sweep {k}={','.join(v)}" for k, v in study.sweep)]

@@ -124,9 +124,11 @@ def test_the_command_gives_a_shift_no_units_and_refuses_them_with_exit_2(tmp_pat
 
 
 def test_a_short_real_shift_makes_units_until_it_ends_and_the_report_says_so(tmp_path: Path) -> None:
+    # on the unguarded layout given as --cell: the reports name the cell file the runs used
+    cell = DATA.parents[1] / "configs" / "cell_quadrants_unguarded.yaml"
     spec = Study(
         scenario=str(DATA / "kpi_short.yaml"), overrides=("workflow.shift_s=40",), modes=("pfl",),
-        warmup_units=1, jobs=1, out=str(tmp_path),
+        warmup_units=1, jobs=1, out=str(tmp_path), cell=str(cell),
     )  # fmt: skip
     result = run_study(spec, io.StringIO(), show_progress=False)
     (folder,) = result.points[0].run_folders["pfl"]
@@ -145,6 +147,8 @@ def test_a_short_real_shift_makes_units_until_it_ends_and_the_report_says_so(tmp
     assert "units until the shift of 40 s ends (workflow.shift_s)" in text
     assert "OEE's planned time is the shift, workflow.shift_s = 40 s less the warm-up" in text
     assert "not implemented" not in text
+    assert "on the cell `cell_quadrants_unguarded.yaml`" in text
+    assert "cell: cell_quadrants_unguarded.yaml" in (tmp_path / "report.html").read_text()
     header, line = (tmp_path / "kpi.csv").read_text().splitlines()
     values = dict(zip(header.split(","), line.split(","), strict=True))
     assert values["units"] == "0" and values["shift_s"] == "40.000"

@@ -192,7 +192,8 @@ def run(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         cell=args.cell,
     )
-    measured = load_measured(args.reaction, scenario.cell_path.name) if args.reaction else None
+    cell_name = Path(args.cell).name if args.cell else scenario.cell_path.name
+    measured = load_measured(args.reaction, cell_name) if args.reaction else None
     result = run_study(study, sys.stderr, show_progress=not args.no_progress)
     sensitivity = None
     if args.sensitivity:
