@@ -33,7 +33,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.common import machine, table  # noqa: E402
+from benchmarks.common import machine, table, wait_for_port  # noqa: E402
 from benchmarks.scan_lateness import PLANT_PORTS, attach_plant_client  # noqa: E402
 from plc_runtime.config.load import load_cell  # noqa: E402
 from tests.conftest import free_loopback_host  # noqa: E402
@@ -196,19 +196,6 @@ def daemon_row(name: str, output: str) -> Row:
     row.largest_gap_periods = max(gaps, default=0.0)
     row.notes += [line for line in output.splitlines() if line.startswith(("scan:", "scan process"))]
     return row
-
-
-def wait_for_port(host: str, port: int, timeout_s: float) -> None:
-    import socket
-
-    deadline = time.monotonic() + timeout_s
-    while True:
-        with socket.socket() as probe:
-            if probe.connect_ex((host, port)) == 0:
-                return
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"the daemon did not serve {host}:{port} within {timeout_s} s")
-        time.sleep(0.1)
 
 
 def sitting(

@@ -23,7 +23,6 @@ import argparse
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -36,7 +35,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.common import machine, table  # noqa: E402
+from benchmarks.common import machine, table, wait_for_port  # noqa: E402
 from tests.conftest import free_loopback_host  # noqa: E402
 
 TARGET_MB_PER_MIN = 0.01
@@ -113,17 +112,6 @@ def run_receivers(host: str, count: int) -> int:
 # -- the parent -----------------------------------------------------------------------------------
 
 
-def wait_for(host: str, port: int, timeout_s: float) -> None:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        with socket.socket() as probe:
-            if probe.connect_ex((host, port)) == 0:
-                return
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"the daemon did not serve {host}:{port} within {timeout_s} s")
-        time.sleep(0.1)
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -165,7 +153,7 @@ def main() -> int:
             )
         receivers = None
         try:
-            wait_for(host, 30004, 60.0)
+            wait_for_port(host, 30004, 60.0)
             receivers = subprocess.Popen(
                 [sys.executable, __file__, "--receivers-process", host, str(RECEIVERS)],
                 cwd=ROOT,
