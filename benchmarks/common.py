@@ -50,3 +50,13 @@ def wait_for_port(host: str, port: int, timeout_s: float) -> None:
         if time.monotonic() > deadline:
             raise RuntimeError(f"the daemon did not serve {host}:{port} within {timeout_s} s")
         time.sleep(0.1)
+
+
+def load_line(start: Sequence[float], end: Sequence[float]) -> str:
+    """The 1/5/15-minute load averages at a run's start and end (``os.getloadavg()``), one line."""
+    return (
+        "load average (1/5/15 min) at start "
+        + " / ".join(f"{v:.2f}" for v in start)
+        + ", at end "
+        + " / ".join(f"{v:.2f}" for v in end)
+    )

@@ -33,7 +33,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.common import machine, table, wait_for_port  # noqa: E402
+from benchmarks.common import load_line, machine, table, wait_for_port  # noqa: E402
 from benchmarks.scan_lateness import PLANT_PORTS, attach_plant_client  # noqa: E402
 from plc_runtime.config.load import load_cell  # noqa: E402
 from tests.conftest import free_loopback_host  # noqa: E402
@@ -400,12 +400,7 @@ def main() -> int:
             )
     load_end = os.getloadavg()
     print(f"machine: {machine()}")
-    print(
-        "load average (1/5/15 min) at start "
-        + " / ".join(f"{v:.2f}" for v in load_start)
-        + ", at end "
-        + " / ".join(f"{v:.2f}" for v in load_end)
-    )
+    print(load_line(load_start, load_end))
     print(
         f"configs/cell_ur5e.yaml --robot, a person walking in and out, {RECEIVERS} ur_rtde receivers "
         "at 500 Hz, "

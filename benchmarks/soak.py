@@ -35,7 +35,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.common import machine, table, wait_for_port  # noqa: E402
+from benchmarks.common import load_line, machine, table, wait_for_port  # noqa: E402
 from tests.conftest import free_loopback_host  # noqa: E402
 
 TARGET_MB_PER_MIN = 0.01
@@ -196,12 +196,7 @@ def main() -> int:
     second_half = slope_mb_per_min(t_s[t_s >= middle], rss[t_s >= middle])
 
     print(f"machine: {machine()}")
-    print(
-        "load average (1/5/15 min) at start "
-        + " / ".join(f"{v:.2f}" for v in load_start)
-        + ", at end "
-        + " / ".join(f"{v:.2f}" for v in load_end)
-    )
+    print(load_line(load_start, load_end))
     print(
         f"daemon configs/cell_ur5e.yaml --robot (2 ms scan, RTDE 500 Hz), {RECEIVERS} ur_rtde receivers at "
         f"500 Hz, {args.duration:g} s, RSS every {args.interval:g} s"
