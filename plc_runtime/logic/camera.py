@@ -159,12 +159,6 @@ class CameraStage:
             return self._pairs.closest_m(self._columns, capsules, self.joint_radius_m)
         return self.closest_m(usable, capsules)
 
-    @staticmethod
-    def valid_joints(frame: SkeletonFrame) -> tuple[FloatArray, np.ndarray] | None:
-        """(joints, valid) of the frame's first body if well formed and its valid joints plausible."""
-        body = _checked_body(frame.joints_m, frame.valid)
-        return None if body is None else (body[0], body[1])
-
     def _take(self, skeleton: SkeletonFrame) -> None:
         """A frame object not seen before: check it once (frames come at 30 Hz, scans at 500 Hz).
 
