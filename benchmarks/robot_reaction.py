@@ -12,8 +12,8 @@ applied it. Both processes stamp CLOCK_MONOTONIC (``time.perf_counter_ns``).
 - transport: publish -> the client holds the decoded data package (RTDE cycle + TCP + decode);
 - client: package -> the control step has applied the new speed.
 
-Target p99 <= 2 scan periods + 1 RTDE period + 1 ms; the seed reports about 8 ms (proposed)
-and 11 ms (traditional), which can only be a controller part.
+Target p99 <= 2 scan periods + 1 RTDE period + 1 ms; the seed's -3.25 ms (-29 %) implies 11.2 ms
+(traditional) -> 8.0 ms (proposed), which can only be a controller part.
 """
 
 from __future__ import annotations
@@ -116,6 +116,7 @@ def serve(cell: str, host: str, edges: int, out: str) -> None:
 async def client(cell: str, host: str, edges: int) -> list[tuple[float, int, int]]:
     from plc_runtime.robot.client import ClientOptions, RobotClient
     from plc_runtime.robot.step import RobotStep
+    from plc_runtime.rtde import roles
 
     cfg = load_cell(cell)
     robot = RobotStep(cfg)
@@ -130,7 +131,17 @@ async def client(cell: str, host: str, edges: int) -> list[tuple[float, int, int
 
     # A daemon stalled past the client's watchdog on a busy machine must not end the measurement.
     duration = START_S + edges * (2 * LEG_M / SPEED_MPS + DWELL_S) + 1.0
-    options = ClientOptions(host=host, reconnect=True, status_interval_s=1e9, duration_s=duration)
+    # the robot registers are the robot role's (docs/rtde.md, "Roles"): present its token, as
+    # ``plc-runtime robot`` does, read from the daemon's token file at every connection
+    token_path = roles.default_token_path(host, 30004)
+
+    def claim() -> str | None:
+        token = roles.read_token(token_path, "robot")
+        return roles.claim_message("robot", token) if token is not None else None
+
+    options = ClientOptions(
+        host=host, reconnect=True, status_interval_s=1e9, duration_s=duration, role_claim=claim
+    )
     robot_client = RobotClient(robot, options, io.StringIO())
     robot_client.observer = observe
     await robot_client.run()
@@ -206,7 +217,10 @@ def main() -> None:
         cfg = load_cell(cell)
         scan, transport, client_part, total, expected = measure(cell, args.host, args.edges)
         results[name] = {
-            "edges": expected, "scan_ms": scan, "transport_ms": transport, "client_ms": client_part,
+            "edges": expected,
+            "scan_ms": scan,
+            "transport_ms": transport,
+            "client_ms": client_part,
             "total_ms": total,
         }
         target_ms = (2 * cfg.scan.period_s + 1 / cfg.rtde.base_rate_hz + 0.001) * 1e3
@@ -228,8 +242,9 @@ def main() -> None:
                     f"{target_ms:.0f}" if part == "total" else "",
                 ]
             )
-    rows.append(["seed paper, proposed", "total", "", 8.0, "", "", ""])
-    rows.append(["seed paper, traditional", "total", "", 11.0, "", "", ""])
+    # the seed gives -3.25 ms (-29 %), proposed against traditional: 3.25 / 0.29 = 11.2 -> 8.0 ms
+    rows.append(["seed paper, proposed (implied)", "total", "", 3.25 / 0.29 - 3.25, "", "", ""])
+    rows.append(["seed paper, traditional (implied)", "total", "", 3.25 / 0.29, "", "", ""])
     print(f"machine: {machine()}")
     print("controller part of the reaction time: OSSD edge -> the robot client applied the new speed (ms)")
     print(table(["config", "part", "edges", "p50 ms", "p99 ms", "max ms", "target p99 ms"], rows))

@@ -18,7 +18,9 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"
 DATA = Path(__file__).resolve().parent / "data"
 
-_hosts = itertools.count(10 + (os.getpid() % 50) * 4)
+# Each pytest-xdist worker draws from a block of its own, so two workers never probe one address.
+_WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0)
+_hosts = itertools.count(10 + _WORKER * 2500 + (os.getpid() % 50) * 4)
 
 
 def free_loopback_host() -> str:

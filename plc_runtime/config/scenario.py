@@ -144,7 +144,10 @@ class WorkflowConfig(StationLayout):
     ideal_ct_s: float | None = field(
         default=None,
         metadata=rule(
-            gt=0, doc="OEE's ideal cycle time; null = the robot's planned work per unit at full speed"
+            gt=0,
+            doc="OEE's ideal cycle time; null = in every HRC mode the larger of assembly_s and the "
+            "robot's planned work per unit at full speed, in autonomous the robot's planned work "
+            "with its assembly",
         ),
     )
     shift_s: float | None = field(
