@@ -14,7 +14,10 @@ timestamps (cycles the receiver never got). Attackers, at once, from another pro
 Same run, same time per phase: the baseline is the receiver alone; the control has the
 attackers go for a second daemon on the same machine (what their CPU and loopback traffic cost
 the receiver without the target daemon doing any of the work); then they attack the
-receiver's daemon. Target: no gap over 3 periods with the attackers on.
+receiver's daemon. In every phase a C loop sleeping to absolute 2 ms deadlines runs beside the
+receiver (compiled here; skipped without a C compiler): its largest lateness is the machine's own
+stall in that phase, which no process streams through. Target: no gap over 3 periods with the
+attackers on.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.common import machine, table  # noqa: E402
+from benchmarks.scan_island import c_row, compile_loop  # noqa: E402
 from plc_runtime.rtde import codec  # noqa: E402
 from tests.conftest import free_loopback_host  # noqa: E402
 
@@ -188,12 +192,38 @@ def wait_for(host: str) -> None:
         time.sleep(0.1)
 
 
-def receive_while_attacked(host: str, target: str, seconds: float) -> tuple[dict[str, Any], Any]:
-    """The receiver on ``host`` while the attackers go for the daemon on ``target``."""
-    receiver = child("--receiver", host, str(seconds + 2))
+class Floor:
+    """The machine's own stalls during a phase: a C loop sleeping to absolute 2 ms deadlines beside
+    the receiver (normal scheduling, as the receiver has); its largest wake-up lateness is how long
+    the machine held up a process that does nothing else (none without a C compiler)."""
+
+    def __init__(self, binary: Path | None, seconds: float):
+        self.process = (
+            subprocess.Popen([str(binary), f"{seconds:g}", "0"], stdout=subprocess.PIPE, text=True)
+            if binary is not None
+            else None
+        )
+
+    def max_late_ms(self) -> float | None:
+        if self.process is None:
+            return None
+        out, _ = self.process.communicate(timeout=120)
+        row = c_row("C loop", out)
+        return row.late[3] / 1e3 if row.scans else None
+
+
+def receive_while_attacked(
+    host: str, target: str | None, seconds: float, binary: Path | None
+) -> tuple[dict[str, Any], Any, float | None]:
+    """The receiver on ``host`` while the attackers go for the daemon on ``target`` (None: no
+    attacker), with the C loop beside it."""
+    receiver = child("--receiver", host, str(seconds + 2 if target else seconds))
+    floor = Floor(binary, seconds + 2 if target else seconds)
+    if target is None:
+        return result_of(receiver, seconds + 60), None, floor.max_late_ms()
     time.sleep(1.0)  # the receiver streams before the attack starts
     attackers = child("--attack", target, str(seconds))
-    return result_of(receiver, seconds + 60), result_of(attackers, 60)
+    return result_of(receiver, seconds + 60), result_of(attackers, 60), floor.max_late_ms()
 
 
 def main() -> int:
@@ -214,17 +244,18 @@ def main() -> int:
     host, decoy = free_loopback_host(), free_loopback_host()
     load: list[float] = [os.getloadavg()[0]]
     with tempfile.TemporaryDirectory() as tmp:
+        binary = compile_loop(Path(tmp))
         daemon = start_daemon(host, Path(tmp) / "target")
         other = start_daemon(decoy, Path(tmp) / "decoy")
         try:
             for address in (host, decoy):
                 wait_for(address)
             time.sleep(5.0)  # both daemons past their start-up
-            baseline = result_of(child("--receiver", host, str(args.duration)), args.duration + 60)
+            baseline, _, floor_baseline = receive_while_attacked(host, None, args.duration, binary)
             load.append(os.getloadavg()[0])
-            control, _ = receive_while_attacked(host, decoy, args.duration)
+            control, _, floor_control = receive_while_attacked(host, decoy, args.duration, binary)
             load.append(os.getloadavg()[0])
-            attacked, attack_stats = receive_while_attacked(host, host, args.duration)
+            attacked, attack_stats, floor_attacked = receive_while_attacked(host, host, args.duration, binary)
             load.append(os.getloadavg()[0])
         finally:
             for process in (daemon, other):
@@ -245,11 +276,11 @@ def main() -> int:
     print(f"daemon configs/cell_ur5e.yaml (2 ms scan, RTDE 500 Hz), {args.duration:g} s per phase")
     rows = []
     phases = (
-        ("baseline: receiver alone", baseline),
-        ("control: attackers on another daemon", control),
-        ("receiver, both attackers on its daemon", attacked),
+        ("baseline: receiver alone", baseline, floor_baseline),
+        ("control: attackers on another daemon", control, floor_control),
+        ("receiver, both attackers on its daemon", attacked, floor_attacked),
     )
-    for name, r in phases:
+    for name, r, floor_ms in phases:
         rows.append(
             [
                 name,
@@ -260,6 +291,7 @@ def main() -> int:
                 r["over_3_periods"],
                 r["max_step_periods"],
                 "yes" if r["connected"] else "NO",
+                "-" if floor_ms is None else f"{floor_ms:.1f} ({floor_ms / 1e3 / PERIOD_S:.1f})",
             ]
         )
     print(
@@ -273,6 +305,7 @@ def main() -> int:
                 "gaps > 3 periods",
                 "largest timestamp step (periods)",
                 "connected at end",
+                "C loop beside: max late, ms (periods)",
             ],
             rows,
         )
@@ -293,6 +326,14 @@ def main() -> int:
         f"target: no gap over 3 periods under attack: {'met' if worst <= 3 else 'MISSED'} "
         f"({worst:.1f} periods)"
     )
+    if floor_baseline is not None:
+        # a gap the machine makes for a process that only sleeps is not the attack's: say which
+        stalls = max(f for f in (floor_baseline, floor_control, floor_attacked) if f is not None)
+        print(
+            f"the machine's own stalls (the C loop's largest lateness in any phase): {stalls:.1f} ms "
+            f"({stalls / 1e3 / PERIOD_S:.1f} periods); the attack's own cost, attacked against "
+            f"control: {(attacked['max_gap_s'] - control['max_gap_s']) * 1e3:+.1f} ms"
+        )
     return 0
 
 
