@@ -31,7 +31,7 @@ from plc_runtime.faults.injection import FaultInjector
 from plc_runtime.image import InputImage, OutputImage
 from plc_runtime.io.devices import DeviceSet
 from plc_runtime.journal import JournalWriter
-from plc_runtime.logic.capsules import capsules_of
+from plc_runtime.logic.capsules import Capsules, capsules_of
 from plc_runtime.robot.step import RobotStep
 from plc_runtime.scan.clock import VirtualClock
 from plc_runtime.scan.cycle import CellCycle, ScanObserver
@@ -108,6 +108,7 @@ class TraceRecorder(ScanObserver):
         self.joint_radius_m = cell.program.cfg.camera.joint_radius_m
         self._pending: tuple[InputImage, float, int, list[str]] | None = None
         self._distance_of: tuple[tuple[object, ...], float] = ((), math.inf)
+        self._capsules_of: tuple[object, Capsules | None] = (None, None)
 
     def before_scan(self, scan: int, t_ns: int) -> None:
         self.finish()
@@ -126,7 +127,9 @@ class TraceRecorder(ScanObserver):
         if len(key) == len(last_key) and all(a is b for a, b in zip(key, last_key, strict=True)):
             distance = last_distance
         else:
-            distance = true_distance_m(bodies, capsules_of(geometry), self.joint_radius_m)
+            if geometry is not self._capsules_of[0]:  # a walking person moves more often than the arm
+                self._capsules_of = (geometry, capsules_of(geometry))
+            distance = true_distance_m(bodies, self._capsules_of[1], self.joint_radius_m)
             self._distance_of = (key, distance)
         self._pending = (inputs, distance, len(bodies), self.injector.active(t_s))
 
