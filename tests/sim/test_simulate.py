@@ -176,15 +176,17 @@ def test_simulate_runs_the_real_robot_client_and_ends_with_units_and_parts_done(
     from plc_runtime.app.cli import main
 
     scenario = CONFIGS / "scenarios" / "assembly_shift.yaml"
-    code = main(["simulate", str(scenario), "--out", str(tmp_path), "--no-progress"])
+    # the shift's first 30 s (its whole 98 s costs the suite half a minute more for the same claim)
+    short = ["--set", "duration_s=30"]
+    code = main(["simulate", str(scenario), "--out", str(tmp_path), "--no-progress", *short])
     out = capsys.readouterr().out
     assert code == 0
     done = next(line for line in out.splitlines() if line.startswith("robot: units done"))
     _, parts = (int(word.strip(",")) for word in done.split() if word.strip(",").isdigit())
     # the camera measures from the whole arm (docs/safety.md "Distances over the whole arm"), so the
-    # reaches over the table slow the robot more than the three points did: in the shift's 98 s it
-    # sorts 5 of the first kit's 6 parts (the three points: 6 and one unit handed over)
-    assert parts >= 5
+    # reaches over the table slow the robot: in the first 30 s it sorts 3 of the first kit's 6 parts
+    # (in the shift's 98 s, 5)
+    assert parts >= 3
     assert "note: the UR5 client runs the cell's task:" in out  # the shift's stand-in schedule is unused
 
 
