@@ -26,9 +26,8 @@ demo: $(INSTALLED)
 	$(BIN)/plc-runtime run configs/cell.yaml --scenario configs/scenarios/walk_through.yaml --robot \
 		--set task.avoid_occupied_quadrants=false --log console --hmi 127.0.0.1:8080
 
-# One worker per core, at most 4; a test file stays on one worker (its fixed loopback addresses).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --maxprocesses 4 --dist loadfile
+	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py

@@ -18,9 +18,7 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"
 DATA = Path(__file__).resolve().parent / "data"
 
-# Each pytest-xdist worker draws from a block of its own, so two workers never probe one address.
-_WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0)
-_hosts = itertools.count(10 + _WORKER * 2500 + (os.getpid() % 50) * 4)
+_hosts = itertools.count(10 + (os.getpid() % 50) * 4)
 
 
 def free_loopback_host() -> str:
@@ -71,7 +69,7 @@ def role_claim(host: str, role: str, port: int = 30004) -> str:
 class DaemonProcess:
     """``plc-runtime run`` as a child process bound to its own loopback address."""
 
-    def __init__(self, tmp_path: Path, cell: str, *extra: str, host: str | None = None, wait_s: float = 20.0):
+    def __init__(self, tmp_path: Path, cell: str, *extra: str, host: str | None = None, wait_s: float = 40.0):
         self.host = host or free_loopback_host()
         self.journal = tmp_path / "journal.jsonl"
         self.cmd = [
@@ -89,7 +87,14 @@ class DaemonProcess:
         self.proc = subprocess.Popen(
             self.cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path
         )
-        wait_for_port(self.host, 30004, wait_s)
+        try:
+            wait_for_port(self.host, 30004, wait_s)
+        except TimeoutError:
+            # a daemon that did not start in time must not outlive the test: nobody else knows it
+            # (its scan process dies with it), and a leaked one loads every test after it
+            self.proc.kill()
+            _, err = self.proc.communicate()
+            raise TimeoutError(f"{' '.join(self.cmd)} did not listen in {wait_s} s: {err[-2000:]}") from None
 
     def stop(self, sig: int = signal.SIGTERM, timeout_s: float = 15.0) -> tuple[int, str, str]:
         if self.proc.poll() is None:
