@@ -121,6 +121,15 @@ def main() -> int:
     parser.add_argument("--interval", type=float, default=5.0, help="seconds between RSS samples (5)")
     parser.add_argument("--tracemalloc", type=float, metavar="SECONDS", help="tracemalloc reports every N s")
     parser.add_argument("--trace-file", default="out/memtrace.txt", help="where the reports go")
+    parser.add_argument(
+        "--memstats", type=float, metavar="SECONDS", help="object counts and allocator figures every N s"
+    )
+    parser.add_argument("--memstats-file", default="out/memstats.txt", help="where those go")
+    parser.add_argument(
+        "--memstats-walk",
+        action="store_true",
+        help="with --memstats: also the containers that grew and who holds them (slow: it disturbs the RSS)",
+    )
     parser.add_argument("--receivers-process", nargs=2, metavar=("HOST", "COUNT"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.receivers_process:
@@ -135,6 +144,13 @@ def main() -> int:
         trace_path.parent.mkdir(parents=True, exist_ok=True)
         trace_path.unlink(missing_ok=True)
         env["PLC_RUNTIME_TRACEMALLOC"] = f"{args.tracemalloc:g}:{trace_path}"
+    stats_path = (ROOT / args.memstats_file).resolve()
+    if args.memstats:
+        stats_path.parent.mkdir(parents=True, exist_ok=True)
+        stats_path.unlink(missing_ok=True)
+        env["PLC_RUNTIME_MEMSTATS"] = f"{args.memstats:g}:{stats_path}"
+        if args.memstats_walk:
+            env["PLC_RUNTIME_MEMSTATS_WALK"] = "1"
     load_start = os.getloadavg()
     samples: list[tuple[float, float]] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -243,6 +259,8 @@ def main() -> int:
     print(f"robot client: {'link lost: ' + lost[0] if lost else 'link held'}")
     if args.tracemalloc:
         print(f"tracemalloc reports: {trace_path}")
+    if args.memstats:
+        print(f"memstats: {stats_path}")
     return 0
 
 

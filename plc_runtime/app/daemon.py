@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import NoReturn, Protocol, TextIO
 
 from plc_runtime.app import log
+from plc_runtime.app.collector import CollectorStats, collect_every
 from plc_runtime.app.plant import PlantError, PlantInterfaces, PlantOptions
 from plc_runtime.app.robot_process import RobotProcess
 from plc_runtime.app.scan_process import ScanProcess, ScanProcessError, camera_kernels, fifo
@@ -116,6 +117,7 @@ class Daemon:
         self.token_path: Path | None = None
         self.scan_process: ScanProcess | None = None  # the scan's own process (scan.process)
         self.scan_lost = False
+        self.collector = CollectorStats()  # the full collections that keep CPython's free lists short
 
     def island_refusal(self) -> str | None:
         """Why this run keeps the scan on the daemon's main thread (None: it gets a process of its own)."""
@@ -310,6 +312,7 @@ class Daemon:
             self._fail(str(exc), loop_thread, psenscan_thread, links)
         self.plant.announce(self.out)
         status_task = asyncio.run_coroutine_threadsafe(self._status_loop(), loop_thread.loop)
+        collect_task = asyncio.run_coroutine_threadsafe(collect_every(self.collector), loop_thread.loop)
         self.serving.set()
         if on_serving is not None:
             on_serving(self.server.port)
@@ -342,6 +345,12 @@ class Daemon:
             for sig, handler in previous_handlers.items():
                 signal.signal(sig, handler)
             status_task.cancel()
+            collect_task.cancel()
+            _log.info(
+                "full collections",
+                count=self.collector.collections,
+                max_pause_us=round(self.collector.max_pause_ns / 1e3),
+            )
             self.plant.stopping()
             if self.robot is not None:
                 self.robot.stop()

@@ -4,7 +4,10 @@
 against its own RTDE address once it serves, keeps the client's summary lines, and stops it
 (SIGTERM: the client holds the arm, prints its summary and exits) before it closes RTDE, so the
 client never reports a lost link on an orderly shutdown. The client's protective stops and link
-losses are shown on stderr as they happen.
+losses are shown on stderr as they happen. Its status line comes once a second for as long as the
+daemon runs, so only a bounded tail of its output is kept (``LINES_KEPT``, and the last
+``LINK_LINES_KEPT`` lines about the link): enough for its summary, never a list that grows with
+the run (docs/PERFORMANCE.md, "Memory: soak").
 """
 
 from __future__ import annotations
@@ -13,9 +16,12 @@ import signal
 import subprocess
 import sys
 import threading
+from collections import deque
 from collections.abc import Sequence
 
 RELAYED = ("protective stop", "link lost", "link restored")  # client lines shown at once
+LINES_KEPT = 64  # the client's last lines (its summary is the last few)
+LINK_LINES_KEPT = 16  # its last "link lost" lines, reported when it printed no summary
 
 
 class RobotProcess:
@@ -24,7 +30,8 @@ class RobotProcess:
     def __init__(self, cell: str, overrides: Sequence[str] = ()):
         self.cell = cell
         self.overrides = list(overrides)
-        self.lines: list[str] = []
+        self.lines: deque[str] = deque(maxlen=LINES_KEPT)
+        self.link_lines: deque[str] = deque(maxlen=LINK_LINES_KEPT)
         self._proc: subprocess.Popen[str] | None = None
         self.token_file: str | None = None  # the daemon's --token-file, if it has one
         self._reader: threading.Thread | None = None
@@ -53,6 +60,8 @@ class RobotProcess:
         assert self._proc is not None and self._proc.stdout is not None
         for line in self._proc.stdout:
             self.lines.append(line.rstrip("\n"))
+            if "link lost" in line:
+                self.link_lines.append(line.rstrip("\n"))
             if line.startswith(RELAYED):  # what an operator must see while it happens
                 sys.stderr.write(f"robot client: {line}")
                 sys.stderr.flush()
@@ -79,8 +88,6 @@ class RobotProcess:
 
     def summary_lines(self) -> list[str]:
         """The client's own summary (parts sorted, time at each speed level, Lyapunov), as printed."""
-        start = next((i for i, line in enumerate(self.lines) if line.startswith("robot steps")), None)
-        tail = (
-            self.lines[start:] if start is not None else [line for line in self.lines if "link lost" in line]
-        )
-        return tail
+        lines = list(self.lines)
+        start = next((i for i, line in enumerate(lines) if line.startswith("robot steps")), None)
+        return lines[start:] if start is not None else list(self.link_lines)

@@ -46,10 +46,12 @@ def run(args: argparse.Namespace) -> int:
 
     check_start(cfg, args.journal)
     log.configure(args.log)
+    from plc_runtime.app import memstats
     from plc_runtime.app.memtrace import start_from_env
 
     try:
         memtrace = start_from_env()  # a debugging aid, off unless its variable is set
+        sampler = memstats.start_from_env()  # another, for what tracemalloc cannot see
     except ValueError as exc:
         print(f"plc-runtime run: {exc}", file=sys.stderr)
         return EXIT_INVALID
@@ -84,6 +86,8 @@ def run(args: argparse.Namespace) -> int:
         close_recorder(recorder, "run")
         if memtrace is not None:
             memtrace.stop()
+        if sampler is not None:
+            sampler.stop()
     if result.scan_lost:
         print("plc-runtime run: the scan process died; the outputs were held safe", file=sys.stderr)
         return EXIT_FAILED
