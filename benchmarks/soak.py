@@ -15,6 +15,10 @@ It also checks that every receiver kept streaming and the robot link held.
 ``--tracemalloc SECONDS`` runs the daemon with tracemalloc on (``PLC_RUNTIME_TRACEMALLOC``,
 plc_runtime/app/memtrace.py) and keeps its growth reports: that is how to find what grows.
 The RSS figures of such a run are not the daemon's (tracing costs memory and time).
+``--memstats SECONDS`` runs it with ``PLC_RUNTIME_MEMSTATS`` (plc_runtime/app/memstats.py): the
+collector's generations, pymalloc's blocks per size class and glibc's heap every N seconds, for
+what tracemalloc cannot see (objects parked in CPython's free lists); ``--memstats-walk`` adds
+the containers that grew and who holds them (slow: that run's RSS is not the daemon's either).
 """
 
 from __future__ import annotations

@@ -30,6 +30,8 @@ from collections import Counter, deque
 from pathlib import Path
 from typing import TextIO
 
+from plc_runtime.app.memtrace import interval_spec
+
 ENV = "PLC_RUNTIME_MEMSTATS"
 WALK_ENV = "PLC_RUNTIME_MEMSTATS_WALK"  # set (to anything): also the containers that grew, and who holds them
 TOP = 15  # types written per block
@@ -109,21 +111,26 @@ def type_counts(generation: int | None = None) -> Counter[str]:
     return counts
 
 
+def _every_tracked_object() -> list[object]:
+    """What the collector tracks, the frozen generation included (thawed and frozen again around it)."""
+    frozen = gc.get_freeze_count()
+    if frozen:
+        gc.unfreeze()
+    try:
+        return gc.get_objects()
+    finally:
+        if frozen:
+            gc.freeze()
+
+
 _SIZED = (list, dict, set, frozenset, deque, bytearray, bytes, str, tuple)
 
 
 def container_sizes() -> dict[int, tuple[str, int]]:
     """Every sized container reachable in one step from an object the collector tracks, frozen ones
     included (a container untracked by the collector, e.g. a dict of floats, is found through its
-    owner), by id: (type, len). The frozen generation is thawed and frozen again around the walk."""
-    frozen = gc.get_freeze_count()
-    if frozen:
-        gc.unfreeze()
-    try:
-        tracked = gc.get_objects()
-    finally:
-        if frozen:
-            gc.freeze()
+    owner), by id: (type, len)."""
+    tracked = _every_tracked_object()
     sizes: dict[int, tuple[str, int]] = {}
     for obj in tracked:
         for item in (obj, *gc.get_referents(obj)):
@@ -135,14 +142,7 @@ def container_sizes() -> dict[int, tuple[str, int]]:
 
 def owner(target_id: int) -> str:
     """Who holds the object with id ``target_id`` (a type and, for an attribute, its name)."""
-    frozen = gc.get_freeze_count()
-    if frozen:
-        gc.unfreeze()
-    try:
-        tracked = gc.get_objects()
-    finally:
-        if frozen:
-            gc.freeze()
+    tracked = _every_tracked_object()
     found = []
     for obj in tracked:
         if any(id(r) == target_id for r in gc.get_referents(obj)):
@@ -255,16 +255,9 @@ class MemStats:
 
 def start_from_env() -> MemStats | None:
     """Start sampling if ``PLC_RUNTIME_MEMSTATS`` asks for it (``INTERVAL_S[:PATH]``); else None."""
-    spec = os.environ.get(ENV, "").strip()
-    if not spec:
+    spec = interval_spec(ENV, "memstats.txt")
+    if spec is None:
         return None
-    interval, _, path = spec.partition(":")
-    try:
-        interval_s = float(interval)
-    except ValueError:
-        raise ValueError(f"{ENV}={spec!r}: must be INTERVAL_S[:PATH], e.g. 30:memstats.txt") from None
-    if not interval_s > 0:
-        raise ValueError(f"{ENV}={spec!r}: the interval must be > 0 s")
-    stats = MemStats(interval_s, Path(path or "memstats.txt"), walk=bool(os.environ.get(WALK_ENV)))
+    stats = MemStats(*spec, walk=bool(os.environ.get(WALK_ENV)))
     stats.start()
     return stats

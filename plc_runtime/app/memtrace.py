@@ -74,18 +74,26 @@ class MemTrace:
         out.flush()
 
 
-def start_from_env() -> MemTrace | None:
-    """Start tracing if ``PLC_RUNTIME_TRACEMALLOC`` asks for it (``INTERVAL_S[:PATH]``); else None."""
-    spec = os.environ.get(ENV, "").strip()
+def interval_spec(env: str, default_path: str) -> tuple[float, Path] | None:
+    """``INTERVAL_S[:PATH]`` from the variable ``env`` (None if unset); ValueError naming it if bad."""
+    spec = os.environ.get(env, "").strip()
     if not spec:
         return None
     interval, _, path = spec.partition(":")
     try:
         interval_s = float(interval)
     except ValueError:
-        raise ValueError(f"{ENV}={spec!r}: must be INTERVAL_S[:PATH], e.g. 60:memtrace.txt") from None
+        raise ValueError(f"{env}={spec!r}: must be INTERVAL_S[:PATH], e.g. 60:{default_path}") from None
     if not interval_s > 0:
-        raise ValueError(f"{ENV}={spec!r}: the interval must be > 0 s")
-    trace = MemTrace(interval_s, Path(path or "memtrace.txt"))
+        raise ValueError(f"{env}={spec!r}: the interval must be > 0 s")
+    return interval_s, Path(path or default_path)
+
+
+def start_from_env() -> MemTrace | None:
+    """Start tracing if ``PLC_RUNTIME_TRACEMALLOC`` asks for it (``INTERVAL_S[:PATH]``); else None."""
+    spec = interval_spec(ENV, "memtrace.txt")
+    if spec is None:
+        return None
+    trace = MemTrace(*spec)
     trace.start()
     return trace
