@@ -15,6 +15,10 @@ It also checks that every receiver kept streaming and the robot link held.
 ``--tracemalloc SECONDS`` runs the daemon with tracemalloc on (``PLC_RUNTIME_TRACEMALLOC``,
 plc_runtime/app/memtrace.py) and keeps its growth reports: that is how to find what grows.
 The RSS figures of such a run are not the daemon's (tracing costs memory and time).
+``--memstats SECONDS`` runs it with ``PLC_RUNTIME_MEMSTATS`` (plc_runtime/app/memstats.py): the
+collector's generations, pymalloc's blocks per size class and glibc's heap every N seconds, for
+what tracemalloc cannot see (objects parked in CPython's free lists); ``--memstats-walk`` adds
+the containers that grew and who holds them (slow: that run's RSS is not the daemon's either).
 """
 
 from __future__ import annotations
@@ -121,6 +125,15 @@ def main() -> int:
     parser.add_argument("--interval", type=float, default=5.0, help="seconds between RSS samples (5)")
     parser.add_argument("--tracemalloc", type=float, metavar="SECONDS", help="tracemalloc reports every N s")
     parser.add_argument("--trace-file", default="out/memtrace.txt", help="where the reports go")
+    parser.add_argument(
+        "--memstats", type=float, metavar="SECONDS", help="object counts and allocator figures every N s"
+    )
+    parser.add_argument("--memstats-file", default="out/memstats.txt", help="where those go")
+    parser.add_argument(
+        "--memstats-walk",
+        action="store_true",
+        help="with --memstats: also the containers that grew and who holds them (slow: it disturbs the RSS)",
+    )
     parser.add_argument("--receivers-process", nargs=2, metavar=("HOST", "COUNT"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.receivers_process:
@@ -135,6 +148,13 @@ def main() -> int:
         trace_path.parent.mkdir(parents=True, exist_ok=True)
         trace_path.unlink(missing_ok=True)
         env["PLC_RUNTIME_TRACEMALLOC"] = f"{args.tracemalloc:g}:{trace_path}"
+    stats_path = (ROOT / args.memstats_file).resolve()
+    if args.memstats:
+        stats_path.parent.mkdir(parents=True, exist_ok=True)
+        stats_path.unlink(missing_ok=True)
+        env["PLC_RUNTIME_MEMSTATS"] = f"{args.memstats:g}:{stats_path}"
+        if args.memstats_walk:
+            env["PLC_RUNTIME_MEMSTATS_WALK"] = "1"
     load_start = os.getloadavg()
     samples: list[tuple[float, float]] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -243,6 +263,8 @@ def main() -> int:
     print(f"robot client: {'link lost: ' + lost[0] if lost else 'link held'}")
     if args.tracemalloc:
         print(f"tracemalloc reports: {trace_path}")
+    if args.memstats:
+        print(f"memstats: {stats_path}")
     return 0
 
 
