@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import os
 import platform
-import socket
 import sys
-import time
 from collections.abc import Sequence
 
 
@@ -38,18 +36,6 @@ def _fmt(value: object) -> str:
     if isinstance(value, float):
         return f"{value:.1f}" if abs(value) >= 10 else f"{value:.2f}"
     return str(value)
-
-
-def wait_for_port(host: str, port: int, timeout_s: float) -> None:
-    """Until a TCP connect to ``host:port`` succeeds (the daemon serves), at most ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        with socket.socket() as probe:
-            if probe.connect_ex((host, port)) == 0:
-                return
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"the daemon did not serve {host}:{port} within {timeout_s} s")
-        time.sleep(0.1)
 
 
 def load_line(start: Sequence[float], end: Sequence[float]) -> str:

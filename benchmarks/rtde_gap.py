@@ -26,7 +26,6 @@ import argparse
 import asyncio
 import json
 import os
-import socket
 import struct
 import subprocess
 import sys
@@ -42,7 +41,7 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.common import machine, table  # noqa: E402
 from benchmarks.scan_island import c_row, compile_loop  # noqa: E402
 from plc_runtime.rtde import codec  # noqa: E402
-from tests.conftest import free_loopback_host  # noqa: E402
+from tests.conftest import free_loopback_host, wait_for_port  # noqa: E402
 
 PERIOD_S = 0.002
 HEAVY_NAMES = b",".join([b"timestamp"] * 6500)  # 64 999 bytes: with the frequency, the largest package
@@ -184,14 +183,6 @@ def start_daemon(host: str, directory: Path) -> subprocess.Popen[bytes]:
         )
 
 
-def wait_for(host: str) -> None:
-    deadline = time.monotonic() + 60
-    while socket.socket().connect_ex((host, 30004)) != 0:
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"the daemon on {host} did not start")
-        time.sleep(0.1)
-
-
 class Floor:
     """The machine's own stalls during a phase: a C loop sleeping to absolute 2 ms deadlines beside
     the receiver (normal scheduling, as the receiver has); its largest wake-up lateness is how long
@@ -249,7 +240,7 @@ def main() -> int:
         other = start_daemon(decoy, Path(tmp) / "decoy")
         try:
             for address in (host, decoy):
-                wait_for(address)
+                wait_for_port(address, 30004, 60.0)
             time.sleep(5.0)  # both daemons past their start-up
             baseline, _, floor_baseline = receive_while_attacked(host, None, args.duration, binary)
             load.append(os.getloadavg()[0])

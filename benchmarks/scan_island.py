@@ -33,10 +33,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.common import load_line, machine, table, wait_for_port  # noqa: E402
+from benchmarks.common import load_line, machine, table  # noqa: E402
 from benchmarks.scan_lateness import PLANT_PORTS, attach_plant_client  # noqa: E402
 from plc_runtime.config.load import load_cell  # noqa: E402
-from tests.conftest import free_loopback_host  # noqa: E402
+from tests.conftest import free_loopback_host, wait_for_port  # noqa: E402
 
 RECEIVERS = 8
 OVERRIDES: list[str] = []  # --set KEY=VALUE for both daemons

@@ -39,18 +39,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.common import load_line, machine, table, wait_for_port  # noqa: E402
-from tests.conftest import free_loopback_host  # noqa: E402
+from benchmarks.common import load_line, machine, table  # noqa: E402
+from plc_runtime.app.memstats import rss_kb  # noqa: E402
+from tests.conftest import free_loopback_host, wait_for_port  # noqa: E402
 
 TARGET_MB_PER_MIN = 0.01
 RECEIVERS = 8
 
 
 def rss_mb(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024.0
-    raise RuntimeError(f"no VmRSS for pid {pid}")
+    return rss_kb(pid) / 1024.0
 
 
 def scan_process_pid(daemon_pid: int) -> int | None:

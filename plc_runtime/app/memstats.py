@@ -64,11 +64,12 @@ def _libc() -> ctypes.CDLL | None:
         return None
 
 
-def rss_kb() -> int:
-    for line in Path("/proc/self/status").read_text().splitlines():
+def rss_kb(pid: int | str = "self") -> int:
+    """The resident set of process ``pid`` (``VmRSS`` of /proc/PID/status), in kB."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
         if line.startswith("VmRSS:"):
             return int(line.split()[1])
-    return 0
+    raise RuntimeError(f"no VmRSS for pid {pid}")
 
 
 def malloc_stats_text() -> str:
