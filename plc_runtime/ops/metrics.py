@@ -6,9 +6,11 @@ histograms are re-binned then, so the scan pays nothing per cycle); docs/metrics
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterator
 
 import numpy as np
+import numpy.typing as npt
 from prometheus_client import CollectorRegistry
 from prometheus_client.core import (
     CounterMetricFamily,
@@ -28,19 +30,24 @@ BUCKETS_S = (
     20e-6, 50e-6, 100e-6, 200e-6, 500e-6, 1e-3, 2e-3, 5e-3, 10e-3, 20e-3, 50e-3, 100e-3, 200e-3,
 )  # fmt: skip
 _BIN_S = 1e-6
+_EDGES = [round(bound_s / _BIN_S) for bound_s in BUCKETS_S]  # bins [0, edge) hold values below the bound
+
+
+@functools.cache
+def _centres_s(bins: int) -> npt.NDArray[np.float64]:
+    """Each bin's centre in seconds: made once, not at every scrape (a scrape's temporaries of the
+    histogram's size would raise the allocator's high-water mark, a step in the daemon's RSS)."""
+    return (np.arange(bins, dtype=np.float64) + 0.5) * _BIN_S
 
 
 def histogram_buckets(histogram: Histogram) -> tuple[list[tuple[str, float]], float]:
     """Cumulative (bound, count) pairs ending with +Inf, and the sum in seconds (bin centres)."""
     counts = histogram.counts
-    cumulative = np.cumsum(counts)
-    buckets: list[tuple[str, float]] = []
-    for bound_s in BUCKETS_S:
-        index = round(bound_s / _BIN_S)  # bins [0, index) hold values below the bound
-        buckets.append((repr(bound_s), float(cumulative[index - 1])))
+    edges = [edge for edge in _EDGES if edge <= counts.size]
+    below = np.cumsum(np.add.reduceat(counts, [0, *edges[:-1]]))  # below[k]: the bins under edges[k]
+    buckets = [(repr(bound_s), float(below[k])) for k, bound_s in enumerate(BUCKETS_S[: len(edges)])]
     buckets.append(("+Inf", float(histogram.count)))
-    centres_s = (np.arange(counts.size, dtype=np.float64) + 0.5) * _BIN_S
-    return buckets, float(np.dot(counts, centres_s))
+    return buckets, float(np.dot(counts, _centres_s(counts.size)))
 
 
 class _Collector:

@@ -43,6 +43,11 @@ class SharedRegion:
     def __init__(self, size: int):
         self.size = _aligned(size)
         self._map = mmap.mmap(-1, self.size)  # anonymous and MAP_SHARED: the forked child sees the same pages
+        # Touch every page now, in the process that maps the region first: a page first read later (a
+        # histogram bin the lateness reaches for the first time, a longer image) would join this
+        # process's resident set then, a step in its RSS for memory the system already had.
+        for offset in range(0, self.size, mmap.PAGESIZE):
+            self._map[offset] = 0
         self._view = memoryview(self._map)
         self._used = 0
 

@@ -13,6 +13,7 @@ _BIN_NS = 1_000  # histograms in 1 us bins
 
 
 HISTOGRAM_BINS = _BINS = 200_000  # up to 200 ms; longer values land in the last bin (max is kept exactly)
+_BLOCK = 1_024  # bins summed together by a percentile's first pass
 
 
 class Histogram:
@@ -37,15 +38,23 @@ class Histogram:
 
     def percentiles_us(self, ps: Sequence[float]) -> list[float]:
         """Several percentiles from one pass over the bins up to the maximum's (the status line,
-        the metrics and the summary read them while the scan runs: a few bins, not 200 000)."""
+        the metrics and the summary read them while the scan runs: a few bins, not 200 000).
+
+        The bins are summed in blocks first and only the block holding a rank is summed bin by bin,
+        so the temporaries stay a few kB whatever the maximum (a cumulative sum up to a 50 ms
+        maximum would be a 400 kB array, and the allocator keeps its high-water mark)."""
         count, max_ns = self.count, self.max_ns
         if count == 0:
             return [0.0 for _ in ps]
-        cumulative = np.cumsum(self.counts[: min(max_ns // _BIN_NS, _BINS - 1) + 1])
+        used = self.counts[: min(max_ns // _BIN_NS, _BINS - 1) + 1]
+        blocks = np.cumsum(np.add.reduceat(used, np.arange(0, used.size, _BLOCK)))
         values = []
         for p in ps:
             rank = max(1, int(np.ceil(count * p / 100.0)))
-            index = int(np.searchsorted(cumulative, rank))
+            block = min(int(np.searchsorted(blocks, rank)), blocks.size - 1)
+            before = int(blocks[block - 1]) if block > 0 else 0
+            within = np.cumsum(used[block * _BLOCK : (block + 1) * _BLOCK])
+            index = block * _BLOCK + int(np.searchsorted(within, rank - before))
             values.append(min(index * _BIN_NS, max_ns) / 1e3)
         return values
 

@@ -91,3 +91,22 @@ def test_metrics_and_notify_with_a_stalled_scan(tmp_path: Path, monkeypatch: pyt
     assert code == 0, err[-2000:]
     assert poll(lambda: states("STOPPING=1"), 5.0, 0.0, "STOPPING=1")
     listener.close()
+
+
+def test_histogram_buckets_count_the_bins_below_each_bound() -> None:
+    import numpy as np
+
+    from plc_runtime.ops.metrics import BUCKETS_S, histogram_buckets
+    from plc_runtime.scan.stats import Histogram
+
+    histogram = Histogram()
+    values_ns = np.random.default_rng(5).integers(0, 250_000_000, 2_000)
+    for value_ns in values_ns:
+        histogram.add(int(value_ns))
+    buckets, total_s = histogram_buckets(histogram)
+    assert [bound for bound, _ in buckets] == [repr(b) for b in BUCKETS_S] + ["+Inf"]
+    clipped_us = np.minimum(values_ns // 1_000, 199_999)  # the last bin holds everything longer
+    for (_, count), bound_s in zip(buckets, BUCKETS_S, strict=False):
+        assert count == float(np.count_nonzero(clipped_us < round(bound_s * 1e6)))
+    assert buckets[-1][1] == 2_000.0
+    assert total_s == pytest.approx(float(np.sum((clipped_us + 0.5) * 1e-6)), rel=1e-12)

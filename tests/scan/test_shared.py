@@ -7,6 +7,7 @@ import multiprocessing
 import os
 import struct
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -168,3 +169,34 @@ def test_percentiles_from_the_bins_up_to_the_maximum_are_those_of_every_bin(valu
         rank = max(1, int(np.ceil(len(values) * p / 100.0)))
         expected = min(int(np.searchsorted(everything, rank)) * 1_000, max(values)) / 1e3
         assert histogram.percentile_us(p) == expected
+
+
+def _rss_shmem_kb() -> int:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("RssShmem:"):
+            return int(line.split()[1])
+    pytest.skip("this kernel reports no RssShmem in /proc/self/status")
+
+
+def test_the_region_is_resident_in_its_creator_from_the_start() -> None:
+    # A page first read later (a lateness bin reached for the first time) would be a step in the
+    # daemon's RSS long after start-up: the soak's steps were these pages.
+    before = _rss_shmem_kb()
+    region = SharedRegion(8 << 20)
+    assert _rss_shmem_kb() - before >= (8 << 20) // 1024
+    region.take(64)
+
+
+def test_percentiles_of_a_long_maximum_need_no_temporary_of_the_histogram_size() -> None:
+    import tracemalloc
+
+    histogram = Histogram()
+    for value_ns in (120, 5_000, 150_000_000):  # a 150 ms maximum: 150 000 bins to read
+        histogram.add(value_ns)
+    tracemalloc.start()
+    try:
+        assert histogram.percentiles_us((50, 99, 99.9)) == [5.0, 150_000.0, 150_000.0]
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 64 * 1024  # a cumulative sum of the bins used would be 1.2 MB
