@@ -1,5 +1,4 @@
-"""Scan statistics: lateness and execution histograms (1 us bins), overruns, skips, trips.
-"""
+"""Scan statistics: lateness and execution histograms (1 us bins), overruns, skips, trips."""
 
 from __future__ import annotations
 
