@@ -258,7 +258,8 @@ def kpi_bars(modes: Sequence[ModeKpi], runs: dict[str, list[RunKpi]]) -> Figure:
             text = "n/a" if not math.isfinite(h) else (f"{h:.1f}" if abs(h) >= 10 else f"{h:.3f}")
             axes.text(i, shown[i] + errors[i], text, ha="center", va="bottom", fontsize=8)
         axes.set_title(title, fontsize=10)
-        axes.tick_params(axis="x", labelsize=8)
+        # five modes' names side by side run into each other at this width: slanted, they do not
+        axes.set_xticks(range(len(names)), names, fontsize=8, rotation=25, ha="right", rotation_mode="anchor")
         top = max((h + e for h, e in zip(shown, errors, strict=True)), default=0.0)
         axes.set_ylim(
             0, max(1.1, top * 1.15) if key not in ("ct_mean_s", "rt_controller_ms") else top * 1.15 + 1e-9
