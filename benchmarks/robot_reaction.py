@@ -134,14 +134,10 @@ async def client(cell: str, host: str, edges: int) -> list[tuple[float, int, int
     # the robot registers are the robot role's (docs/rtde.md, "Roles"): present its token, as
     # ``plc-runtime robot`` does, read from the daemon's token file at every connection
     token_path = roles.default_token_path(host, 30004)
-
-    def claim() -> str | None:
-        token = roles.read_token(token_path, "robot")
-        return roles.claim_message("robot", token) if token is not None else None
-
     options = ClientOptions(
-        host=host, reconnect=True, status_interval_s=1e9, duration_s=duration, role_claim=claim
-    )
+        host=host, reconnect=True, status_interval_s=1e9, duration_s=duration,
+        role_claim=lambda: roles.claim_from(token_path, "robot"),
+    )  # fmt: skip
     robot_client = RobotClient(robot, options, io.StringIO())
     robot_client.observer = observe
     await robot_client.run()

@@ -64,12 +64,17 @@ def _libc() -> ctypes.CDLL | None:
         return None
 
 
-def rss_kb(pid: int | str = "self") -> int:
-    """The resident set of process ``pid`` (``VmRSS`` of /proc/PID/status), in kB."""
+def status_kb(field: str, pid: int | str = "self") -> int:
+    """The kB figure ``field`` (``VmRSS``, ``RssShmem``, ...) of /proc/PID/status."""
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
+        if line.startswith(f"{field}:"):
             return int(line.split()[1])
-    raise RuntimeError(f"no VmRSS for pid {pid}")
+    raise RuntimeError(f"no {field} for pid {pid}")
+
+
+def rss_kb(pid: int | str = "self") -> int:
+    """The resident set of process ``pid`` (``VmRSS``), in kB."""
+    return status_kb("VmRSS", pid)
 
 
 def malloc_stats_text() -> str:

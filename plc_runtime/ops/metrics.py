@@ -43,9 +43,9 @@ def _centres_s(bins: int) -> npt.NDArray[np.float64]:
 def histogram_buckets(histogram: Histogram) -> tuple[list[tuple[str, float]], float]:
     """Cumulative (bound, count) pairs ending with +Inf, and the sum in seconds (bin centres)."""
     counts = histogram.counts
-    edges = [edge for edge in _EDGES if edge <= counts.size]
-    below = np.cumsum(np.add.reduceat(counts, [0, *edges[:-1]]))  # below[k]: the bins under edges[k]
-    buckets = [(repr(bound_s), float(below[k])) for k, bound_s in enumerate(BUCKETS_S[: len(edges)])]
+    # below[k]: the bins under _EDGES[k] (the last edge, 200 ms, is HISTOGRAM_BINS: every bin)
+    below = np.cumsum(np.add.reduceat(counts, [0, *_EDGES[:-1]]))
+    buckets = [(repr(bound_s), float(n)) for bound_s, n in zip(BUCKETS_S, below, strict=True)]
     buckets.append(("+Inf", float(histogram.count)))
     return buckets, float(np.dot(counts, _centres_s(counts.size)))
 

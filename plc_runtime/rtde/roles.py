@@ -161,6 +161,12 @@ def read_token(path: Path, role: Role) -> str | None:
     return None
 
 
+def claim_from(path: Path, role: Role) -> str | None:
+    """The claim of ``role`` with its token from the token file ``path``, or None without the token."""
+    token = read_token(path, role)
+    return claim_message(role, token) if token is not None else None
+
+
 def remove_tokens(path: Path) -> None:
     """Remove the token file at exit (a stale token is useless, but need not linger)."""
     with contextlib.suppress(OSError):

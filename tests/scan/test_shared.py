@@ -7,7 +7,6 @@ import multiprocessing
 import os
 import struct
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -172,10 +171,12 @@ def test_percentiles_from_the_bins_up_to_the_maximum_are_those_of_every_bin(valu
 
 
 def _rss_shmem_kb() -> int:
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("RssShmem:"):
-            return int(line.split()[1])
-    pytest.skip("this kernel reports no RssShmem in /proc/self/status")
+    from plc_runtime.app.memstats import status_kb
+
+    try:
+        return status_kb("RssShmem")
+    except RuntimeError:
+        pytest.skip("this kernel reports no RssShmem in /proc/self/status")
 
 
 def test_the_region_is_resident_in_its_creator_from_the_start() -> None:

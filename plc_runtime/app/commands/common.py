@@ -9,7 +9,7 @@ from pathlib import Path
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.load import load_cell
 from plc_runtime.config.scenario import ScenarioConfig, check_against_cell, load_scenario
-from plc_runtime.rtde.roles import Role, claim_message, default_token_path, read_token
+from plc_runtime.rtde.roles import Role, claim_from, default_token_path
 
 # Exit codes: a contract for scripts.
 EXIT_OK = 0
@@ -45,8 +45,7 @@ def add_token_argument(parser: argparse.ArgumentParser, role: str) -> None:
 def role_claim(args: argparse.Namespace, role: Role) -> str | None:
     """The claim of ``role`` for the daemon at ``args.host:args.port``, or None without a token."""
     path = Path(args.token_file) if args.token_file else default_token_path(args.host, args.port)
-    token = read_token(path, role)
-    return claim_message(role, token) if token is not None else None
+    return claim_from(path, role)
 
 
 def load(args: argparse.Namespace) -> CellConfig:
