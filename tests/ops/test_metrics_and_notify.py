@@ -16,6 +16,9 @@ from tests.conftest import CONFIGS, DATA, DaemonProcess, free_loopback_host, pol
 from tests.ops.support import free_port
 
 parser = pytest.importorskip("prometheus_client.parser")
+# a host stall of the shared 2 cores must not latch the watchdog before the planned 1.5 s one: the
+# 0.3 s watchdog still trips on it and leaves a gap of about 1.2 s in the pings
+WIDE_WATCHDOG = ("--set", "scan.watchdog_s=0.3", "--set", "scan.watchdog_sensitivity=100000")
 
 
 def _scrape(url: str) -> dict[str, list[tuple[dict[str, str], float]]]:
@@ -41,7 +44,7 @@ def test_metrics_and_notify_with_a_stalled_scan(tmp_path: Path, monkeypatch: pyt
     port = free_port(host)
     daemon = DaemonProcess(
         tmp_path, str(CONFIGS / "cell.yaml"), "--scenario", str(DATA / "stall.yaml"),
-        "--hmi", f"{host}:{port}", host=host,
+        "--hmi", f"{host}:{port}", *WIDE_WATCHDOG, host=host,
     )  # fmt: skip
     received: list[tuple[float, str]] = []
 
@@ -64,7 +67,7 @@ def test_metrics_and_notify_with_a_stalled_scan(tmp_path: Path, monkeypatch: pyt
         metrics = _scrape(f"http://{host}:{port}/metrics")
         assert metrics["plc_scans_total"][0][1] > 0
         assert {labels["quadrant"]: v for labels, v in metrics["plc_zone"]} == {"left": 0.0, "right": 0.0}
-        assert metrics["plc_safe_fraction"][0][1] == 1.0
+        assert metrics["plc_safe_fraction"][0][1] == 1.0, metrics["plc_fault_active"]
         buckets = [v for labels, v in metrics["plc_scan_lateness_seconds_bucket"]]
         assert buckets == sorted(buckets) and buckets[-1] == metrics["plc_scan_lateness_seconds_count"][0][1]
         assert ({"fault": "watchdog"}, 0.0) in metrics["plc_fault_active"]
