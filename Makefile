@@ -27,7 +27,7 @@ demo: $(INSTALLED)
 		--set task.avoid_occupied_quadrants=false --log console --hmi 127.0.0.1:8080
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python tests/run_suite.py
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run_all.py

@@ -1,4 +1,5 @@
-"""Shared test helpers: paths, a free loopback address per daemon, a running daemon process."""
+"""Shared test helpers: paths, a free loopback address per daemon, a running daemon process; and
+which tests run on virtual time only (``make test`` runs those on every core first, the rest alone)."""
 
 from __future__ import annotations
 
@@ -13,10 +14,62 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = ROOT / "configs"
 DATA = Path(__file__).resolve().parent / "data"
+
+# Modules (or folders, ending in "/") whose tests need no wall clock: no daemon, no real-time
+# socket, no deadline shorter than a whole command. ``make test`` (tests/run_suite.py) runs them on
+# pytest-xdist workers at the lowest CPU priority, beside one process that runs every other test
+# one at a time: daemons started side by side take SCHED_FIFO and starve each other's clients on
+# two cores (docs/PERFORMANCE.md, "Suite"). A module not listed runs with the wall-clock tests.
+VIRTUAL_TIME = (
+    "app/test_reference_docs.py",
+    "app/test_status.py",
+    "bridge/",
+    "config/test_config.py",
+    "faults/",
+    "io/psenscan/test_codec.py",
+    "io/psenscan/test_device.py",
+    "io/test_",  # io/test_*.py; io/psenscan/test_transport.py talks UDP on the wall clock
+    "logic/",
+    "ops/test_foxglove.py",
+    "robot/",
+    "rtde/test_controller.py",
+    "rtde/test_fuzz.py",
+    "rtde/test_fuzz_captured.py",
+    "scan/test_device_problems.py",
+    "scan/test_scan.py",
+    "sim/",
+    "study/",
+    "test_geometry.py",
+    "test_layout.py",
+)
+# exceptions inside a listed folder; Dask's workers time out their connections when starved
+WALL_CLOCK = ("robot/test_client_socket.py", "study/test_cluster.py")
+
+# The virtual-time tests run at the lowest CPU priority beside the daemons' tests: an example
+# may wait seconds for a core, so no property test has a deadline (their properties have no
+# timing in them; the timing targets are benchmarks).
+settings.register_profile("suite", deadline=None)
+settings.load_profile("suite")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers", "virtual_time: needs no wall clock (VIRTUAL_TIME); make test runs it beside the rest"
+    )
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    tests = Path(__file__).resolve().parent
+    for item in items:
+        name = item.path.resolve().relative_to(tests).as_posix()
+        if name.startswith(VIRTUAL_TIME) and not name.startswith(WALL_CLOCK):
+            item.add_marker(pytest.mark.virtual_time)
+
 
 _hosts = itertools.count(10 + (os.getpid() % 50) * 4)
 

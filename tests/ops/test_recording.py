@@ -216,8 +216,11 @@ def test_a_daemon_killed_mid_recording_leaves_a_file_that_replays_to_its_last_ch
         stderr=subprocess.DEVNULL,
     )
     try:
-        # a chunk ends at least once a second: wait for two of them past the header
-        poll(lambda: path.exists() and path.stat().st_size > 30_000, timeout_s=60, what="two chunks on disk")
+        # a chunk ends once a second: past the header and a first chunk (which may hold only the
+        # few scans of start-up), wait for one more, a whole second of scans
+        poll(lambda: path.exists() and path.stat().st_size > 30_000, timeout_s=60, what="a chunk on disk")
+        first = path.stat().st_size
+        poll(lambda: path.stat().st_size > first, timeout_s=30, what="the next chunk on disk")
     finally:
         os.kill(daemon.pid, signal.SIGKILL)
         daemon.wait(timeout=10)

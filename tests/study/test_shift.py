@@ -112,13 +112,13 @@ def test_the_command_gives_a_shift_no_units_and_refuses_them_with_exit_2(tmp_pat
     command = [sys.executable, "-m", "plc_runtime.app.cli", "kpi", str(DATA / "kpi_short.yaml")]
     done = subprocess.run(
         [*command, "--out", str(tmp_path), "--set", "workflow.shift_s=40", "--sensitivity-runs", "2"],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert done.returncode == 2
     assert "--sensitivity-runs: only with --sensitivity" in done.stderr
     done = subprocess.run(
         [*command, "--out", str(tmp_path), "--set", "workflow.shift_s=40", "--units", "3", "--modes", "pfl"],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert done.returncode == 2 and "--units: the scenario sets workflow.shift_s (40 s)" in done.stderr
 

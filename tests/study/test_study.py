@@ -57,7 +57,7 @@ def test_the_command_writes_the_table_the_figures_and_one_self_contained_page(tm
         [sys.executable, "-m", "plc_runtime.app.cli", "kpi", str(DATA / "kpi_short.yaml"), "--out", str(out),
          "--no-progress", "--jobs", "1", "--units", "1", "--warmup-units", "0",
          "--modes", "proposed,traditional,autonomous"],
-        capture_output=True, text=True, timeout=300,
+        capture_output=True, text=True, timeout=600,
     )
     assert done.returncode == 0, done.stderr
     names = {p.name for p in out.iterdir()}
@@ -82,7 +82,7 @@ def test_bad_arguments_name_the_flag_and_exit_2(tmp_path: Path) -> None:
     done = subprocess.run(
         [sys.executable, "-m", "plc_runtime.app.cli", "kpi", str(DATA / "kpi_short.yaml"), "--runs", "0",
          "--modes", "proposed,hybrid", "--set", "workflow.units=zero", "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True, text=True, timeout=600,
     )
     assert done.returncode == 2
     assert "--runs: must be >= 1" in done.stderr and "'hybrid' is not one of" in done.stderr
@@ -117,7 +117,7 @@ def test_kpi_without_the_report_extra_exits_2_and_names_the_extra(tmp_path: Path
     done = subprocess.run(
         [sys.executable, "-c", WITHOUT_MATPLOTLIB, "kpi", str(DATA / "kpi_short.yaml"),
          "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True, text=True, timeout=600,
     )
     assert done.returncode == 2, done.stderr
     assert "plc_runtime[report]" in done.stderr and "matplotlib" in done.stderr
