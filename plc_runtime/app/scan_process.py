@@ -409,6 +409,7 @@ class ScanProcess:
         self._notified = b""
         self._fds: dict[str, int] = {}
         self._stop_requested = False
+        self.ended = ""  # how the scan process ended, once ``close`` has reaped it (``exit_text``)
 
     # -- start -----------------------------------------------------------------------------------
     def start(self) -> None:
@@ -594,6 +595,10 @@ class ScanProcess:
     def close(self) -> None:
         """Stop the scan process if it still runs, drain its last journal lines, close the pipes."""
         process = self.process
+        if "control" in self._fds:
+            # a scan process still waiting for "go" (a start that failed) reads the end of the pipe
+            # and exits at once; SIGTERM would not wake its blocking read
+            os.close(self._fds.pop("control"))
         if process is not None and process.is_alive():
             os.kill(process.pid or 0, signal.SIGTERM)
             process.join(10.0)
@@ -616,4 +621,5 @@ class ScanProcess:
                 os.close(fd)
             self._fds = {}
         if process is not None:
+            self.ended = self.exit_text()
             process.close()

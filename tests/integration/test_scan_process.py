@@ -114,3 +114,21 @@ def test_a_daemon_with_scan_process_false_keeps_the_scan_on_its_main_thread(tmp_
     assert daemon.proc.returncode == 0
     assert "scan: on the daemon's main thread (scan.process is false)" in out
     assert re.search(r"^scans \d+ at 2 ms, overruns \d+", out, re.MULTILINE)
+
+
+def test_a_start_that_fails_before_go_lets_the_scan_process_end_by_itself() -> None:
+    # a daemon whose start fails after the first image (a taken HMI port) closes the scan process
+    # while it waits for "go": it must end on its own, not sit in its read until it is killed
+    from plc_runtime.app.scan_process import ScanProcess
+    from plc_runtime.config.load import load_cell
+    from plc_runtime.robot.mirror import RobotMirror, controller_constants
+    from plc_runtime.rtde.controller import ControllerState
+
+    cfg = load_cell(CONFIGS / "cell.yaml")
+    scan = ScanProcess(cfg, None, ControllerState(controller_constants(cfg)), RobotMirror(cfg), None)
+    scan.start()
+    try:
+        scan.wait_first_image(timeout_s=60.0)
+    finally:
+        scan.close()
+    assert scan.ended == "exit code 0"
