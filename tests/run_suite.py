@@ -35,7 +35,8 @@ def _background() -> None:
 
 def main(argv: list[str]) -> int:
     pytest = [sys.executable, "-m", "pytest", "-q", *argv]
-    workers = str(max(1, len(os.sched_getaffinity(0))))
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    workers = str(max(1, cores or 1))
     with tempfile.TemporaryFile("w+", encoding="utf-8") as log:
         virtual = subprocess.Popen(
             [*pytest, "-m", "virtual_time", "-n", workers, "--dist", "loadfile", "-p", "no:cacheprovider"],
@@ -45,7 +46,8 @@ def main(argv: list[str]) -> int:
         wall = subprocess.call([*pytest, "-m", "not virtual_time"], cwd=ROOT)
         virtual_code = virtual.wait()
         log.seek(0)
-        print(f"== virtual-time tests ({workers} pytest-xdist workers, SCHED_IDLE)", flush=True)
+        priority = "SCHED_IDLE" if hasattr(os, "SCHED_IDLE") else "nice 19"
+        print(f"== virtual-time tests ({workers} pytest-xdist workers, {priority})", flush=True)
         sys.stdout.write(log.read())
     print(f"== wall-clock tests exit {wall}, virtual-time tests exit {virtual_code}")
     failed = [code for code in (wall, virtual_code) if code not in (0, NO_TESTS)]
