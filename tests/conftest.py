@@ -1,5 +1,6 @@
-"""Shared test helpers: paths, a free loopback address per daemon, a running daemon process; and
-which tests run on virtual time only (``make test`` runs those on every core first, the rest alone)."""
+"""Shared test helpers: paths, a free loopback address per daemon, a running daemon process, the
+watchdog margins of a daemon on a shared machine; and which tests run on virtual time only
+(``make test`` runs those on every core beside the rest, which run one at a time)."""
 
 from __future__ import annotations
 
@@ -69,6 +70,12 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
         name = item.path.resolve().relative_to(tests).as_posix()
         if name.startswith(VIRTUAL_TIME) and not name.startswith(WALL_CLOCK):
             item.add_marker(pytest.mark.virtual_time)
+
+
+def patient_watchdog(watchdog_s: float = 1.0) -> tuple[str, ...]:
+    """``--set`` flags for a daemon on the suite's shared 2 cores: a slow scan or a run of overruns
+    must not latch a watchdog stop; only a scan older than ``watchdog_s`` does."""
+    return ("--set", f"scan.watchdog_s={watchdog_s}", "--set", "scan.watchdog_sensitivity=100000")
 
 
 _hosts = itertools.count(10 + (os.getpid() % 50) * 4)

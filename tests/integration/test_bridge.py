@@ -19,12 +19,12 @@ import pytest
 rtde_receive = pytest.importorskip("rtde_receive")
 
 from plc_runtime.rtde.client import RtdeClient  # noqa: E402
-from tests.conftest import CONFIGS, DATA, DaemonProcess, poll  # noqa: E402
+from tests.conftest import CONFIGS, DATA, DaemonProcess, patient_watchdog, poll  # noqa: E402
 
 CELL = str(CONFIGS / "cell.yaml")
 # wide margins on a shared 2-core machine (both sides): a latched watchdog would hold the arm
 # (and the bridge has no operator Reset)
-MARGINS = ["--set", "scan.watchdog_s=0.5", "--set", "scan.watchdog_sensitivity=100000"]
+MARGINS = patient_watchdog(0.5)
 
 
 def _bridge(host: str, tmp_path: Path, *extra: str) -> subprocess.Popen[str]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-from tests.conftest import CONFIGS, poll
+from tests.conftest import CONFIGS, patient_watchdog, poll
 
 
 def test_run_with_robot_shows_all_three_speed_levels_and_the_robots_summary(daemon_factory) -> None:  # type: ignore[no-untyped-def]
@@ -18,10 +18,7 @@ def test_run_with_robot_shows_all_three_speed_levels_and_the_robots_summary(daem
         "--set",
         "task.avoid_occupied_quadrants=false",
         # the suite may share the 2 cores with other processes: a slow scan must not latch a stop here
-        "--set",
-        "scan.watchdog_sensitivity=100000",
-        "--set",
-        "scan.watchdog_s=1.0",
+        *patient_watchdog(),
     )
     poll(lambda: daemon.proc.poll() is not None, 40.0, what="the daemon ends after its duration")
     code, out, err = daemon.stop()

@@ -14,11 +14,11 @@ from typing import Any
 
 from plc_runtime.rtde import registers
 from plc_runtime.rtde.client import InputsInUse, RtdeClient
-from tests.conftest import CONFIGS, poll, role_claim
+from tests.conftest import CONFIGS, patient_watchdog, poll, role_claim
 
 CELL = str(CONFIGS / "cell.yaml")
 # the suite may share the 2 cores with other processes: a slow scan must not latch a fault here
-TOLERANT = ("--set", "scan.watchdog_s=1.0", "--set", "scan.watchdog_sensitivity=100000")
+TOLERANT = patient_watchdog()
 
 
 def cli(*args: str, timeout_s: float = 30.0) -> subprocess.CompletedProcess[str]:

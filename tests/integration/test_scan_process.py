@@ -14,14 +14,14 @@ from typing import Any
 import pytest
 
 from plc_runtime.rtde.client import RtdeClient
-from tests.conftest import CONFIGS, DaemonProcess, free_loopback_host
+from tests.conftest import CONFIGS, DaemonProcess, free_loopback_host, patient_watchdog
 
 rtde_receive = pytest.importorskip("rtde_receive")
 
 NAMES = ["timestamp", "speed_scaling", "safety_mode", "output_bit_register_64"]
 PROTECTIVE_STOP = 3
 # a loaded 2-core machine must not latch a watchdog stop before the kill (the stall is what is tested)
-PATIENT = ("--set", "scan.watchdog_sensitivity=100000", "--set", "scan.watchdog_s=1.0")
+PATIENT = patient_watchdog()
 
 
 def _scan_pid(daemon: DaemonProcess) -> int:

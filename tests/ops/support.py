@@ -7,11 +7,11 @@ import socket
 from pathlib import Path
 from typing import Any
 
-from tests.conftest import DATA, DaemonProcess, free_loopback_host, wait_for_port
+from tests.conftest import DATA, DaemonProcess, free_loopback_host, patient_watchdog, wait_for_port
 
 HMI_WALK = str(DATA / "hmi_walk.yaml")
 # the suite shares 2 cores with other processes: a slow scan must not latch a watchdog stop here
-PATIENT = ("--set", "scan.watchdog_sensitivity=100000", "--set", "scan.watchdog_s=1.0")
+PATIENT = patient_watchdog()
 
 
 def free_port(host: str) -> int:

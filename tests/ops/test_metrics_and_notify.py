@@ -12,13 +12,21 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import CONFIGS, DATA, DaemonProcess, free_loopback_host, poll, wait_for_port
+from tests.conftest import (
+    CONFIGS,
+    DATA,
+    DaemonProcess,
+    free_loopback_host,
+    patient_watchdog,
+    poll,
+    wait_for_port,
+)
 from tests.ops.support import free_port
 
 parser = pytest.importorskip("prometheus_client.parser")
 # a host stall of the shared 2 cores must not latch the watchdog before the planned 1.5 s one: the
 # 0.3 s watchdog still trips on it and leaves a gap of about 1.2 s in the pings
-WIDE_WATCHDOG = ("--set", "scan.watchdog_s=0.3", "--set", "scan.watchdog_sensitivity=100000")
+WIDE_WATCHDOG = patient_watchdog(0.3)
 
 
 def _scrape(url: str) -> dict[str, list[tuple[dict[str, str], float]]]:

@@ -16,7 +16,7 @@ from plc_runtime.config.load import load_cell
 from plc_runtime.robot.step import arm_model
 from plc_runtime.robot.ur5 import ur_pose
 from plc_runtime.rtde.client import RtdeClient
-from tests.conftest import CONFIGS, DaemonProcess, poll
+from tests.conftest import CONFIGS, DaemonProcess, patient_watchdog, poll
 
 rtde_receive = pytest.importorskip("rtde_receive")
 
@@ -26,7 +26,7 @@ HOME_Q = load_cell(CELL).robot.home_q_rad
 WATCHDOG_S = 0.5
 # ...and its scan can overrun often enough to trip the scan watchdog, which latches a stop until a
 # Reset; these tests are about the client, so the daemons get a tolerant scan watchdog.
-TOLERANT = ("--set", "scan.watchdog_s=1.0", "--set", "scan.watchdog_sensitivity=100000")
+TOLERANT = patient_watchdog()
 
 
 def start_robot(host: str, *extra: str) -> subprocess.Popen[str]:
