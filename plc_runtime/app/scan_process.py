@@ -69,6 +69,7 @@ PAIR_EVERY_S = 0.02  # the image pair for the plant interfaces and the status li
 GC_EVERY_S = 5.0  # a young-generation collection in the slack this often (automatic GC is off)
 GC_SLACK_NS = 1_000_000  # ... and only when this much of the period is left
 PAIR_SLACK_NS = 500_000  # the image pair is serialised only when this much of the period is left
+PREPARE_SLACK_NS = 700_000  # the next scan's device frames are made ahead only when this much is left
 STOP_GRACE_S = 10.0  # asked to stop, the scan process gets this long before it is killed
 PARENT_CHECK_SCANS = 250  # how often the scan process looks whether the daemon is still there
 IMAGE_CAPACITY = 64 * 1024
@@ -174,8 +175,10 @@ class _Publisher:
         journal: _PipeJournal,
         shared: SharedStats,
         controller: _SharedInputs,
+        next_scan_ns: Callable[[], int] | None = None,
     ):
         self.cell = cell
+        self.next_scan_ns = next_scan_ns  # the time of the scan the period's slack precedes
         self.image, self.pair = channels
         self.notify_fd = notify_fd
         self.journal = journal
@@ -192,6 +195,8 @@ class _Publisher:
         self.collections = 0
         self.collected = 0
         self.parent_gone = False
+        self.prepared = 0  # periods whose slack made the next scan's device frames
+        self.unprepared = 0  # ... and those that had too little left (the scan makes them itself)
         self._cycle = -1
 
     def on_publish(self, output: OutputImage) -> None:
@@ -238,6 +243,14 @@ class _Publisher:
             self.collected += gc.collect(1)
         if self.periods % PARENT_CHECK_SCANS == 0 and os.getppid() != self.parent:
             self.parent_gone = True  # the daemon died: nobody serves these outputs any more
+        if self.next_scan_ns is not None:
+            # last: what is left of the slack makes the simulated devices' next frames (a camera frame
+            # about 0.3 ms, a scanner's 0.1 ms), which would otherwise count in that scan's execution
+            if deadline_ns - time.perf_counter_ns() > PREPARE_SLACK_NS:
+                self.prepared += 1
+                self.cell.prepare(self.next_scan_ns())
+            else:
+                self.unprepared += 1
 
 
 def _die_with_parent() -> None:
@@ -334,6 +347,7 @@ def _scan_main(
             journal,
             daemon.shared,
             controller,
+            next_scan_ns=lambda: executor.tick * executor.period_ns,
         )
         scan.cell.on_publish = publisher.on_publish
         signal.signal(signal.SIGTERM, lambda signum, frame: executor.stop())
@@ -356,7 +370,11 @@ def _scan_main(
         with contextlib.suppress(BlockingIOError):  # the end, on purpose: the RTDE side takes over now
             os.write(notify_fd, _CYCLE.pack(_ENDED))
         collected = f"gc: {publisher.collections} collections in the slack, {publisher.collected} freed"
-        journal.send("report", [collected])
+        prepared = (
+            f"devices: the next scan's frames made in the slack of {publisher.prepared} periods "
+            f"({publisher.unprepared} had too little left)"
+        )
+        journal.send("report", [collected, prepared])
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else 1
     except BaseException:  # the daemon sees the exit code; the traceback goes to its stderr

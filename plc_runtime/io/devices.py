@@ -118,3 +118,15 @@ class DeviceSet:
             return last
         self._last = DeviceFrames(scanners, skeleton, estop)
         return self._last
+
+    def prepare(self, t_s: float, outputs: OutputImage | None = None) -> None:
+        """Make ahead the frames the scan at ``t_s`` will read from the simulated scanners and the
+        camera, with the switch inputs of ``outputs`` (as that scan will pass them, the last published
+        image's), so that the scan finds them made: they are pure functions of time and those inputs,
+        so computed earlier they are the same frames. A network scanner is not asked: its frame is
+        whatever has arrived by the scan."""
+        commanded = outputs.field_sets if outputs is not None else ()
+        for i, scanner in enumerate(self.sources):
+            if isinstance(scanner, LaserScanner):
+                scanner.frame(t_s, commanded[i] if i < len(commanded) else 0)
+        self.camera.frame(t_s)

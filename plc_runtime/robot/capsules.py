@@ -24,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from plc_runtime.config.cell import CellConfig
+from plc_runtime.robot import linalg
 from plc_runtime.robot.ur5 import ARMS, ArmModel, ArmParameters, FloatArray
 
 CAPSULE_NAMES = (
@@ -93,7 +94,7 @@ def _tool_end(
 ) -> FloatArray:
     """The tool capsule's far end: the TCP, or farther along flange -> TCP if the tool is longer."""
     offset = tcp - flange
-    length = float(np.linalg.norm(offset))
+    length = linalg.norm(offset)
     if length >= tool_length_m:
         return tcp
     direction = offset / length if length > 1e-9 else flange_axis
@@ -101,9 +102,8 @@ def _tool_end(
     return end
 
 
-def _chain(points: list[FloatArray], tcp: FloatArray) -> FloatArray:
-    """(10, 2, 3) from the chain base .. flange, tool end (10 points) and the TCP."""
-    ends = np.array(points)
+def _chain(ends: FloatArray, tcp: FloatArray) -> FloatArray:
+    """(10, 2, 3) from the (10, 3) chain base .. flange, tool end and the TCP."""
     segments = np.empty((10, 2, 3))
     segments[:9, 0] = ends[:9]
     segments[:9, 1] = ends[1:10]
@@ -123,29 +123,34 @@ class ModelCapsules:
             pin_model.getJointId(name) for name in ("shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
         ]
         self._flange = pin_model.getFrameId("tool0")
+        along = np.array([0.0, 0.0, 1.0])  # a joint's axis in its own frame
+        self._shoulder_offset = along * self.shape.shoulder_offset_m
+        self._forearm_offset = along * self.shape.forearm_offset_m
 
     def segments_m(self, q: FloatArray) -> FloatArray:
         """(10, 2, 3) in the base frame; runs forward kinematics (``model.data`` then holds this q)."""
+        return self.segments_of_frames(self.model.tcp(q).translation)
+
+    def segments_of_frames(self, tcp_m: FloatArray) -> FloatArray:
+        """(10, 2, 3) in the base frame from the joint frames ``model.data`` holds (forward kinematics
+        of the joints wanted has run) and the TCP there: what ``segments_m`` gives for those joints."""
         model = self.model
-        tcp = model.tcp(q).translation.copy()
-        flange = pin.updateFramePlacement(model.model, model.data, self._flange)
-        shoulder, elbow, wrist_1, wrist_2, wrist_3 = (model.data.oMi[j] for j in self._joints)
-        s, f = self.shape.shoulder_offset_m, self.shape.forearm_offset_m
-        along = np.array([0.0, 0.0, 1.0])
-        flange_axis = flange.rotation[:, 2].copy()
-        points = [
-            model.data.oMi[1].translation.copy(),  # base plate centre, on the base axis
-            shoulder.translation.copy(),
-            shoulder.act(along * s),
-            elbow.act(along * s),
-            elbow.act(along * f),
-            wrist_1.act(along * f),
-            wrist_2.translation.copy(),
-            wrist_3.translation.copy(),
-            flange.translation.copy(),
-        ]
-        points.append(_tool_end(points[-1], tcp, flange_axis, self.tool_length_m))
-        return _chain(points, tcp)
+        data = model.data
+        flange = pin.updateFramePlacement(model.model, data, self._flange)
+        frames = data.oMi
+        shoulder, elbow, wrist_1, wrist_2, wrist_3 = (frames[j] for j in self._joints)
+        ends = np.empty((10, 3))
+        ends[0] = frames[1].translation  # base plate centre, on the base axis
+        ends[1] = shoulder.translation
+        ends[2] = shoulder.act(self._shoulder_offset)
+        ends[3] = elbow.act(self._shoulder_offset)
+        ends[4] = elbow.act(self._forearm_offset)
+        ends[5] = wrist_1.act(self._forearm_offset)
+        ends[6] = wrist_2.translation
+        ends[7] = wrist_3.translation
+        ends[8] = flange.translation
+        ends[9] = _tool_end(ends[8], tcp_m, flange.rotation[:, 2], self.tool_length_m)
+        return _chain(ends, tcp_m)
 
 
 def _elbow_up(shoulder: FloatArray, wrist: FloatArray, upper_m: float, fore_m: float) -> FloatArray:
@@ -225,4 +230,4 @@ def tool_down_segments(cfg: CellConfig, tcp_m: FloatArray) -> tuple[FloatArray, 
         ARMS[robot.model], SHAPES[robot.model], base, robot.base.yaw_rad, tcp_m, flange_to_tcp_m
     )
     points.append(_tool_end(points[-1], tcp_m, np.array([0.0, 0.0, -1.0]), robot.tool_length_m))
-    return _chain(points, tcp_m), np.array([tcp_m, wrist, elbow])
+    return _chain(np.array(points), tcp_m), np.array([tcp_m, wrist, elbow])

@@ -24,6 +24,7 @@ import numpy as np
 
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.image import RobotGeometry
+from plc_runtime.robot import linalg
 from plc_runtime.robot.capsules import ModelCapsules, radii_m
 from plc_runtime.robot.step import arm_model
 from plc_runtime.robot.task import Placement
@@ -103,15 +104,16 @@ class RobotMirror:
 
     def _geometry_of(self, q: tuple[float, ...], qd: tuple[float, ...]) -> RobotGeometry:
         model = self._scan_model
-        q_array = np.array(q)
-        points = model.points_m(q_array)
-        segments = self._capsules.segments_m(q_array)
-        _, jacobian = model.tcp_jacobian(q_array)
-        speed = float(np.linalg.norm(jacobian[:3] @ np.array(qd)))
+        # one forward kinematics pass (the Jacobian's) gives every frame the points and capsules use
+        placement, jacobian = model.tcp_jacobian(np.array(q))
+        tcp = placement.translation
+        frames = model.data.oMi
+        points = np.array([tcp, frames[model.wrist_joint].translation, frames[model.elbow_joint].translation])
+        segments = self._capsules.segments_of_frames(tcp)
         to_cell = self.placement.to_cell
         return RobotGeometry(
             points_m=to_cell(points),
-            tcp_speed_mps=speed,
+            tcp_speed_mps=linalg.norm(jacobian[:3] @ np.array(qd)),
             segments_m=to_cell(segments.reshape(-1, 3)).reshape(segments.shape),
             radii_m=self._radii_m,
         )

@@ -104,6 +104,11 @@ class CellCycle:
         level = speed_level(output.safe_fraction, self._normal_fraction)
         self.time_at_level_s[level] = self.time_at_level_s.get(level, 0.0) + image.dt_s
 
+    def prepare(self, t_ns: int) -> None:
+        """Work for the scan at ``t_ns`` that cannot change its result, done ahead in the slack of
+        the period before it (the scan process's): the simulated devices' frames at that time."""
+        self.devices.prepare(t_ns / 1e9, self.latest)
+
     def force_safe(self, scan: int, t_ns: int, cause: str) -> None:
         if self.latest is None or self.latest_input is None:
             return
