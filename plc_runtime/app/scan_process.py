@@ -43,7 +43,7 @@ from plc_runtime.app import log
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.scenario import ScenarioConfig
 from plc_runtime.faults.link_loss import LinkLossController
-from plc_runtime.image import InputImage, OutputImage
+from plc_runtime.image import InputImage, OutputImage, RobotGeometry
 from plc_runtime.journal import Event, JournalWriter
 from plc_runtime.logic import kernels
 from plc_runtime.robot.mirror import RobotMirror
@@ -52,12 +52,15 @@ from plc_runtime.rtde.server import RtdeServer
 from plc_runtime.scan.clock import MonotonicClock
 from plc_runtime.scan.cycle import CellCycle
 from plc_runtime.scan.shared import (
+    GEOMETRY_BYTES,
     INPUTS_BYTES,
     Channel,
     SharedRegion,
     SharedStats,
+    pack_geometry,
     pack_inputs,
     region_size,
+    unpack_geometry,
     unpack_inputs,
 )
 from plc_runtime.scan.stats import ScanStats
@@ -131,11 +134,15 @@ class _PipeJournal(JournalWriter):
 
 class _SharedInputs(LinkLossController):
     """The scan process's controller state: ``scan_inputs`` are the daemon's latest, from shared memory,
-    with a lost link's heartbeat frozen as in the daemon (faults/link_loss.py)."""
+    with a lost link's heartbeat frozen as in the daemon (faults/link_loss.py); ``geometry`` is the
+    robot's geometry the daemon's mirror computed for those inputs, the mirror's own where it gave
+    none or the scan reads other inputs (a lost link's copy)."""
 
-    def __init__(self, channel: Channel, constants: dict[str, Any]):
+    def __init__(self, channel: Channel, constants: dict[str, Any], mirror: RobotMirror):
         self._channel = channel
         self._number = 0
+        self._mirror = mirror
+        self._geometry_for: tuple[RtdeInputs | None, RobotGeometry | None] = (None, None)
         super().__init__(constants)
 
     @property
@@ -143,12 +150,20 @@ class _SharedInputs(LinkLossController):
         got = self._channel.read(self._number, tries=2)  # a write in progress: the previous ones
         if got is not None:
             self._number = got[0]
-            self._inputs = unpack_inputs(got[1])
+            self._inputs = unpack_inputs(got[1][:INPUTS_BYTES])
+            self._geometry_for = (self._inputs, unpack_geometry(got[1][INPUTS_BYTES:]))
         return super().scan_inputs
 
     @scan_inputs.setter
     def scan_inputs(self, value: RtdeInputs) -> None:
         self._inputs = value
+
+    def geometry(self, inputs: RtdeInputs, t_s: float) -> RobotGeometry:
+        """The scan's ``GeometrySource``: what the daemon computed for these very inputs, if it did."""
+        for_inputs, geometry = self._geometry_for
+        if inputs is for_inputs and geometry is not None:
+            return geometry
+        return self._mirror.geometry(inputs, t_s)
 
 
 class _IslandClock(MonotonicClock):
@@ -325,7 +340,7 @@ def _scan_main(
     code = 0
     try:
         cfg = daemon.cfg
-        controller = _SharedInputs(daemon.inputs_channel, daemon.controller.constants)
+        controller = _SharedInputs(daemon.inputs_channel, daemon.controller.constants, daemon.mirror)
         clock = _IslandClock(spin_ns=round(cfg.scan.spin_s * 1e9))
         scan = build_scan(
             cfg,
@@ -335,7 +350,7 @@ def _scan_main(
             stall=time.sleep,
             controller=controller,
             on_link=controller.set_link_lost,
-            geometry=daemon.mirror.geometry,
+            geometry=controller.geometry,
         )
         executor = scan.executor
         executor.stats = daemon.stats
@@ -410,10 +425,10 @@ class ScanProcess:
         self.controller = controller
         self.mirror = mirror
         self.duration_s = duration_s
-        region = SharedRegion(region_size([IMAGE_CAPACITY, PAIR_CAPACITY, INPUTS_BYTES]))
+        region = SharedRegion(region_size([IMAGE_CAPACITY, PAIR_CAPACITY, INPUTS_BYTES + GEOMETRY_BYTES]))
         self.image_channel = Channel(region, IMAGE_CAPACITY)
         self.pair_channel = Channel(region, PAIR_CAPACITY)
-        self.inputs_channel = Channel(region, INPUTS_BYTES)
+        self.inputs_channel = Channel(region, INPUTS_BYTES + GEOMETRY_BYTES)
         self.shared = SharedStats(region)
         self.stats: ScanStats = self.shared.stats
         self.transitions: Counter[str] = Counter()
@@ -515,8 +530,12 @@ class ScanProcess:
         return self.shared.time_at_level()
 
     def write_inputs(self, inputs: RtdeInputs) -> None:
-        with self._inputs_lock:
-            self.inputs_channel.write(pack_inputs(inputs))
+        """The inputs for the scan, and the robot's geometry for them: the forward kinematics and the
+        capsules of new joints are done here, once per input package, not in a scan (the mirror is
+        the scan process's own, so it gives the scan the same geometry, bit for bit)."""
+        with self._inputs_lock:  # the lock also keeps the mirror's pin data to one thread
+            geometry = self.mirror.geometry(inputs, 0.0)
+            self.inputs_channel.write(pack_inputs(inputs) + pack_geometry(geometry))
 
     # -- the loop's readers ----------------------------------------------------------------------
     def _on_notify(self, server: RtdeServer, loop: asyncio.AbstractEventLoop) -> None:

@@ -1,5 +1,5 @@
 """Memory shared by the scan process and the daemon: double-buffered seqlock channels, the RTDE inputs
-packed flat, and the scan's statistics counted in place.
+and the robot's geometry packed flat, and the scan's statistics counted in place.
 
 The daemon maps one anonymous shared region (``mmap`` with ``MAP_SHARED``) before it forks the scan
 process, so both see the same pages, nothing has a name in ``/dev/shm``, and nothing is left behind
@@ -22,7 +22,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from plc_runtime.image import SPEED_LEVELS
+from plc_runtime.image import SPEED_LEVELS, RobotGeometry
 from plc_runtime.rtde.controller import RtdeInputs
 from plc_runtime.scan.stats import HISTOGRAM_BINS, Histogram, ScanStats
 
@@ -173,6 +173,43 @@ def unpack_inputs(data: bytes) -> RtdeInputs:
 
 
 INPUTS_BYTES = _INPUTS.size
+
+
+# -- the robot's geometry for those inputs, packed after them: the daemon's mirror computes it -----
+
+GEOMETRY_CAPSULES = 10  # the mirror's chain (robot/capsules.py); any other geometry is not packed
+_GEOMETRY_DOUBLES = 3 * 3 + 1 + GEOMETRY_CAPSULES * 2 * 3 + GEOMETRY_CAPSULES
+GEOMETRY_BYTES = 8 * _GEOMETRY_DOUBLES
+
+
+def pack_geometry(geometry: RobotGeometry | None) -> bytes:
+    """TCP / wrist / elbow, the TCP speed, the capsules' ends and radii as float64; b"" for a geometry
+    not of the mirror's shape (or none), which the reader takes as "not given"."""
+    if (
+        geometry is None
+        or geometry.points_m.shape != (3, 3)
+        or geometry.segments_m.shape != (GEOMETRY_CAPSULES, 2, 3)
+        or geometry.radii_m.shape != (GEOMETRY_CAPSULES,)
+    ):
+        return b""
+    values = np.concatenate(
+        (geometry.points_m.ravel(), (geometry.tcp_speed_mps,), geometry.segments_m.ravel(), geometry.radii_m)
+    )
+    return values.astype(np.float64, copy=False).tobytes()
+
+
+def unpack_geometry(data: bytes) -> RobotGeometry | None:
+    """The geometry ``pack_geometry`` packed (the same bits), None for b""."""
+    if len(data) != GEOMETRY_BYTES:
+        return None
+    values = np.frombuffer(data, dtype=np.float64).copy()  # writeable: the program takes it as is
+    capsules_end = 10 + GEOMETRY_CAPSULES * 6
+    return RobotGeometry(
+        points_m=values[:9].reshape(3, 3),
+        tcp_speed_mps=float(values[9]),
+        segments_m=values[10:capsules_end].reshape(GEOMETRY_CAPSULES, 2, 3),
+        radii_m=values[capsules_end:],
+    )
 
 
 # -- the scan's statistics, counted in place: the scan process adds, the daemon reads ----------

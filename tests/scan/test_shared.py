@@ -201,3 +201,26 @@ def test_percentiles_of_a_long_maximum_need_no_temporary_of_the_histogram_size()
     finally:
         tracemalloc.stop()
     assert peak < 64 * 1024  # a cumulative sum of the bins used would be 1.2 MB
+
+
+def test_a_packed_geometry_comes_back_with_the_same_bits_and_others_are_not_packed() -> None:
+    from plc_runtime.config.load import load_cell
+    from plc_runtime.image import RobotGeometry
+    from plc_runtime.robot.mirror import RobotMirror
+    from plc_runtime.scan.shared import GEOMETRY_BYTES, pack_geometry, unpack_geometry
+    from tests.conftest import CONFIGS
+
+    mirror = RobotMirror(load_cell(CONFIGS / "cell_ur5e.yaml"))
+    q = (0.3, -1.2, 1.1, -1.4, -1.6, 0.2)
+    geometry = mirror.geometry(RtdeInputs(heartbeat_changes=1, q_rad=q, qd_rad_s=(0.1,) * 6), 0.0)
+    data = pack_geometry(geometry)
+    assert len(data) == GEOMETRY_BYTES
+    back = unpack_geometry(data)
+    assert back is not None and back.tcp_speed_mps == geometry.tcp_speed_mps > 0.0
+    for name in ("points_m", "segments_m", "radii_m"):
+        mine, theirs = getattr(back, name), getattr(geometry, name)
+        assert mine.shape == theirs.shape and mine.tobytes() == theirs.tobytes(), name
+        assert mine.flags.writeable and mine.flags.c_contiguous
+    # a stand-in's geometry (its points only) or none: not packed, and read back as "not given"
+    assert pack_geometry(RobotGeometry(points_m=geometry.points_m)) == b""
+    assert pack_geometry(None) == b"" and unpack_geometry(b"") is None
