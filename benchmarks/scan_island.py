@@ -273,42 +273,54 @@ def bare_scan(duration_s: float, scenario: str) -> int:
     """The scan alone (``--bare-scan``): the daemon's scan of the same cell and person in a process of
     its own at the scan process's scheduling, with no daemon, no RTDE and no robot client: the arm's
     joints swing by 0.3 rad around home (new RTDE inputs every scan, as the robot client writes
-    them), so the forward kinematics and the distances to the arm run as in the daemon; prints its
-    statistics as the daemon's summary lines."""
+    them), so the distances to the arm run as in the daemon. As in the scan process, each period's
+    slack before the scan writes the new inputs with their geometry (the daemon's mirror computes
+    it from another process there) and makes the simulated devices' frames for that scan
+    (``DeviceSet.prepare``); prints its statistics as the daemon's summary lines."""
     import gc
     import math
 
-    from plc_runtime.app.scan_process import realtime_setup
+    from plc_runtime.app.scan_process import PREPARE_SLACK_NS, realtime_setup
     from plc_runtime.app.status import summary_lines
     from plc_runtime.config.scenario import load_scenario
+    from plc_runtime.image import RobotGeometry
     from plc_runtime.robot.mirror import RobotMirror
     from plc_runtime.rtde.controller import ControllerState, RtdeInputs
     from plc_runtime.scan.clock import MonotonicClock
-    from plc_runtime.scan.cycle import ScanObserver
-    from plc_runtime.wiring import ScanParts, build_scan
+    from plc_runtime.wiring import build_scan
 
     cfg = load_cell(ROOT / "configs" / "cell_ur5e.yaml", OVERRIDES)
     controller = ControllerState()
     home = cfg.robot.home_q_rad
+    mirror = RobotMirror(cfg)
+    given: list[tuple[RtdeInputs, RobotGeometry]] = []
 
-    class SwingingArm(ScanObserver):
-        def before_scan(self, scan: int, t_ns: int) -> None:
-            t_s = t_ns / 1e9
-            q = tuple(a + 0.3 * math.sin(0.5 * t_s + i) for i, a in enumerate(home))
-            controller.scan_inputs = RtdeInputs(heartbeat=scan, heartbeat_changes=scan + 1, q_rad=q)
+    def geometry(inputs: RtdeInputs, t_s: float) -> RobotGeometry:
+        return given[0][1] if given and given[0][0] is inputs else mirror.geometry(inputs, t_s)
 
-    def swing(parts: ScanParts) -> list[ScanObserver]:
-        return [SwingingArm()]
+    class Slack(MonotonicClock):
+        """The scan process's slack: the next scan's inputs and geometry, then its device frames."""
+
+        def sleep_until_ns(self, deadline_ns: int) -> None:
+            executor = scan.executor
+            t_ns = executor.tick * executor.period_ns
+            q = tuple(a + 0.3 * math.sin(0.5 * t_ns / 1e9 + i) for i, a in enumerate(home))
+            scans = executor.stats.scans
+            inputs = RtdeInputs(heartbeat=scans, heartbeat_changes=scans + 1, q_rad=q)
+            given[:] = [(inputs, mirror.geometry(inputs, 0.0))]
+            controller.scan_inputs = inputs
+            if deadline_ns - time.perf_counter_ns() > PREPARE_SLACK_NS:
+                scan.cell.prepare(t_ns)
+            super().sleep_until_ns(deadline_ns)
 
     scan = build_scan(
         cfg,
         load_scenario(scenario),
-        clock=MonotonicClock(round(cfg.scan.spin_s * 1e9)),
+        clock=Slack(round(cfg.scan.spin_s * 1e9)),
         journal=None,
         stall=time.sleep,
         controller=controller,
-        geometry=RobotMirror(cfg).geometry,
-        observers=swing,
+        geometry=geometry,
     )
     got = realtime_setup(cfg.scan.process_priority, cfg.scan.cpu)
     gc.collect()
