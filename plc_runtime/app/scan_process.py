@@ -135,8 +135,7 @@ class _PipeJournal(JournalWriter):
 class _SharedInputs(LinkLossController):
     """The scan process's controller state: ``scan_inputs`` are the daemon's latest, from shared memory,
     with a lost link's heartbeat frozen as in the daemon (faults/link_loss.py); ``geometry`` is the
-    robot's geometry the daemon's mirror computed for those inputs, the mirror's own where it gave
-    none or the scan reads other inputs (a lost link's copy)."""
+    robot's geometry the daemon's mirror computed for those inputs' joints."""
 
     def __init__(self, channel: Channel, constants: dict[str, Any], mirror: RobotMirror):
         self._channel = channel
@@ -159,11 +158,20 @@ class _SharedInputs(LinkLossController):
         self._inputs = value
 
     def geometry(self, inputs: RtdeInputs, t_s: float) -> RobotGeometry:
-        """The scan's ``GeometrySource``: what the daemon computed for these very inputs, if it did."""
+        """The scan's ``GeometrySource``: what the daemon computed for these inputs' joints, if it did.
+
+        A lost link's copy (the heartbeat frozen, faults/link_loss.py) carries the same joint tuples,
+        so it gets the same geometry, unless its frozen heartbeat count is 0 where the daemon's was
+        not (the mirror's arm then stands at home): only then does this process's mirror compute."""
         for_inputs, geometry = self._geometry_for
-        if inputs is for_inputs and geometry is not None:
-            return geometry
-        return self._mirror.geometry(inputs, t_s)
+        if geometry is None or for_inputs is None:
+            return self._mirror.geometry(inputs, t_s)
+        same_joints = (
+            inputs.q_rad is for_inputs.q_rad
+            and inputs.qd_rad_s is for_inputs.qd_rad_s
+            and (inputs.heartbeat_changes == 0) == (for_inputs.heartbeat_changes == 0)
+        )
+        return geometry if inputs is for_inputs or same_joints else self._mirror.geometry(inputs, t_s)
 
 
 class _IslandClock(MonotonicClock):
@@ -389,7 +397,7 @@ def _scan_main(
             f"devices: the next scan's frames made in the slack of {publisher.prepared} periods "
             f"({publisher.unprepared} had too little left)"
         )
-        journal.send("report", [collected, prepared])
+        journal.send("report", [f"{collected}; {prepared}"])  # the daemon prints the last report
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else 1
     except BaseException:  # the daemon sees the exit code; the traceback goes to its stderr
@@ -437,6 +445,7 @@ class ScanProcess:
         self._image: tuple[int, int, OutputImage | None] = (0, 0, None)  # number, published_ns, image
         self._pair: tuple[int, OutputImage | None, InputImage | None] = (0, None, None)
         self._inputs_lock = threading.Lock()  # the RTDE loop and the HMI both apply inputs
+        self._packed_geometry: tuple[RobotGeometry | None, bytes] = (None, b"")
         self._journal: JournalWriter | None = None
         self._buffer = b""
         self._notified = b""
@@ -530,12 +539,14 @@ class ScanProcess:
         return self.shared.time_at_level()
 
     def write_inputs(self, inputs: RtdeInputs) -> None:
-        """The inputs for the scan, and the robot's geometry for them: the forward kinematics and the
-        capsules of new joints are done here, once per input package, not in a scan (the mirror is
-        the scan process's own, so it gives the scan the same geometry, bit for bit)."""
+        """The inputs for the scan, and the robot's geometry for their joints: the forward kinematics
+        and the capsules of new joints are done here, once per input package that brings them, not in
+        a scan (the mirror is the scan process's own, forked: the same geometry, bit for bit)."""
         with self._inputs_lock:  # the lock also keeps the mirror's pin data to one thread
-            geometry = self.mirror.geometry(inputs, 0.0)
-            self.inputs_channel.write(pack_inputs(inputs) + pack_geometry(geometry))
+            geometry = self.mirror.geometry(inputs, 0.0)  # kept while the joints stay the same
+            if geometry is not self._packed_geometry[0]:
+                self._packed_geometry = (geometry, pack_geometry(geometry))
+            self.inputs_channel.write(pack_inputs(inputs) + self._packed_geometry[1])
 
     # -- the loop's readers ----------------------------------------------------------------------
     def _on_notify(self, server: RtdeServer, loop: asyncio.AbstractEventLoop) -> None:

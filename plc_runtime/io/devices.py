@@ -124,7 +124,9 @@ class DeviceSet:
         camera, with the switch inputs of ``outputs`` (as that scan will pass them, the last published
         image's), so that the scan finds them made: they are pure functions of time and those inputs,
         so computed earlier they are the same frames. A network scanner is not asked: its frame is
-        whatever has arrived by the scan."""
+        whatever has arrived by the scan. Not for a run whose persons are replanned at a scan's own
+        time (the KPI study's workflow, ``Person.replan``): a frame made ahead would show the old
+        plan, and the replan would be refused; the scan process, the one caller, runs none."""
         commanded = outputs.field_sets if outputs is not None else ()
         for i, scanner in enumerate(self.sources):
             if isinstance(scanner, LaserScanner):

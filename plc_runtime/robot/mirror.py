@@ -11,9 +11,11 @@ One pin model (the client's: ``step.arm_model``) gives both things the daemon ne
   (``robot.base``), and the TCP speed;
 - ``controller_constants(cfg)``: the outputs the robot config fixes (``tcp_offset``, ``payload``).
 
-The RTDE thread calls the first, the scan thread the second: each has its own ``pin.Data``.
-Results are cached per ``RtdeInputs`` object (replaced whole on each input package), so a
-500 Hz scan does forward kinematics only when the client sent new joints.
+Each has its own ``pin.Data``: the RTDE thread calls the first; the second is called by the scan
+thread, or, with the scan in a process of its own, by the daemon's RTDE thread when an input
+package arrives (the geometry goes to the scan with the inputs, app/scan_process.py). Results are
+cached per ``RtdeInputs`` object (replaced whole on each input package), and the geometry while the
+joints keep their values, so forward kinematics runs only for new joints.
 """
 
 from __future__ import annotations
@@ -63,7 +65,8 @@ class RobotMirror:
         self._sample_for: RtdeInputs | None = None
         self._sample = self._sample_of(self.home_q, (0.0,) * 6, running=False)
         self._geometry_for: RtdeInputs | None = None
-        self._geometry = self._geometry_of(self.home_q, (0.0,) * 6)
+        self._geometry_joints: tuple[tuple[float, ...], tuple[float, ...]] = (self.home_q, (0.0,) * 6)
+        self._geometry = self._geometry_of(*self._geometry_joints)
         self._heartbeat_changes = 0
         self._cycles_since_heartbeat = self._running_cycles
         self.rejected = 0  # input packages whose joints were not finite
@@ -124,6 +127,7 @@ class RobotMirror:
         if inputs is not self._geometry_for:
             self._geometry_for = inputs
             joints = self._joints(inputs)
-            if joints is not None:
+            if joints is not None and joints != self._geometry_joints:  # a package with other registers
+                self._geometry_joints = joints
                 self._geometry = self._geometry_of(*joints)
         return self._geometry

@@ -1,7 +1,10 @@
 """The scan process's inputs: the robot's geometry the daemon's mirror computed for an input package
-reaches the scan with those inputs, the same bits as the scan's own mirror would give."""
+reaches the scan with those inputs (and a lost link's copy of them), the same bits as the scan's own
+mirror would give; a package that changes no joint costs no forward kinematics."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -20,11 +23,10 @@ def _same(a: RobotGeometry, b: RobotGeometry) -> bool:
     return same_arrays and a.tcp_speed_mps == b.tcp_speed_mps
 
 
-def test_the_scan_takes_the_daemons_geometry_for_its_inputs_and_its_own_for_a_lost_links_copy() -> None:
+def test_the_scan_takes_the_daemons_geometry_for_its_inputs_and_for_a_lost_links_copy() -> None:
     cfg = load_cell(CONFIGS / "cell_ur5e.yaml")
-    daemon_side = ScanProcess(
-        cfg, None, LinkLossController(controller_constants(cfg)), RobotMirror(cfg), None
-    )
+    controller = LinkLossController(controller_constants(cfg))
+    daemon_side = ScanProcess(cfg, None, controller, RobotMirror(cfg), None)
     scan_mirror = RobotMirror(cfg)  # what the scan process would compute itself
     calls = []
     own = scan_mirror.geometry
@@ -39,9 +41,28 @@ def test_the_scan_takes_the_daemons_geometry_for_its_inputs_and_its_own_for_a_lo
         assert seen == inputs
         geometry = scan_side.geometry(seen, 0.0)
         assert _same(geometry, reference.geometry(inputs, 0.0))
-    assert calls == []  # every geometry came with its inputs
-    scan_side.set_link_lost(True)  # the scan reads a copy with the heartbeat frozen: its own mirror
+    last_good = geometry
+    scan_side.set_link_lost(True)  # the scan reads a copy with the heartbeat frozen: the same joints
     copy = scan_side.scan_inputs
     assert copy is not seen and copy.q_rad == seen.q_rad
-    assert _same(scan_side.geometry(copy, 0.0), reference.geometry(inputs, 0.0))
-    assert calls == [copy]
+    assert scan_side.geometry(copy, 0.0) is last_good
+    # joints that are not finite while the link is lost: the last good arm, never the start-up pose
+    nan = RtdeInputs(heartbeat=9, heartbeat_changes=9, q_rad=(math.nan,) * 6, qd_rad_s=(0.0,) * 6)
+    daemon_side.write_inputs(nan)
+    assert _same(scan_side.geometry(scan_side.scan_inputs, 0.0), last_good)
+    assert calls == []  # every geometry came with its inputs
+
+
+def test_a_package_that_changes_no_joint_reuses_the_geometry() -> None:
+    cfg = load_cell(CONFIGS / "cell_ur5e.yaml")
+    mirror = RobotMirror(cfg)
+    q = tuple(a + 0.2 for a in cfg.robot.home_q_rad)
+    first = mirror.geometry(RtdeInputs(heartbeat_changes=1, q_rad=q, qd_rad_s=(0.1,) * 6), 0.0)
+    # an operator's Reset, a stop request: another package, the same joints
+    again = mirror.geometry(RtdeInputs(heartbeat_changes=1, reset=True, q_rad=q, qd_rad_s=(0.1,) * 6), 0.0)
+    assert again is first
+    moved = mirror.geometry(RtdeInputs(heartbeat_changes=1, q_rad=q, qd_rad_s=(0.3,) * 6), 0.0)
+    assert moved is not first and moved.tcp_speed_mps > first.tcp_speed_mps
+    assert _same(
+        moved, RobotMirror(cfg).geometry(RtdeInputs(heartbeat_changes=1, q_rad=q, qd_rad_s=(0.3,) * 6), 0.0)
+    )
