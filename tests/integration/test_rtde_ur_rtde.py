@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import itertools
 import json
+import re
 import time
 from typing import Any
 
@@ -102,12 +103,18 @@ def test_ur_rtde_user_variables_at_10_hz_get_about_20_packages_in_2_s(daemon_fac
     try:
         steps = _timestamp_steps(receive, 2.0)
         assert 17 <= len(steps) <= 22
-        assert all(step == pytest.approx(0.1, abs=1e-6) for step in steps[1:-1])
+        # every 50th cycle of the 500 Hz base rate: 0.1 s, or a whole number of periods where a host
+        # stall made the scan skip the period of a due cycle (then its summary counts skipped periods)
+        periods = [step / 0.1 for step in steps[1:-1]]
+        assert all(abs(n - round(n)) < 1e-5 for n in periods), steps
         assert receive.getSpeedScaling() == 1.0 and receive.getSafetyMode() == NORMAL
     finally:
         receive.disconnect()
-    code, _, err = daemon.stop()
+    code, out, err = daemon.stop()
     assert code == 0
+    if any(round(n) > 1 for n in periods):
+        skipped = re.search(r"skipped periods (\d+)", out)
+        assert skipped is not None and int(skipped.group(1)) > 0, (steps, out)
     assert [(s["variables"], s["rate_hz"]) for s in _log_events(err, "streaming started")] == [(3, 10.0)]
 
 
