@@ -283,7 +283,6 @@ def bare_scan(duration_s: float, scenario: str) -> int:
     from plc_runtime.app.scan_process import PREPARE_SLACK_NS, realtime_setup
     from plc_runtime.app.status import summary_lines
     from plc_runtime.config.scenario import load_scenario
-    from plc_runtime.image import RobotGeometry
     from plc_runtime.robot.mirror import RobotMirror
     from plc_runtime.rtde.controller import ControllerState, RtdeInputs
     from plc_runtime.scan.clock import MonotonicClock
@@ -293,10 +292,6 @@ def bare_scan(duration_s: float, scenario: str) -> int:
     controller = ControllerState()
     home = cfg.robot.home_q_rad
     mirror = RobotMirror(cfg)
-    given: list[tuple[RtdeInputs, RobotGeometry]] = []
-
-    def geometry(inputs: RtdeInputs, t_s: float) -> RobotGeometry:
-        return given[0][1] if given and given[0][0] is inputs else mirror.geometry(inputs, t_s)
 
     class Slack(MonotonicClock):
         """The scan process's slack: the next scan's inputs and geometry, then its device frames."""
@@ -307,7 +302,7 @@ def bare_scan(duration_s: float, scenario: str) -> int:
             q = tuple(a + 0.3 * math.sin(0.5 * t_ns / 1e9 + i) for i, a in enumerate(home))
             scans = executor.stats.scans
             inputs = RtdeInputs(heartbeat=scans, heartbeat_changes=scans + 1, q_rad=q)
-            given[:] = [(inputs, mirror.geometry(inputs, 0.0))]
+            mirror.geometry(inputs, 0.0)  # the daemon's part; the scan then finds it made
             controller.scan_inputs = inputs
             if deadline_ns - time.perf_counter_ns() > PREPARE_SLACK_NS:
                 scan.cell.prepare(t_ns)
@@ -320,7 +315,7 @@ def bare_scan(duration_s: float, scenario: str) -> int:
         journal=None,
         stall=time.sleep,
         controller=controller,
-        geometry=geometry,
+        geometry=mirror.geometry,
     )
     got = realtime_setup(cfg.scan.process_priority, cfg.scan.cpu)
     gc.collect()

@@ -134,14 +134,14 @@ class _PipeJournal(JournalWriter):
 
 class _SharedInputs(LinkLossController):
     """The scan process's controller state: ``scan_inputs`` are the daemon's latest, from shared memory,
-    with a lost link's heartbeat frozen as in the daemon (faults/link_loss.py); ``geometry`` is the
-    robot's geometry the daemon's mirror computed for those inputs' joints."""
+    with a lost link's heartbeat frozen as in the daemon (faults/link_loss.py); the robot's geometry
+    the daemon's mirror computed for them goes to this process's mirror (``RobotMirror.adopt``), so
+    the scan's geometry source finds it made, for the inputs and for a lost link's copy of them."""
 
     def __init__(self, channel: Channel, constants: dict[str, Any], mirror: RobotMirror):
         self._channel = channel
         self._number = 0
         self._mirror = mirror
-        self._geometry_for: tuple[RtdeInputs | None, RobotGeometry | None] = (None, None)
         super().__init__(constants)
 
     @property
@@ -150,28 +150,14 @@ class _SharedInputs(LinkLossController):
         if got is not None:
             self._number = got[0]
             self._inputs = unpack_inputs(got[1][:INPUTS_BYTES])
-            self._geometry_for = (self._inputs, unpack_geometry(got[1][INPUTS_BYTES:]))
+            geometry = unpack_geometry(got[1][INPUTS_BYTES:])
+            if geometry is not None:
+                self._mirror.adopt(self._inputs, geometry)
         return super().scan_inputs
 
     @scan_inputs.setter
     def scan_inputs(self, value: RtdeInputs) -> None:
         self._inputs = value
-
-    def geometry(self, inputs: RtdeInputs, t_s: float) -> RobotGeometry:
-        """The scan's ``GeometrySource``: what the daemon computed for these inputs' joints, if it did.
-
-        A lost link's copy (the heartbeat frozen, faults/link_loss.py) carries the same joint tuples,
-        so it gets the same geometry, unless its frozen heartbeat count is 0 where the daemon's was
-        not (the mirror's arm then stands at home): only then does this process's mirror compute."""
-        for_inputs, geometry = self._geometry_for
-        if geometry is None or for_inputs is None:
-            return self._mirror.geometry(inputs, t_s)
-        same_joints = (
-            inputs.q_rad is for_inputs.q_rad
-            and inputs.qd_rad_s is for_inputs.qd_rad_s
-            and (inputs.heartbeat_changes == 0) == (for_inputs.heartbeat_changes == 0)
-        )
-        return geometry if inputs is for_inputs or same_joints else self._mirror.geometry(inputs, t_s)
 
 
 class _IslandClock(MonotonicClock):
@@ -198,7 +184,7 @@ class _Publisher:
         journal: _PipeJournal,
         shared: SharedStats,
         controller: _SharedInputs,
-        next_scan_ns: Callable[[], int] | None = None,
+        next_scan_ns: Callable[[], int],
     ):
         self.cell = cell
         self.next_scan_ns = next_scan_ns  # the time of the scan the period's slack precedes
@@ -266,14 +252,13 @@ class _Publisher:
             self.collected += gc.collect(1)
         if self.periods % PARENT_CHECK_SCANS == 0 and os.getppid() != self.parent:
             self.parent_gone = True  # the daemon died: nobody serves these outputs any more
-        if self.next_scan_ns is not None:
-            # last: what is left of the slack makes the simulated devices' next frames (a camera frame
-            # about 0.3 ms, a scanner's 0.1 ms), which would otherwise count in that scan's execution
-            if deadline_ns - time.perf_counter_ns() > PREPARE_SLACK_NS:
-                self.prepared += 1
-                self.cell.prepare(self.next_scan_ns())
-            else:
-                self.unprepared += 1
+        # last: what is left of the slack makes the simulated devices' next frames (a camera frame
+        # about 0.3 ms, a scanner's 0.1 ms), which would otherwise count in that scan's execution
+        if deadline_ns - time.perf_counter_ns() > PREPARE_SLACK_NS:
+            self.prepared += 1
+            self.cell.prepare(self.next_scan_ns())
+        else:
+            self.unprepared += 1
 
 
 def _die_with_parent() -> None:
@@ -358,7 +343,7 @@ def _scan_main(
             stall=time.sleep,
             controller=controller,
             on_link=controller.set_link_lost,
-            geometry=controller.geometry,
+            geometry=daemon.mirror.geometry,
         )
         executor = scan.executor
         executor.stats = daemon.stats

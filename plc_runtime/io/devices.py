@@ -101,11 +101,7 @@ class DeviceSet:
     def sample(self, t_s: float, outputs: OutputImage | None = None) -> DeviceFrames:
         """What every device reports at ``t_s``; ``outputs`` is the last published image (the
         PLC's outputs the devices are wired to: ``field_sets`` per scanner, default set 0)."""
-        commanded = outputs.field_sets if outputs is not None else ()
-        scanners = tuple(
-            scanner.frame(t_s, commanded[i] if i < len(commanded) else 0)
-            for i, scanner in enumerate(self.sources)
-        )
+        scanners = tuple(scanner.frame(t_s, _field_set(outputs, i)) for i, scanner in enumerate(self.sources))
         skeleton = self.camera.frame(t_s)
         estop = self.buttons.frame(t_s)
         last = self._last
@@ -127,8 +123,13 @@ class DeviceSet:
         whatever has arrived by the scan. Not for a run whose persons are replanned at a scan's own
         time (the KPI study's workflow, ``Person.replan``): a frame made ahead would show the old
         plan, and the replan would be refused; the scan process, the one caller, runs none."""
-        commanded = outputs.field_sets if outputs is not None else ()
         for i, scanner in enumerate(self.sources):
             if isinstance(scanner, LaserScanner):
-                scanner.frame(t_s, commanded[i] if i < len(commanded) else 0)
+                scanner.frame(t_s, _field_set(outputs, i))
         self.camera.frame(t_s)
+
+
+def _field_set(outputs: OutputImage | None, i: int) -> int:
+    """Scanner i's switch inputs as the PLC's ``outputs`` set them (field set 0 before any image)."""
+    sets = outputs.field_sets if outputs is not None else ()
+    return sets[i] if i < len(sets) else 0

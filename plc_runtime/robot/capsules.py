@@ -127,13 +127,9 @@ class ModelCapsules:
         self._shoulder_offset = along * self.shape.shoulder_offset_m
         self._forearm_offset = along * self.shape.forearm_offset_m
 
-    def segments_m(self, q: FloatArray) -> FloatArray:
-        """(10, 2, 3) in the base frame; runs forward kinematics (``model.data`` then holds this q)."""
-        return self.segments_of_frames(self.model.tcp(q).translation)
-
     def segments_of_frames(self, tcp_m: FloatArray) -> FloatArray:
         """(10, 2, 3) in the base frame from the joint frames ``model.data`` holds (forward kinematics
-        of the joints wanted has run) and the TCP there: what ``segments_m`` gives for those joints."""
+        of the joints wanted has run) and the TCP there."""
         model = self.model
         data = model.data
         flange = pin.updateFramePlacement(model.model, data, self._flange)

@@ -13,7 +13,8 @@ One pin model (the client's: ``step.arm_model``) gives both things the daemon ne
 
 Each has its own ``pin.Data``: the RTDE thread calls the first; the second is called by the scan
 thread, or, with the scan in a process of its own, by the daemon's RTDE thread when an input
-package arrives (the geometry goes to the scan with the inputs, app/scan_process.py). Results are
+package arrives (the geometry goes to the scan with the inputs, where its mirror ``adopt``s it,
+app/scan_process.py). Results are
 cached per ``RtdeInputs`` object (replaced whole on each input package), and the geometry while the
 joints keep their values, so forward kinematics runs only for new joints.
 """
@@ -65,8 +66,9 @@ class RobotMirror:
         self._sample_for: RtdeInputs | None = None
         self._sample = self._sample_of(self.home_q, (0.0,) * 6, running=False)
         self._geometry_for: RtdeInputs | None = None
-        self._geometry_joints: tuple[tuple[float, ...], tuple[float, ...]] = (self.home_q, (0.0,) * 6)
-        self._geometry = self._geometry_of(*self._geometry_joints)
+        home = (self.home_q, (0.0,) * 6)
+        self._geometry_joints: tuple[tuple[float, ...], tuple[float, ...]] | None = home
+        self._geometry = self._geometry_of(*home)
         self._heartbeat_changes = 0
         self._cycles_since_heartbeat = self._running_cycles
         self.rejected = 0  # input packages whose joints were not finite
@@ -109,10 +111,8 @@ class RobotMirror:
         model = self._scan_model
         # one forward kinematics pass (the Jacobian's) gives every frame the points and capsules use
         placement, jacobian = model.tcp_jacobian(np.array(q))
-        tcp = placement.translation
-        frames = model.data.oMi
-        points = np.array([tcp, frames[model.wrist_joint].translation, frames[model.elbow_joint].translation])
-        segments = self._capsules.segments_of_frames(tcp)
+        points = model.points_of_frames(placement)
+        segments = self._capsules.segments_of_frames(placement.translation)
         to_cell = self.placement.to_cell
         return RobotGeometry(
             points_m=to_cell(points),
@@ -131,3 +131,11 @@ class RobotMirror:
                 self._geometry_joints = joints
                 self._geometry = self._geometry_of(*joints)
         return self._geometry
+
+    def adopt(self, inputs: RtdeInputs, geometry: RobotGeometry) -> None:
+        """Take ``geometry`` as this mirror's for ``inputs``: what a copy of this mirror computed for
+        them (the daemon's, for the scan process), so this one computes nothing for those joints. For
+        joints that are not finite it is that copy's last good geometry, which this one then keeps."""
+        self._geometry_for = inputs
+        self._geometry_joints = self._joints(inputs)  # None: the next finite joints are computed
+        self._geometry = geometry

@@ -235,11 +235,14 @@ class ArmModel:
 
     def points_m(self, q: FloatArray) -> FloatArray:
         """TCP, wrist (wrist 2 joint) and elbow in the base frame, rows in that order."""
-        placement = self.tcp(q)
+        return self.points_of_frames(self.tcp(q))
+
+    def points_of_frames(self, tcp: pin.SE3) -> FloatArray:
+        """``points_m`` from the joint frames ``data`` holds (forward kinematics has run) and the TCP."""
         joints = self.data.oMi
         return np.array(
             [
-                placement.translation,
+                tcp.translation,
                 joints[self.wrist_joint].translation,
                 joints[self.elbow_joint].translation,
             ]

@@ -195,7 +195,7 @@ def pack_geometry(geometry: RobotGeometry | None) -> bytes:
     values = np.concatenate(
         (geometry.points_m.ravel(), (geometry.tcp_speed_mps,), geometry.segments_m.ravel(), geometry.radii_m)
     )
-    return values.astype(np.float64, copy=False).tobytes()
+    return values.tobytes()
 
 
 def unpack_geometry(data: bytes) -> RobotGeometry | None:

@@ -27,10 +27,10 @@ def test_the_scan_takes_the_daemons_geometry_for_its_inputs_and_for_a_lost_links
     cfg = load_cell(CONFIGS / "cell_ur5e.yaml")
     controller = LinkLossController(controller_constants(cfg))
     daemon_side = ScanProcess(cfg, None, controller, RobotMirror(cfg), None)
-    scan_mirror = RobotMirror(cfg)  # what the scan process would compute itself
-    calls = []
-    own = scan_mirror.geometry
-    scan_mirror.geometry = lambda inputs, t_s: calls.append(inputs) or own(inputs, t_s)  # type: ignore[method-assign]
+    scan_mirror = RobotMirror(cfg)  # the scan process's own, its geometry source
+    calls = []  # the forward kinematics it does itself
+    own = scan_mirror._geometry_of
+    scan_mirror._geometry_of = lambda q, qd: calls.append(q) or own(q, qd)  # type: ignore[method-assign]
     scan_side = _SharedInputs(daemon_side.inputs_channel, controller_constants(cfg), scan_mirror)
     reference = RobotMirror(cfg)
     for k in range(5):
@@ -39,17 +39,17 @@ def test_the_scan_takes_the_daemons_geometry_for_its_inputs_and_for_a_lost_links
         daemon_side.write_inputs(inputs)
         seen = scan_side.scan_inputs
         assert seen == inputs
-        geometry = scan_side.geometry(seen, 0.0)
+        geometry = scan_mirror.geometry(seen, 0.0)
         assert _same(geometry, reference.geometry(inputs, 0.0))
     last_good = geometry
     scan_side.set_link_lost(True)  # the scan reads a copy with the heartbeat frozen: the same joints
     copy = scan_side.scan_inputs
     assert copy is not seen and copy.q_rad == seen.q_rad
-    assert scan_side.geometry(copy, 0.0) is last_good
+    assert scan_mirror.geometry(copy, 0.0) is last_good
     # joints that are not finite while the link is lost: the last good arm, never the start-up pose
     nan = RtdeInputs(heartbeat=9, heartbeat_changes=9, q_rad=(math.nan,) * 6, qd_rad_s=(0.0,) * 6)
     daemon_side.write_inputs(nan)
-    assert _same(scan_side.geometry(scan_side.scan_inputs, 0.0), last_good)
+    assert _same(scan_mirror.geometry(scan_side.scan_inputs, 0.0), last_good)
     assert calls == []  # every geometry came with its inputs
 
 
