@@ -28,7 +28,7 @@ import numpy as np
 import numpy.typing as npt
 from pinocchio import log3
 
-from plc_runtime.robot import linalg
+from plc_runtime.robot import kernels, linalg
 from plc_runtime.robot.ur5 import ArmModel
 
 FloatArray = npt.NDArray[np.float64]
@@ -109,11 +109,9 @@ def cross(a: FloatArray, b: FloatArray) -> FloatArray:
 
 def scale_to_limits(qd: FloatArray, speed_limits: FloatArray) -> tuple[FloatArray, float]:
     """Uniform scaling s = min(1, min_i v_max,i / |qd_i|): every joint within its limit, same direction."""
-    peak = float((np.abs(qd) / speed_limits).max())
-    if peak <= 1.0:
-        return qd, 1.0
-    scale = 1.0 / peak
-    return qd * scale, scale
+    scaled = [0.0] * len(qd)
+    scale = kernels.scale_into(qd.tolist(), speed_limits.tolist(), scaled)
+    return np.array(scaled), scale
 
 
 def joint_limit_gradient(q: FloatArray, lower: FloatArray, upper: FloatArray) -> FloatArray:
@@ -149,52 +147,24 @@ def pd_step(
     Solving the implicit equations per joint gives qd' = (qd + dt (K_p (q_d - q) + K_d qd_d)) /
     (1 + dt K_d + dt^2 K_p); the acceleration and then the speed are clamped before q integrates.
     """
-    return PdConstants.of(kp, kd, acceleration_limits, speed_limits, dt_s).step(q, qd, q_ref, qd_ref)
-
-
-@dataclass(frozen=True, slots=True)
-class PdConstants:
-    """What ``pd_step`` computes from the gains, limits and dt alone, once for a run of equal dt."""
-
-    kp: FloatArray
-    kd: FloatArray
-    denominator: FloatArray  # 1 + dt K_d + dt^2 K_p
-    change: FloatArray  # a_max dt
-    speed_limits: FloatArray
-    negative_speed_limits: FloatArray
-    dt_s: float
-
-    @classmethod
-    def of(
-        cls,
-        kp: FloatArray,
-        kd: FloatArray,
-        acceleration_limits: FloatArray,
-        speed_limits: FloatArray,
-        dt_s: float,
-    ) -> PdConstants:
-        denominator = 1.0 + dt_s * kd + dt_s * dt_s * kp
-        return cls(kp, kd, denominator, acceleration_limits * dt_s, speed_limits, -speed_limits, dt_s)
-
-    def step(
-        self, q: FloatArray, qd: FloatArray, q_ref: FloatArray, qd_ref: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        dt_s, change = self.dt_s, self.change
-        qd_next = (qd + dt_s * (self.kp * (q_ref - q) + self.kd * qd_ref)) / self.denominator
-        # Clamped as velocity changes: |qd' - qd| <= a_max dt, then |qd'| <= v_max (np.clip is slower).
-        qd_next = np.minimum(np.maximum(qd_next, qd - change), qd + change)
-        qd_next = np.minimum(np.maximum(qd_next, self.negative_speed_limits), self.speed_limits)
-        return q + dt_s * qd_next, qd_next
+    rows = [
+        kp.tolist(),
+        kd.tolist(),
+        acceleration_limits.tolist(),
+        speed_limits.tolist(),
+        (-speed_limits).tolist(),
+    ]
+    q_next, qd_next = [0.0] * len(q), [0.0] * len(q)
+    kernels.pd_into(q.tolist(), qd.tolist(), q_ref.tolist(), qd_ref.tolist(), rows, dt_s, q_next, qd_next)
+    return np.array(q_next), np.array(qd_next)
 
 
 def lyapunov(
     error: FloatArray, error_rate: FloatArray, kp: FloatArray, kd: FloatArray
 ) -> tuple[float, float]:
     """(V, the seed's V): 1/2 e'K_p e + 1/2 e_dot'e_dot and 1/2 e'K_p e + 1/2 e_dot'K_d e_dot."""
-    potential = 0.5 * float(error @ (kp * error))
-    return potential + 0.5 * float(error_rate @ error_rate), potential + 0.5 * float(
-        error_rate @ (kd * error_rate)
-    )
+    zero = [0.0] * len(error)  # e - 0.0 is e, to the bit
+    return kernels.lyapunov_of(error.tolist(), zero, error_rate.tolist(), zero, kp.tolist(), kd.tolist())
 
 
 @dataclass
@@ -261,8 +231,6 @@ def commanded_fraction(speed_scaling: float, target_speed_fraction: float) -> fl
 
 # -- the arm: reference by eq. 5, joints by the PD loop -------------------------------------------
 TaskSpace = Literal["pose", "position_and_axis"]
-_ZERO: FloatArray = np.zeros(6)
-_ZERO.flags.writeable = False  # shared "at rest" vector: never written in place
 # Once at standstill in a stop, the arm counts as standing while every joint stays this close to
 # where it came to rest (a safe operating stop's position window): the settling arm may swing
 # through its reference once by a few 1e-5 rad, which must not take the acknowledgement back.
@@ -337,8 +305,25 @@ class ArmController:
         self.rest_q: FloatArray | None = None  # where the arm came to rest in the current stop
         self._task_jacobian = np.zeros((5, 6))
         self._task_velocity = np.zeros(5)
+        self._axis_error = np.zeros(3)
         self.speed_limits = np.minimum(gains.speed_limits_rad_s, model.speed_limits_rad_s)
-        self._pd: PdConstants | None = None  # pd_step's constants for the last dt
+        # kernels.update's constants: the joint limits; the PD loop's gains and limits; the
+        # standstill speed, the settled limit of e'K_p e and the standstill window
+        self._limits = np.array([model.lower_rad, model.upper_rad], dtype=np.float64)
+        self._pd = np.array(
+            [
+                gains.kp_per_s2,
+                gains.kd_per_s,
+                gains.acceleration_limits_rad_s2,
+                self.speed_limits,
+                -self.speed_limits,
+            ],
+            dtype=np.float64,
+        )
+        self._thresholds = np.array(
+            [gains.standstill_rad_s, gains.standstill_rad_s**2, STANDSTILL_WINDOW_RAD]
+        )
+        self._compiled = kernels.load()  # compiled here, never inside a step
 
     def _gradient(self, q: FloatArray) -> FloatArray:
         model = self.model
@@ -350,21 +335,22 @@ class ArmController:
         gains = self.gains
         placement, jacobian = self.model.tcp_jacobian(self.q_ref)
         rotation = placement.rotation
-        linear = fraction * (
-            setpoint.velocity_mps + gains.path_gain_per_s * (setpoint.position_m - placement.translation)
-        )
         if gains.task_space == "pose":
+            linear = fraction * (
+                setpoint.velocity_mps + gains.path_gain_per_s * (setpoint.position_m - placement.translation)
+            )
             angular = fraction * gains.path_gain_per_s * log3(setpoint.rotation @ rotation.T)
             task_jacobian, task_velocity = jacobian, np.concatenate((linear, angular))
         else:
             # Only the tool axis is a task: rotation about it is left to the null space.
-            axis_error = cross(rotation[:, 2], setpoint.rotation[:, 2])
+            task_jacobian, task_velocity, axis_error = (
+                self._task_jacobian,
+                self._task_velocity,
+                self._axis_error,
+            )
+            self._task_parts(fraction, setpoint, placement.translation, rotation, jacobian)
             plane = rotation[:, :2].T
-            task_jacobian = self._task_jacobian
-            task_jacobian[:3] = jacobian[:3]
             task_jacobian[3:] = plane @ jacobian[3:]
-            task_velocity = self._task_velocity
-            task_velocity[:3] = linear
             task_velocity[3:] = plane @ axis_error
             task_velocity[3:] *= fraction * gains.path_gain_per_s
         gram = task_jacobian @ task_jacobian.T
@@ -373,6 +359,22 @@ class ArmController:
         return resolved_rate(
             task_jacobian, task_velocity, gradient, fraction * gains.null_space_gain, damping_value, gram
         )
+
+    def _task_parts(
+        self,
+        fraction: float,
+        setpoint: Setpoint,
+        translation: FloatArray,
+        rotation: FloatArray,
+        jacobian: FloatArray,
+    ) -> None:
+        """kernels.task_parts into the task's Jacobian, velocity and axis error (compiled if loaded)."""
+        compiled = self._compiled.task_parts if self._compiled is not None else None
+        kernels.call(
+            compiled, kernels.task_parts, fraction, self.gains.path_gain_per_s, setpoint.velocity_mps,
+            setpoint.position_m, setpoint.rotation, translation, rotation, jacobian, self._task_velocity,
+            self._task_jacobian, self._axis_error,
+        )  # fmt: skip
 
     def hold_at(self, q: FloatArray) -> None:
         """Stand still at ``q`` (a safety plane's protective stop): joints, reference and ramp."""
@@ -385,7 +387,6 @@ class ArmController:
 
     def step(self, setpoint: Setpoint, commanded: float, stop_category: int, dt_s: float) -> StepReport:
         """One control step: ramp the fraction, move the reference, move the joints, monitor V."""
-        gains = self.gains
         stopping = stop_category in (1, 2)
         fraction = self.applied_fraction = self.ramp.next_fraction(
             self.applied_fraction, commanded, stop_category, dt_s
@@ -406,51 +407,32 @@ class ArmController:
         self._reference_speed_mps = fraction * path_speed
         if self.braked and not stopping:
             self.braked = False  # brakes released; the reference starts from where the arm is
-        limit_scale = 1.0
-        if setpoint.moving and fraction > 0.0 and not self.braked:
-            velocity, limit_scale = scale_to_limits(
-                self._reference_velocity(setpoint, fraction), self.speed_limits
-            )
-            q_ref = self.q_ref + dt_s * velocity
-            q_ref = np.minimum(np.maximum(q_ref, self.model.lower_rad), self.model.upper_rad)
-            self.qd_ref = (q_ref - self.q_ref) / dt_s
-            self.q_ref = q_ref
-        else:
-            self.qd_ref = _ZERO
-        target_fixed = self.qd_ref is _ZERO or not self.qd_ref.any()
-        if self.braked:
-            self.qd = _ZERO
-        else:
-            pd = self._pd
-            if pd is None or pd.dt_s != dt_s:
-                pd = self._pd = PdConstants.of(
-                    gains.kp_per_s2, gains.kd_per_s, gains.acceleration_limits_rad_s2, self.speed_limits, dt_s
-                )
-            self.q, self.qd = pd.step(self.q, self.qd, self.q_ref, self.qd_ref)
-        error = self.q_ref - self.q
-        # At standstill = the reference at rest, every joint slower than the threshold *and*
-        # settled on its reference: a joint that lags a reference that has just stopped is slow
-        # for a moment while it turns round, and would move again (1/2 e'K_p e below 1/2
-        # threshold^2 bounds that); a reference still creeping to rest in a slow stop would move
-        # the arm past the threshold again. The scan takes this bit as the stop's acknowledgement,
-        # so in a stop it must never come and go: from then on it holds while the arm stays in
-        # the position window where it came to rest.
-        slow = float(np.abs(self.qd).max()) <= gains.standstill_rad_s
         if not stopping:
             self.rest_q = None
-        if self.rest_q is not None:
-            standstill = slow and float(np.abs(self.q - self.rest_q).max()) <= STANDSTILL_WINDOW_RAD
-        else:
-            settled = float(error @ (gains.kp_per_s2 * error)) <= gains.standstill_rad_s**2
-            standstill = target_fixed and slow and settled
-            if stopping and standstill:
-                self.rest_q = self.q.copy()
-        if stop_category == 1 and fraction == 0.0 and standstill and not self.braked:
-            # Category 1: power is removed at standstill; the brakes hold the arm where it is.
-            self.braked = True
-            self.qd = _ZERO
-            self.q_ref = self.q.copy()
-        v, v_seed = lyapunov(self.q_ref - self.q, self.qd_ref - self.qd, gains.kp_per_s2, gains.kd_per_s)
+        # The reference follows eq. 5, then the joints the PD loop; standstill and V
+        # (kernels.update: the comments there say what each part does and why).
+        move = setpoint.moving and fraction > 0.0 and not self.braked
+        velocity = self._reference_velocity(setpoint, fraction) if move else self.q_ref
+        has_rest = self.rest_q is not None
+        out = np.empty((5, 6))
+        result = kernels.call(
+            self._compiled.update if self._compiled is not None else None, kernels.update,
+            move, velocity, self.q_ref, self.q, self.qd, self.rest_q if has_rest else self.q, self._limits,
+            self._pd, dt_s, self.braked, stopping, has_rest, stop_category == 1 and fraction == 0.0,
+            self._thresholds, out,
+        )  # fmt: skip
+        # as Python on numpy's elements the results are numpy scalars: the report holds floats and bools
+        limit_scale, v, v_seed = float(result[0]), float(result[5]), float(result[6])
+        target_fixed, standstill, self.braked, rest_set = (
+            bool(result[1]),
+            bool(result[2]),
+            bool(result[3]),
+            result[4],
+        )
+        self.q_ref, self.qd_ref = out[kernels.Q_REF], out[kernels.QD_REF]
+        self.q, self.qd = out[kernels.Q], out[kernels.QD]
+        if rest_set:
+            self.rest_q = out[kernels.REST]
         self.monitor.update(v, target_fixed, dt_s)
         return StepReport(
             path_rate=fraction * limit_scale if setpoint.moving else (1.0 if fraction > 0.0 else 0.0),

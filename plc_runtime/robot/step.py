@@ -18,6 +18,7 @@ import numpy as np
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.schema import ConfigError
 from plc_runtime.image import SafetyMode, speed_level
+from plc_runtime.robot import linalg
 from plc_runtime.robot.control import (
     ArmController,
     ControlGains,
@@ -240,21 +241,26 @@ class RobotStep:
         q_before = self.arm.q.copy()
         report = self.report = self.arm.step(setpoint, commanded, category, dt)
         path_dt_s = report.path_rate * dt
+        # One forward kinematics at the new joints: the TCP's pose and Jacobian, and the joint
+        # frames the safety planes' parts come from.
+        placement, jacobian = self.model.tcp_jacobian(self.arm.q)
+        tcp_cell_m = self.placement.to_cell(placement.translation)
         if planes.enabled:
-            parts = self._parts(self.arm.q)
+            parts = dict(zip(PART_NAMES, self.model.points_of_frames(placement), strict=True))
             if planes.supervise(zones, self._parts_m, parts, self.tcp_speed_mps):
                 # The safety controller does not let the arm cross: it stops where it was.
                 self.arm.hold_at(q_before)
                 parts, path_dt_s = self._parts(q_before), 0.0
+                placement, jacobian = self.model.tcp_jacobian(self.arm.q)
+                tcp_cell_m = self.placement.to_cell(placement.translation)
             self._parts_m = parts
         self.task.advance(path_dt_s)
         self.commanded, self.category = commanded, category
         self.steps += 1
         self.t_s += dt
         self.heartbeat = self.heartbeat + 1 if self.heartbeat < _INT32_MAX else 1
-        placement, jacobian = self.model.tcp_jacobian(self.arm.q)
-        self.tcp_cell_m = self.placement.to_cell(placement.translation)
-        self.tcp_speed_mps = float(np.linalg.norm(jacobian[:3] @ self.arm.qd))
+        self.tcp_cell_m = tcp_cell_m
+        self.tcp_speed_mps = linalg.norm(jacobian[:3] @ self.arm.qd)
         self.time_at_level_s[commanded_level(commanded, category, self.cfg.speeds.normal_fraction)] += dt
 
     def status_bits(self) -> int:
@@ -272,8 +278,8 @@ class RobotStep:
         report = self.report
         v, v_seed = (report.lyapunov_v, report.lyapunov_v_seed) if report is not None else (0.0, 0.0)
         return (
-            *(float(x) for x in self.arm.q),
-            *(float(x) for x in self.arm.qd),
+            *self.arm.q.tolist(),
+            *self.arm.qd.tolist(),
             v,
             v_seed,
             self.heartbeat,

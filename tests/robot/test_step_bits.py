@@ -1,7 +1,8 @@
 """The robot client's step is locked to the last bit over a recorded task: 3000 steps (24 s) of the
 sorting task on configs/cell.yaml at full and collaborative speed in turns, with category 1 and 2
 stops, hash every step's registers and arm state (q, qd, the reference, the report) to the value
-recorded before the step was made faster (docs/PERFORMANCE.md).
+recorded before the step was made faster (docs/PERFORMANCE.md), both with the control step's
+kernels compiled (robot/kernels.py, the jit extra) and run as Python.
 
 A change meant to alter the control law regenerates it on purpose:
 ``python tests/robot/test_step_bits.py`` prints it (and says so in its commit)."""
@@ -18,7 +19,10 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+import pytest  # noqa: E402
+
 from plc_runtime.config.load import load_cell  # noqa: E402
+from plc_runtime.robot import kernels  # noqa: E402
 from plc_runtime.robot.step import RobotStep, clear_cell_package  # noqa: E402
 from plc_runtime.rtde import registers as reg  # noqa: E402
 
@@ -39,8 +43,10 @@ def package(k: int) -> dict[str, Any]:
     return values
 
 
-def digest() -> str:
+def digest(compiled: bool = True) -> str:
     robot = RobotStep(load_cell(ROOT / "configs" / "cell.yaml"))
+    if not compiled:
+        robot.arm._compiled = None
     h = hashlib.sha256()
     for k in range(STEPS):
         registers = robot.step(package(k))
@@ -56,8 +62,14 @@ def digest() -> str:
     return h.hexdigest()
 
 
-def test_robot_step_gives_the_recorded_bits() -> None:
-    assert digest() == EXPECTED
+def test_robot_step_gives_the_recorded_bits_as_python() -> None:
+    assert digest(compiled=False) == EXPECTED
+
+
+def test_robot_step_gives_the_recorded_bits_compiled() -> None:
+    pytest.importorskip("numba")
+    assert RobotStep(load_cell(ROOT / "configs" / "cell.yaml")).arm._compiled is kernels.load() is not None
+    assert digest(compiled=True) == EXPECTED
 
 
 if __name__ == "__main__":
