@@ -123,6 +123,11 @@ class CameraStage:
         self._columns: FloatArray | None = None  # _usable as (3, J, 1) for the capsule distance
         # the closest pair for _closest: compiled when numba is there (loaded now, not in a scan)
         self._pairs = arm.ClosestPair(compiled=camera.enabled)
+        # the largest safe speed's arguments for the compiled bisection (logic/kernels.py)
+        self._separation_args = (
+            *self.separation.numbers,
+            np.array(self.separation.rows, dtype=float).reshape(-1, 3),
+        )
         self._count = -1  # valid joints in _frame (-1: malformed)
         self._pending_speed: tuple[SkeletonFrame | None, np.ndarray | None, FloatArray | None] | None = None
         self._closest_of: tuple[FloatArray | None, Capsules | None, float] = (None, None, math.inf)
@@ -303,7 +308,12 @@ class CameraStage:
         last_m, last_mps, last_bound = self._bound_of
         if closest_m == last_m and human_mps == last_mps:
             return last_bound
-        bound = min(1.0, self.separation.largest_safe_speed_mps(closest_m, human_mps) / self.full_mps)
+        compiled = self._pairs.kernels
+        if compiled is not None:
+            largest_mps = compiled.largest_safe(closest_m, human_mps, *self._separation_args)
+        else:
+            largest_mps = self.separation.largest_safe_speed_mps(closest_m, human_mps)
+        bound = min(1.0, largest_mps / self.full_mps)
         self._bound_of = (closest_m, human_mps, bound)
         return bound
 

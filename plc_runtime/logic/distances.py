@@ -11,9 +11,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 StoppingModel = Literal["braking", "constant_speed"]
+Rows = Any  # the stopping table's (speed, time, distance) rows: a sequence of them, or an (N, 3) array
 
 # ISO 13855 constants (mm, mm/s)
 K_HAND_MM_S = 2000.0  # hand / arm approach, orthogonal fields, where S <= 500 mm
@@ -182,9 +183,123 @@ def stopping_time_at_s(
 ) -> float:
     """T_s at a speed: ``braking`` = constant deceleration (T_s scales with the speed); ``constant_speed`` =
     the stopping time from full speed whatever the speed."""
-    if model == "constant_speed":
+    return _stopping_time_s(speed_mps, full_speed_mps, full_stopping_s, model == "braking")
+
+
+# The separation model as functions of floats (and the stopping table's rows, a sequence of
+# (speed, time, distance) rows or an (N, 3) array): Python runs them as they are, and
+# logic/kernels.py compiles them with numba when the jit extra is there, the same operations in
+# the same order, so the same bits. ``_max`` and ``_min`` are Python's max and min of two values
+# (the first one on a tie or a NaN in the second), written out so that both give them.
+def _max(a: float, b: float) -> float:
+    return b if b > a else a
+
+
+def _min(a: float, b: float) -> float:
+    return b if b < a else a
+
+
+def _stopping_time_s(speed_mps: float, full_speed_mps: float, full_stopping_s: float, braking: bool) -> float:
+    if not braking:
         return full_stopping_s
-    return full_stopping_s * min(1.0, max(0.0, speed_mps) / full_speed_mps)
+    return full_stopping_s * _min(1.0, _max(0.0, speed_mps) / full_speed_mps)
+
+
+def stop_at_s_m(
+    v_r_mps: float, full_speed_mps: float, full_stopping_s: float, braking: bool, rows: Rows
+) -> tuple[float, float]:
+    """``SeparationModel.stop_at``."""
+    t_s_s = _stopping_time_s(v_r_mps, full_speed_mps, full_stopping_s, braking)
+    s_s_m = (0.5 if braking else 1.0) * v_r_mps * t_s_s
+    if len(rows) == 0 or v_r_mps <= 0.0:
+        return t_s_s, s_s_m
+    for i in range(len(rows)):
+        if rows[i][0] >= v_r_mps - 1e-12:
+            return _max(t_s_s, rows[i][1]), _max(s_s_m, rows[i][2])
+    last = len(rows) - 1
+    ratio = v_r_mps / rows[last][0]
+    return _max(t_s_s, rows[last][1] * ratio), _max(s_s_m, rows[last][2] * ratio * ratio)
+
+
+def separation_at_m(
+    v_r_mps: float,
+    v_h_mps: float,
+    t_r_s: float,
+    full_speed_mps: float,
+    full_stopping_s: float,
+    c_m: float,
+    z_m: float,
+    braking: bool,
+    rows: Rows,
+) -> float:
+    """``SeparationModel.separation_m`` (without its cache)."""
+    t_s_s, s_s_m = stop_at_s_m(v_r_mps, full_speed_mps, full_stopping_s, braking, rows)
+    return v_h_mps * (t_r_s + t_s_s) + v_r_mps * t_r_s + s_s_m + c_m + z_m
+
+
+def largest_safe_mps(
+    distance_m: float,
+    v_h_mps: float,
+    t_r_s: float,
+    full_speed_mps: float,
+    full_stopping_s: float,
+    c_m: float,
+    z_m: float,
+    braking: bool,
+    rows: Rows,
+) -> float:
+    """``SeparationModel.largest_safe_speed_mps``."""
+    bound = specified_largest_mps(
+        distance_m, v_h_mps, t_r_s, full_speed_mps, full_stopping_s, c_m, z_m, braking
+    )
+    if len(rows) == 0 or bound <= 0.0:
+        return bound
+    model = (t_r_s, full_speed_mps, full_stopping_s, c_m, z_m, braking)
+    if separation_at_m(0.0, v_h_mps, *model, rows) > distance_m:
+        return 0.0
+    low, high = 0.0, _min(bound, 10.0 * full_speed_mps)
+    if separation_at_m(high, v_h_mps, *model, rows) <= distance_m:
+        return high
+    while high - low > 1e-4:
+        middle = 0.5 * (low + high)
+        if separation_at_m(middle, v_h_mps, *model, rows) <= distance_m:
+            low = middle
+        else:
+            high = middle
+    return low
+
+
+def specified_largest_mps(
+    distance_m: float,
+    v_h_mps: float,
+    t_r_s: float,
+    full_speed_mps: float,
+    full_stopping_s: float,
+    c_m: float,
+    z_m: float,
+    braking: bool,
+) -> float:
+    """``largest_safe_mps`` in closed form, for the specified stopping model alone (see
+    ``SeparationModel.largest_safe_speed_mps``)."""
+    if not math.isfinite(distance_m):
+        return math.inf if distance_m > 0 else 0.0
+    if not braking:
+        horizon_s = t_r_s + full_stopping_s
+        slack_m = distance_m - v_h_mps * horizon_s - c_m - z_m
+        if slack_m < 0.0:
+            return 0.0
+        return slack_m / horizon_s if horizon_s > 0.0 else math.inf
+    slack_m = distance_m - v_h_mps * t_r_s - c_m - z_m
+    if slack_m < 0.0:
+        return 0.0
+    if full_stopping_s <= 0.0:  # stops at once: S_p(v) = v T_r + v_h T_r + C + Z
+        return slack_m / t_r_s if t_r_s > 0.0 else math.inf
+    inverse_deceleration = full_stopping_s / full_speed_mps  # 1 / a
+    quadratic = 0.5 * inverse_deceleration
+    linear = t_r_s + v_h_mps * inverse_deceleration
+    # the positive root of quadratic v^2 + linear v - slack, in the form that does not cancel
+    denominator = linear + math.sqrt(linear * linear + 4.0 * quadratic * slack_m)
+    return 2.0 * slack_m / denominator if denominator > 0.0 else math.inf
 
 
 def _terms(
@@ -231,19 +346,20 @@ class SeparationModel:
         default_factory=lambda: [None], init=False, repr=False, compare=False
     )
 
+    @property
+    def braking(self) -> bool:
+        return self.model == "braking"
+
+    @property
+    def numbers(self) -> tuple[float, float, float, float, float, bool]:
+        """(T_r, full speed, full stopping time, C, Z, braking): the model's arguments to the
+        module's functions (``separation_at_m``, ``largest_safe_mps``)."""
+        return self.t_r_s, self.full_speed_mps, self.full_stopping_s, self.c_m, self.z_m, self.braking
+
     def stop_at(self, v_r_mps: float) -> tuple[float, float]:
         """(T_s, S_s) at robot speed v_r: the specified model's, raised to the measured row of the
         next faster speed (above the table: the last row, time scaled with v, distance with v^2)."""
-        t_s_s = stopping_time_at_s(v_r_mps, self.full_speed_mps, self.full_stopping_s, self.model)
-        s_s_m = (0.5 if self.model == "braking" else 1.0) * v_r_mps * t_s_s
-        if not self.rows or v_r_mps <= 0.0:
-            return t_s_s, s_s_m
-        for speed, time_s, distance_m in self.rows:
-            if speed >= v_r_mps - 1e-12:
-                return max(t_s_s, time_s), max(s_s_m, distance_m)
-        speed, time_s, distance_m = self.rows[-1]
-        ratio = v_r_mps / speed
-        return max(t_s_s, time_s * ratio), max(s_s_m, distance_m * ratio * ratio)
+        return stop_at_s_m(v_r_mps, self.full_speed_mps, self.full_stopping_s, self.braking, self.rows)
 
     def separation_m(self, v_r_mps: float, v_h_mps: float) -> float:
         """S_p at robot speed v_r, with T_s and S_s from ``stop_at`` (the last answer is kept: the
@@ -251,8 +367,7 @@ class SeparationModel:
         last = self._last[0]
         if last is not None and last[0] == v_r_mps and last[1] == v_h_mps:
             return last[2]
-        t_s_s, s_s_m = self.stop_at(v_r_mps)
-        separation = v_h_mps * (self.t_r_s + t_s_s) + v_r_mps * self.t_r_s + s_s_m + self.c_m + self.z_m
+        separation = separation_at_m(v_r_mps, v_h_mps, *self.numbers, self.rows)
         self._last[0] = (v_r_mps, v_h_mps, separation)
         return separation
 
@@ -265,41 +380,4 @@ class SeparationModel:
         at full speed: the caller turns it into a fraction. With measured rows S_p only grows, so the
         answer lies below the specified model's: bisection on the monotone S_p(v) (to 0.1 mm/s).
         """
-        bound = self._specified_largest_mps(distance_m, v_h_mps)
-        if not self.rows or bound <= 0.0:
-            return bound
-        if self.separation_m(0.0, v_h_mps) > distance_m:
-            return 0.0
-        low, high = 0.0, min(bound, 10.0 * self.full_speed_mps)
-        if self.separation_m(high, v_h_mps) <= distance_m:
-            return high
-        while high - low > 1e-4:
-            middle = 0.5 * (low + high)
-            if self.separation_m(middle, v_h_mps) <= distance_m:
-                low = middle
-            else:
-                high = middle
-        return low
-
-    def _specified_largest_mps(self, distance_m: float, v_h_mps: float) -> float:
-        """``largest_safe_speed_mps`` in closed form, for the specified stopping model alone."""
-        if not math.isfinite(distance_m):
-            return math.inf if distance_m > 0 else 0.0
-        t_r_s, full_stopping_s = self.t_r_s, self.full_stopping_s
-        if self.model == "constant_speed":
-            horizon_s = t_r_s + full_stopping_s
-            slack_m = distance_m - v_h_mps * horizon_s - self.c_m - self.z_m
-            if slack_m < 0.0:
-                return 0.0
-            return slack_m / horizon_s if horizon_s > 0.0 else math.inf
-        slack_m = distance_m - v_h_mps * t_r_s - self.c_m - self.z_m
-        if slack_m < 0.0:
-            return 0.0
-        if full_stopping_s <= 0.0:  # stops at once: S_p(v) = v T_r + v_h T_r + C + Z
-            return slack_m / t_r_s if t_r_s > 0.0 else math.inf
-        inverse_deceleration = full_stopping_s / self.full_speed_mps  # 1 / a
-        quadratic = 0.5 * inverse_deceleration
-        linear = t_r_s + v_h_mps * inverse_deceleration
-        # the positive root of quadratic v^2 + linear v - slack, in the form that does not cancel
-        denominator = linear + math.sqrt(linear * linear + 4.0 * quadratic * slack_m)
-        return 2.0 * slack_m / denominator if denominator > 0.0 else math.inf
+        return largest_safe_mps(distance_m, v_h_mps, *self.numbers, self.rows)

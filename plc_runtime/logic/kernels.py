@@ -1,5 +1,6 @@
 """The scan's compiled kernels: the closest pair between the arm's capsules and the person's joints,
-and the extent check of the robot's geometry, compiled with numba when the ``jit`` extra is installed.
+the extent check of the robot's geometry, and the camera's largest safe speed (distances.py's
+bisection over the stopping table), compiled with numba when the ``jit`` extra is installed.
 
 Each kernel does the same floating-point operations in the same order as the numpy path of
 logic/capsules.py (no fast-math: no reassociation, no fused multiply-add), so both give the same
@@ -19,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from plc_runtime.image import FloatArray
+from plc_runtime.logic import distances
 
 
 @dataclass(frozen=True, slots=True)
@@ -30,6 +32,9 @@ class Kernels:
     extent: Callable[[FloatArray], tuple[float, float]]
     approach: Callable[[FloatArray, FloatArray, np.ndarray, FloatArray, FloatArray, float, float], float]
     body: Callable[[FloatArray, np.ndarray, float, FloatArray, FloatArray], int]
+    # distances.largest_safe_mps compiled: (distance, v_h, T_r, full speed, full stopping time, C, Z,
+    # braking, the stopping table's rows as an (N, 3) array)
+    largest_safe: Callable[..., float]
     version: str
 
 
@@ -172,15 +177,23 @@ def _compile() -> Kernels | None:
         import numba
     except ImportError:  # the jit extra is not installed: the numpy path
         return None
+    from numba.extending import register_jitable
+
     jit = numba.njit(cache=True, nogil=True)
     # the kernels call _surface as a module global: numba compiles them against the compiled one
     globals()["_surface"] = numba.njit(cache=True, nogil=True, inline="always")(_surface)
+    # largest_safe_mps calls these as module globals: registered, numba compiles them into it while
+    # Python calls the same functions as they are (the SeparationModel's path)
+    for helper in (distances._max, distances._min, distances._stopping_time_s, distances.stop_at_s_m,
+                   distances.separation_at_m, distances.specified_largest_mps):  # fmt: skip
+        register_jitable(helper)
     kernels = Kernels(
         closest=jit(_closest),
         joint_closest=jit(_joint_closest),
         extent=jit(_extent),
         approach=jit(_approach),
         body=jit(_body),
+        largest_safe=jit(distances.largest_safe_mps),
         version=f"numba {numba.__version__}",
     )
     _warm_up(kernels)
@@ -198,3 +211,4 @@ def _warm_up(kernels: Kernels) -> None:
     joints, valid = np.zeros((1, 3)), np.ones(1, dtype=np.bool_)
     kernels.approach(joints, joints, valid, segments, radii, 0.0, 1.0)
     kernels.body(joints, valid, 1.0, np.zeros((1, 3)), np.zeros((1, 3)))
+    kernels.largest_safe(1.0, 1.6, 0.1, 1.0, 0.3, 0.1, 0.1, True, np.array([[0.5, 0.2, 0.05]]))

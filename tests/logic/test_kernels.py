@@ -13,6 +13,7 @@ from plc_runtime.image import RobotGeometry, SkeletonFrame
 from plc_runtime.logic import kernels
 from plc_runtime.logic.camera import JOINTS, CameraStage
 from plc_runtime.logic.capsules import Capsules, ClosestPair, capsules_of, columns_of, pair_distances_m
+from plc_runtime.logic.distances import SeparationModel
 from tests.logic.bench import cell
 
 pytest.importorskip("numba")
@@ -153,3 +154,23 @@ def test_read_only_and_odd_arrays_never_compile_a_new_kernel_version() -> None:
         assert result.view.value == "person" and math.isfinite(result.closest_m)
     after = {name: len(getattr(COMPILED, name).signatures) for name in before}
     assert after == before
+
+
+@pytest.mark.parametrize("model", ["braking", "constant_speed"])
+def test_the_largest_safe_speed_is_the_python_bisection_to_the_bit(model: str) -> None:
+    assert COMPILED is not None
+    rng = np.random.default_rng(11)
+    tables = [(), ((0.25, 0.12, 0.02),), ((0.25, 0.12, 0.02), (0.5, 0.2, 0.06), (1.0, 0.35, 0.2))]
+    for _ in range(3000):
+        rows = tables[int(rng.integers(len(tables)))]
+        separation = SeparationModel(
+            float(rng.uniform(0.0, 0.3)), float(rng.uniform(0.2, 2.0)), float(rng.choice([0.0, 0.3, 0.6])),
+            float(rng.uniform(0.0, 1.2)), float(rng.uniform(0.0, 0.2)), model, rows,  # type: ignore[arg-type]
+        )  # fmt: skip
+        distance = float(rng.choice([rng.uniform(-0.5, 5.0), math.inf, -math.inf, math.nan, 0.0]))
+        human = float(rng.choice([1.6, 2.0, rng.uniform(0.0, 3.0)]))
+        expected = separation.largest_safe_speed_mps(distance, human)
+        got = COMPILED.largest_safe(
+            distance, human, *separation.numbers, np.array(rows, dtype=float).reshape(-1, 3)
+        )
+        assert got == expected or (math.isnan(got) and math.isnan(expected))

@@ -21,9 +21,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def same(a: object, b: object) -> bool:
     """Equal to the bit, NaN included."""
-    return np.array_equal(np.asarray(a, dtype=float), np.asarray(b, dtype=float), equal_nan=True) and (
-        np.signbit(np.asarray(a, dtype=float)) == np.signbit(np.asarray(b, dtype=float))
-    ).all()
+    return (
+        np.array_equal(np.asarray(a, dtype=float), np.asarray(b, dtype=float), equal_nan=True)
+        and (np.signbit(np.asarray(a, dtype=float)) == np.signbit(np.asarray(b, dtype=float))).all()
+    )
 
 
 def random_update(rng: np.random.Generator) -> tuple[object, ...]:
@@ -71,8 +72,12 @@ def test_the_task_parts_are_the_same_compiled_and_as_python() -> None:
         jacobian = rng.normal(0.0, 1.0, (6, 6))
         outputs = [[np.zeros(5), np.zeros((5, 6)), np.zeros(3)] for _ in range(2)]
         fraction, gain = float(rng.uniform(0, 1)), float(rng.uniform(0, 5))
-        COMPILED.task_parts(fraction, gain, *three[:2], rotations[0], three[2], rotations[1], jacobian, *outputs[0])
-        kernels.task_parts(fraction, gain, *three[:2], rotations[0], three[2], rotations[1], jacobian, *outputs[1])
+        COMPILED.task_parts(
+            fraction, gain, *three[:2], rotations[0], three[2], rotations[1], jacobian, *outputs[0]
+        )
+        kernels.task_parts(
+            fraction, gain, *three[:2], rotations[0], three[2], rotations[1], jacobian, *outputs[1]
+        )
         assert all(same(a, b) for a, b in zip(*outputs, strict=True))
 
 
