@@ -323,7 +323,11 @@ class ArmController:
         self._thresholds = np.array(
             [gains.standstill_rad_s, gains.standstill_rad_s**2, STANDSTILL_WINDOW_RAD]
         )
-        self._compiled = kernels.load()  # compiled here, never inside a step
+        compiled = kernels.load()  # compiled here, never inside a step
+        self._task_parts_kernel = kernels.Kernel(
+            compiled.task_parts if compiled else None, kernels.task_parts
+        )
+        self._update = kernels.Kernel(compiled.update if compiled else None, kernels.update)
 
     def _gradient(self, q: FloatArray) -> FloatArray:
         model = self.model
@@ -369,11 +373,10 @@ class ArmController:
         jacobian: FloatArray,
     ) -> None:
         """kernels.task_parts into the task's Jacobian, velocity and axis error (compiled if loaded)."""
-        compiled = self._compiled.task_parts if self._compiled is not None else None
-        kernels.call(
-            compiled, kernels.task_parts, fraction, self.gains.path_gain_per_s, setpoint.velocity_mps,
-            setpoint.position_m, setpoint.rotation, translation, rotation, jacobian, self._task_velocity,
-            self._task_jacobian, self._axis_error,
+        self._task_parts_kernel(
+            fraction, self.gains.path_gain_per_s, setpoint.velocity_mps, setpoint.position_m,
+            setpoint.rotation, translation, rotation, jacobian, self._task_velocity, self._task_jacobian,
+            self._axis_error,
         )  # fmt: skip
 
     def hold_at(self, q: FloatArray) -> None:
@@ -415,8 +418,7 @@ class ArmController:
         velocity = self._reference_velocity(setpoint, fraction) if move else self.q_ref
         has_rest = self.rest_q is not None
         out = np.empty((5, 6))
-        result = kernels.call(
-            self._compiled.update if self._compiled is not None else None, kernels.update,
+        result = self._update(
             move, velocity, self.q_ref, self.q, self.qd, self.rest_q if has_rest else self.q, self._limits,
             self._pd, dt_s, self.braked, stopping, has_rest, stop_category == 1 and fraction == 0.0,
             self._thresholds, out,

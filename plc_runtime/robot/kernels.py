@@ -8,7 +8,7 @@ One implementation, run two ways with the same bits:
 - compiled with numba when the ``jit`` extra is installed (``load()``, called when an
   ``ArmController`` is built, never inside a step): one call each instead of some fifty numpy
   calls on 3- and 6-vectors, each costing about 1 us on a 2-core VM;
-- as plain Python otherwise, on the same arrays (``call``).
+- as plain Python otherwise, on the same arrays (``Kernel``).
 
 Both do the same IEEE double operations in the same order as the numpy expressions they replace:
 element-wise arithmetic, numpy's NaN-propagating ``maximum`` / ``minimum`` / ``max`` (a NaN
@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -307,12 +307,22 @@ def _warm_up(task: Callable[..., None], step: Update) -> None:
 R = TypeVar("R")
 
 
-def call(compiled: Callable[..., R] | None, function: Callable[..., R], *args: Any) -> R:
-    """``function(*args)``: compiled where the kernel was compiled for these argument types, else
-    as Python (the same bits, slower; numpy's float64 elements are IEEE doubles too)."""
-    if compiled is not None:
-        try:
-            return compiled(*args)
-        except TypeError:  # arrays of another type (not float64, not C order, read-only)
-            pass
-    return function(*args)
+class Kernel(Generic[R]):
+    """One of the functions above for one caller: compiled while the arguments are of the types it
+    was compiled for, else as Python (the same bits, slower; numpy's float64 elements are IEEE
+    doubles too). After the first arguments that do not fit, it stays with Python: numba's
+    refusal costs about 2 ms, which must not recur at every step."""
+
+    __slots__ = ("compiled", "function")
+
+    def __init__(self, compiled: Callable[..., R] | None, function: Callable[..., R]):
+        self.compiled = compiled
+        self.function = function
+
+    def __call__(self, *args: Any) -> R:
+        if self.compiled is not None:
+            try:
+                return self.compiled(*args)
+            except TypeError:  # arrays of another type (not float64, not C order, read-only)
+                self.compiled = None
+        return self.function(*args)

@@ -91,3 +91,4 @@ def test_a_step_with_arrays_the_kernels_were_not_compiled_for_runs_as_python_wit
         package = clear_cell_package(42.0 + k * 0.008)
         assert usual.step(package) == odd.step(package)
         assert same(usual.arm.q_ref, odd.arm.q_ref) and usual.report == odd.report
+    assert usual.arm._update.compiled is not None and odd.arm._update.compiled is None  # Python from then on

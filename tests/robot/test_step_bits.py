@@ -46,7 +46,7 @@ def package(k: int) -> dict[str, Any]:
 def digest(compiled: bool = True) -> str:
     robot = RobotStep(load_cell(ROOT / "configs" / "cell.yaml"))
     if not compiled:
-        robot.arm._compiled = None
+        robot.arm._update.compiled = robot.arm._task_parts_kernel.compiled = None
     h = hashlib.sha256()
     for k in range(STEPS):
         registers = robot.step(package(k))
@@ -68,7 +68,8 @@ def test_robot_step_gives_the_recorded_bits_as_python() -> None:
 
 def test_robot_step_gives_the_recorded_bits_compiled() -> None:
     pytest.importorskip("numba")
-    assert RobotStep(load_cell(ROOT / "configs" / "cell.yaml")).arm._compiled is kernels.load() is not None
+    compiled, arm = kernels.load(), RobotStep(load_cell(ROOT / "configs" / "cell.yaml")).arm
+    assert compiled is not None and arm._update.compiled is compiled.update
     assert digest(compiled=True) == EXPECTED
 
 
