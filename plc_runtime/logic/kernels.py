@@ -152,10 +152,11 @@ def fits(*arrays: np.ndarray) -> bool:
     """Whether the arrays have the types the kernels were compiled for (float64 or bool, C order,
     writeable): any other would make numba compile a new version, which takes a second, inside a
     scan (numba types a read-only array, a frozen or shared-memory buffer, as another type)."""
-    return all(
-        a.flags.c_contiguous and a.flags.writeable and a.flags.aligned and a.dtype in _COMPILED_DTYPES
-        for a in arrays
-    )
+    for a in arrays:
+        flags = a.flags  # a new flags object at every access: once per array
+        if not (flags.c_contiguous and flags.writeable and flags.aligned and a.dtype in _COMPILED_DTYPES):
+            return False
+    return True
 
 
 def loaded() -> Kernels | None:
