@@ -125,7 +125,7 @@ class CameraStage:
         self._pairs = arm.ClosestPair(compiled=camera.enabled)
         # the largest safe speed's arguments for the compiled bisection (logic/kernels.py)
         self._separation_args = (
-            *self.separation.numbers,
+            self.separation.numbers,
             np.array(self.separation.rows, dtype=float).reshape(-1, 3),
         )
         self._count = -1  # valid joints in _frame (-1: malformed)

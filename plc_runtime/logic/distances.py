@@ -15,6 +15,8 @@ from typing import Any, Literal
 
 StoppingModel = Literal["braking", "constant_speed"]
 Rows = Any  # the stopping table's (speed, time, distance) rows: a sequence of them, or an (N, 3) array
+# (T_r, full speed, full stopping time, C, Z, braking): a SeparationModel's ``numbers``
+ModelNumbers = tuple[float, float, float, float, float, bool]
 
 # ISO 13855 constants (mm, mm/s)
 K_HAND_MM_S = 2000.0  # hand / arm approach, orthogonal fields, where S <= 500 mm
@@ -221,68 +223,38 @@ def stop_at_s_m(
     return _max(t_s_s, rows[last][1] * ratio), _max(s_s_m, rows[last][2] * ratio * ratio)
 
 
-def separation_at_m(
-    v_r_mps: float,
-    v_h_mps: float,
-    t_r_s: float,
-    full_speed_mps: float,
-    full_stopping_s: float,
-    c_m: float,
-    z_m: float,
-    braking: bool,
-    rows: Rows,
-) -> float:
-    """``SeparationModel.separation_m`` (without its cache)."""
+def separation_at_m(v_r_mps: float, v_h_mps: float, model: ModelNumbers, rows: Rows) -> float:
+    """``SeparationModel.separation_m`` (without its cache); ``model`` is its ``numbers``."""
+    t_r_s, full_speed_mps, full_stopping_s, c_m, z_m, braking = model
     t_s_s, s_s_m = stop_at_s_m(v_r_mps, full_speed_mps, full_stopping_s, braking, rows)
     return v_h_mps * (t_r_s + t_s_s) + v_r_mps * t_r_s + s_s_m + c_m + z_m
 
 
-def largest_safe_mps(
-    distance_m: float,
-    v_h_mps: float,
-    t_r_s: float,
-    full_speed_mps: float,
-    full_stopping_s: float,
-    c_m: float,
-    z_m: float,
-    braking: bool,
-    rows: Rows,
-) -> float:
-    """``SeparationModel.largest_safe_speed_mps``."""
-    bound = specified_largest_mps(
-        distance_m, v_h_mps, t_r_s, full_speed_mps, full_stopping_s, c_m, z_m, braking
-    )
+def largest_safe_mps(distance_m: float, v_h_mps: float, model: ModelNumbers, rows: Rows) -> float:
+    """``SeparationModel.largest_safe_speed_mps``; ``model`` is its ``numbers``."""
+    bound = specified_largest_mps(distance_m, v_h_mps, model)
     if len(rows) == 0 or bound <= 0.0:
         return bound
-    model = (t_r_s, full_speed_mps, full_stopping_s, c_m, z_m, braking)
-    if separation_at_m(0.0, v_h_mps, *model, rows) > distance_m:
+    if separation_at_m(0.0, v_h_mps, model, rows) > distance_m:
         return 0.0
-    low, high = 0.0, _min(bound, 10.0 * full_speed_mps)
-    if separation_at_m(high, v_h_mps, *model, rows) <= distance_m:
+    low, high = 0.0, _min(bound, 10.0 * model[1])
+    if separation_at_m(high, v_h_mps, model, rows) <= distance_m:
         return high
     while high - low > 1e-4:
         middle = 0.5 * (low + high)
-        if separation_at_m(middle, v_h_mps, *model, rows) <= distance_m:
+        if separation_at_m(middle, v_h_mps, model, rows) <= distance_m:
             low = middle
         else:
             high = middle
     return low
 
 
-def specified_largest_mps(
-    distance_m: float,
-    v_h_mps: float,
-    t_r_s: float,
-    full_speed_mps: float,
-    full_stopping_s: float,
-    c_m: float,
-    z_m: float,
-    braking: bool,
-) -> float:
+def specified_largest_mps(distance_m: float, v_h_mps: float, model: ModelNumbers) -> float:
     """``largest_safe_mps`` in closed form, for the specified stopping model alone (see
     ``SeparationModel.largest_safe_speed_mps``)."""
     if not math.isfinite(distance_m):
         return math.inf if distance_m > 0 else 0.0
+    t_r_s, full_speed_mps, full_stopping_s, c_m, z_m, braking = model
     if not braking:
         horizon_s = t_r_s + full_stopping_s
         slack_m = distance_m - v_h_mps * horizon_s - c_m - z_m
@@ -351,7 +323,7 @@ class SeparationModel:
         return self.model == "braking"
 
     @property
-    def numbers(self) -> tuple[float, float, float, float, float, bool]:
+    def numbers(self) -> ModelNumbers:
         """(T_r, full speed, full stopping time, C, Z, braking): the model's arguments to the
         module's functions (``separation_at_m``, ``largest_safe_mps``)."""
         return self.t_r_s, self.full_speed_mps, self.full_stopping_s, self.c_m, self.z_m, self.braking
@@ -367,7 +339,7 @@ class SeparationModel:
         last = self._last[0]
         if last is not None and last[0] == v_r_mps and last[1] == v_h_mps:
             return last[2]
-        separation = separation_at_m(v_r_mps, v_h_mps, *self.numbers, self.rows)
+        separation = separation_at_m(v_r_mps, v_h_mps, self.numbers, self.rows)
         self._last[0] = (v_r_mps, v_h_mps, separation)
         return separation
 
@@ -380,4 +352,4 @@ class SeparationModel:
         at full speed: the caller turns it into a fraction. With measured rows S_p only grows, so the
         answer lies below the specified model's: bisection on the monotone S_p(v) (to 0.1 mm/s).
         """
-        return largest_safe_mps(distance_m, v_h_mps, *self.numbers, self.rows)
+        return largest_safe_mps(distance_m, v_h_mps, self.numbers, self.rows)

@@ -32,8 +32,8 @@ class Kernels:
     extent: Callable[[FloatArray], tuple[float, float]]
     approach: Callable[[FloatArray, FloatArray, np.ndarray, FloatArray, FloatArray, float, float], float]
     body: Callable[[FloatArray, np.ndarray, float, FloatArray, FloatArray], int]
-    # distances.largest_safe_mps compiled: (distance, v_h, T_r, full speed, full stopping time, C, Z,
-    # braking, the stopping table's rows as an (N, 3) array)
+    # distances.largest_safe_mps compiled: (distance, v_h, the model's numbers, the stopping
+    # table's rows as an (N, 3) array)
     largest_safe: Callable[..., float]
     version: str
 
@@ -212,4 +212,4 @@ def _warm_up(kernels: Kernels) -> None:
     joints, valid = np.zeros((1, 3)), np.ones(1, dtype=np.bool_)
     kernels.approach(joints, joints, valid, segments, radii, 0.0, 1.0)
     kernels.body(joints, valid, 1.0, np.zeros((1, 3)), np.zeros((1, 3)))
-    kernels.largest_safe(1.0, 1.6, 0.1, 1.0, 0.3, 0.1, 0.1, True, np.array([[0.5, 0.2, 0.05]]))
+    kernels.largest_safe(1.0, 1.6, (0.1, 1.0, 0.3, 0.1, 0.1, True), np.array([[0.5, 0.2, 0.05]]))

@@ -171,6 +171,6 @@ def test_the_largest_safe_speed_is_the_python_bisection_to_the_bit(model: str) -
         human = float(rng.choice([1.6, 2.0, rng.uniform(0.0, 3.0)]))
         expected = separation.largest_safe_speed_mps(distance, human)
         got = COMPILED.largest_safe(
-            distance, human, *separation.numbers, np.array(rows, dtype=float).reshape(-1, 3)
+            distance, human, separation.numbers, np.array(rows, dtype=float).reshape(-1, 3)
         )
         assert got == expected or (math.isnan(got) and math.isnan(expected))

@@ -31,18 +31,8 @@ TOLERANT = patient_watchdog()
 
 def start_robot(host: str, *extra: str) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "plc_runtime.app.cli",
-            "robot",
-            str(CELL),
-            "--host",
-            host,
-            "--set",
-            f"robot.client_watchdog_s={WATCHDOG_S}",
-            *extra,
-        ],
+        [sys.executable, "-m", "plc_runtime.app.cli", "robot", str(CELL), "--host", host,
+         "--set", f"robot.client_watchdog_s={WATCHDOG_S}", *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -1,4 +1,5 @@
-"""Closed loop in lockstep: the scan, the RTDE bytes and the robot client under the virtual clock."""
+"""Closed loop in lockstep: the scan, the RTDE bytes and the robot client under the virtual clock.
+"""
 
 from __future__ import annotations
 
@@ -151,10 +152,9 @@ def test_the_daemon_journals_a_lyapunov_violation_and_mirrors_v(tmp_path: Path) 
         if "lyapunov_violation" in latest.active_faults:
             break
     journal.close()
-    assert (
-        '"what": "fault:lyapunov_violation", "old": "clear", "new": "active"'
-        in (tmp_path / "journal.jsonl").read_text()
-    )
+    assert '"what": "fault:lyapunov_violation", "old": "clear", "new": "active"' in (
+        tmp_path / "journal.jsonl"
+    ).read_text()
     assert latest.stop  # the violation latches a stop
     # output double register 40 carries the V the client had written when the scan started
     assert all(out == v for out, v in mirrored) and max(v for _, v in mirrored) > 0.0

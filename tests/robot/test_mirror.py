@@ -70,6 +70,7 @@ def test_runtime_state_stops_playing_when_the_heartbeat_stops() -> None:
     assert mirror.sample(written(changes=2)).running
 
 
+
 def test_the_stand_alone_controller_home_pose_is_the_models_forward_kinematics() -> None:
     """An RtdeServer without a mirror reports HOME_Q / HOME_TCP_POSE: they must agree (tool0)."""
     model = arm_model(load_cell(CONFIGS / "cell.yaml", ["robot.tcp_offset_m=[0,0,0]"]))
