@@ -33,7 +33,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.common import load_line, machine, table  # noqa: E402
+from benchmarks.common import load_line, machine, steal_line, steal_ms, table  # noqa: E402
 from benchmarks.scan_lateness import PLANT_PORTS, attach_plant_client  # noqa: E402
 from plc_runtime.config.load import load_cell  # noqa: E402
 from tests.conftest import free_loopback_host, wait_for_port  # noqa: E402
@@ -219,6 +219,7 @@ def sitting(
             "--modbus",
             f"{host}:{modbus}",
         ]
+    stolen_before = steal_ms()
     daemon = subprocess.Popen(command, cwd=tmp, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     receivers = c_loop = plant = None
     try:
@@ -250,6 +251,7 @@ def sitting(
                 text=True,
             )
         out, _ = daemon.communicate(timeout=duration_s + 240)
+        stolen = steal_line(stolen_before, steal_ms())
         if plant is not None:
             print(f"{name}: plant clients: {plant.communicate(timeout=60)[0].strip()}")
     finally:
@@ -266,7 +268,10 @@ def sitting(
     if c_loop is not None:
         c_out, _ = c_loop.communicate(timeout=60)
         beside = c_row("C clock_nanosleep loop beside it", c_out)
-    return daemon_row(name, out), beside
+    row = daemon_row(name, out)
+    # a vCPU the hypervisor holds stalls whatever runs on it, the scan or the C loop
+    row.notes.append(stolen)
+    return row, beside
 
 
 def bare_scan(duration_s: float, scenario: str) -> int:
