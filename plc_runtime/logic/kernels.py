@@ -14,8 +14,9 @@ Without numba (the ``jit`` extra not installed) the numpy path runs, with the sa
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -173,29 +174,36 @@ def load() -> Kernels | None:
     return _loaded[0]
 
 
-def _compile() -> Kernels | None:
+def compile_with(
+    helpers: Iterable[Callable[..., Any]], functions: Sequence[Callable[..., Any]]
+) -> list[Any] | None:
+    """``functions`` compiled by numba (no fast-math, cached on disk, without the GIL), or None
+    without numba. The ``helpers`` they call as module globals are compiled into them, while Python
+    keeps calling the same functions as they are (numba's ``register_jitable``): one source for
+    the compiled path and the Python one (also robot/kernels.py's)."""
     try:
         import numba
-    except ImportError:  # the jit extra is not installed: the numpy path
+        from numba.extending import register_jitable
+    except ImportError:  # the jit extra is not installed
         return None
-    from numba.extending import register_jitable
-
-    jit = numba.njit(cache=True, nogil=True)
-    # the kernels call _surface as a module global: numba compiles them against the compiled one
-    globals()["_surface"] = numba.njit(cache=True, nogil=True, inline="always")(_surface)
-    # largest_safe_mps calls these as module globals: registered, numba compiles them into it while
-    # Python calls the same functions as they are (the SeparationModel's path)
-    for helper in (distances._max, distances._min, distances._stopping_time_s, distances.stop_at_s_m,
-                   distances.separation_at_m, distances.specified_largest_mps):  # fmt: skip
+    for helper in helpers:
         register_jitable(helper)
+    jit = numba.njit(cache=True, nogil=True)
+    return [jit(function) for function in functions]
+
+
+def _compile() -> Kernels | None:
+    helpers = (_surface, distances._max, distances._min, distances._stopping_time_s, distances.stop_at_s_m,
+               distances.separation_at_m, distances.specified_largest_mps)  # fmt: skip
+    functions = (_closest, _joint_closest, _extent, _approach, _body, distances.largest_safe_mps)
+    compiled = compile_with(helpers, functions)
+    if compiled is None:  # the numpy path
+        return None
+    import numba
+
+    closest, joint_closest, extent, approach, body, largest_safe = compiled
     kernels = Kernels(
-        closest=jit(_closest),
-        joint_closest=jit(_joint_closest),
-        extent=jit(_extent),
-        approach=jit(_approach),
-        body=jit(_body),
-        largest_safe=jit(distances.largest_safe_mps),
-        version=f"numba {numba.__version__}",
+        closest, joint_closest, extent, approach, body, largest_safe, version=f"numba {numba.__version__}"
     )
     _warm_up(kernels)
     return kernels

@@ -324,9 +324,7 @@ class ArmController:
             [gains.standstill_rad_s, gains.standstill_rad_s**2, STANDSTILL_WINDOW_RAD]
         )
         compiled = kernels.load()  # compiled here, never inside a step
-        self._task_parts_kernel = kernels.Kernel(
-            compiled.task_parts if compiled else None, kernels.task_parts
-        )
+        self._task_parts = kernels.Kernel(compiled.task_parts if compiled else None, kernels.task_parts)
         self._update = kernels.Kernel(compiled.update if compiled else None, kernels.update)
 
     def _gradient(self, q: FloatArray) -> FloatArray:
@@ -352,7 +350,11 @@ class ArmController:
                 self._task_velocity,
                 self._axis_error,
             )
-            self._task_parts(fraction, setpoint, placement.translation, rotation, jacobian)
+            self._task_parts(
+                fraction, gains.path_gain_per_s, setpoint.velocity_mps, setpoint.position_m,
+                setpoint.rotation, placement.translation, rotation, jacobian, task_velocity,
+                task_jacobian, axis_error,
+            )  # fmt: skip
             plane = rotation[:, :2].T
             task_jacobian[3:] = plane @ jacobian[3:]
             task_velocity[3:] = plane @ axis_error
@@ -363,21 +365,6 @@ class ArmController:
         return resolved_rate(
             task_jacobian, task_velocity, gradient, fraction * gains.null_space_gain, damping_value, gram
         )
-
-    def _task_parts(
-        self,
-        fraction: float,
-        setpoint: Setpoint,
-        translation: FloatArray,
-        rotation: FloatArray,
-        jacobian: FloatArray,
-    ) -> None:
-        """kernels.task_parts into the task's Jacobian, velocity and axis error (compiled if loaded)."""
-        self._task_parts_kernel(
-            fraction, self.gains.path_gain_per_s, setpoint.velocity_mps, setpoint.position_m,
-            setpoint.rotation, translation, rotation, jacobian, self._task_velocity, self._task_jacobian,
-            self._axis_error,
-        )  # fmt: skip
 
     def hold_at(self, q: FloatArray) -> None:
         """Stand still at ``q`` (a safety plane's protective stop): joints, reference and ramp."""

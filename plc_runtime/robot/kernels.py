@@ -28,6 +28,8 @@ from typing import Any, Generic, TypeVar
 import numpy as np
 import numpy.typing as npt
 
+from plc_runtime.logic import kernels as logic_kernels
+
 FloatArray = npt.NDArray[np.float64]
 Vector = Any  # a float64 array, or a list of floats (the standalone laws in control.py)
 JOINTS = 6
@@ -252,7 +254,6 @@ class Compiled:
 
     task_parts: Callable[..., None]
     update: Update
-    version: str
 
 
 _loaded: list[Compiled | None] = []  # [] until load() ran, then [the compiled kernels or None]
@@ -266,31 +267,19 @@ def load() -> Compiled | None:
     return _loaded[0]
 
 
-def loaded() -> Compiled | None:
-    """The compiled kernels if ``load()`` has run in this process and found numba (never compiles)."""
-    return _loaded[0] if _loaded else None
-
-
 def _compile() -> Compiled | None:
-    try:
-        import numba
-    except ImportError:  # the jit extra is not installed
+    helpers = (_maximum, _minimum, _peak_ratio, _largest_abs, _largest_difference, _weighted_square,
+               scale_into, pd_into, lyapunov_of)  # fmt: skip
+    compiled = logic_kernels.compile_with(helpers, (task_parts, update))
+    if compiled is None:
         return None
-    from numba.extending import register_jitable
-
-    # update calls the helpers as module globals: registered, numba compiles them into it, while
-    # Python calls the same functions as they are (the plain path).
-    for helper in (_maximum, _minimum, _peak_ratio, _largest_abs, _largest_difference,
-                   _weighted_square, scale_into, pd_into, lyapunov_of):  # fmt: skip
-        register_jitable(helper)
-    jit = numba.njit(cache=True, nogil=True)
-    task, step = jit(task_parts), jit(update)
+    task, step = compiled
     _warm_up(task, step)
     # Any other argument types raise TypeError instead of compiling a new version, which would
     # take seconds inside a step: the caller then takes the plain path.
     task.disable_compile()
     step.disable_compile()
-    return Compiled(task_parts=task, update=step, version=f"numba {numba.__version__}")
+    return Compiled(task_parts=task, update=step)
 
 
 def _warm_up(task: Callable[..., None], step: Update) -> None:

@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from plc_runtime.config.cell import CellConfig
 from plc_runtime.config.schema import ConfigError
@@ -195,7 +196,7 @@ class RobotStep:
         self.time_at_level_s: dict[str, float] = {"full": 0.0, "reduced": 0.0, "stopped": 0.0}
         self._last_timestamp: float | None = None
         self.planes = PlaneGuard(cfg)
-        self._parts_m = self._parts(self.arm.q) if self.planes.enabled else {}
+        self._parts_m = self._parts(self.model.tcp(self.arm.q)) if self.planes.enabled else {}
 
     @property
     def watchdog_s(self) -> float:
@@ -229,9 +230,10 @@ class RobotStep:
         for _ in range(steps):
             self._advance(0.0, 1, (0, 0), self.period_s)
 
-    def _parts(self, q: FloatArray) -> dict[str, np.ndarray]:
-        """TCP, wrist and elbow in the base frame: the parts a safety plane limits."""
-        return dict(zip(PART_NAMES, self.model.points_m(q), strict=True))
+    def _parts(self, tcp: pin.SE3) -> dict[str, np.ndarray]:
+        """TCP, wrist and elbow in the base frame, the parts a safety plane limits, from the joint
+        frames of the forward kinematics that gave ``tcp``."""
+        return dict(zip(PART_NAMES, self.model.points_of_frames(tcp), strict=True))
 
     def _advance(self, commanded: float, category: int, zones: tuple[int, int], dt: float) -> None:
         planes = self.planes
@@ -244,22 +246,21 @@ class RobotStep:
         # One forward kinematics at the new joints: the TCP's pose and Jacobian, and the joint
         # frames the safety planes' parts come from.
         placement, jacobian = self.model.tcp_jacobian(self.arm.q)
-        tcp_cell_m = self.placement.to_cell(placement.translation)
         if planes.enabled:
-            parts = dict(zip(PART_NAMES, self.model.points_of_frames(placement), strict=True))
+            parts = self._parts(placement)
             if planes.supervise(zones, self._parts_m, parts, self.tcp_speed_mps):
                 # The safety controller does not let the arm cross: it stops where it was.
                 self.arm.hold_at(q_before)
-                parts, path_dt_s = self._parts(q_before), 0.0
+                path_dt_s = 0.0
                 placement, jacobian = self.model.tcp_jacobian(self.arm.q)
-                tcp_cell_m = self.placement.to_cell(placement.translation)
+                parts = self._parts(placement)
             self._parts_m = parts
+        self.tcp_cell_m = self.placement.to_cell(placement.translation)
         self.task.advance(path_dt_s)
         self.commanded, self.category = commanded, category
         self.steps += 1
         self.t_s += dt
         self.heartbeat = self.heartbeat + 1 if self.heartbeat < _INT32_MAX else 1
-        self.tcp_cell_m = tcp_cell_m
         self.tcp_speed_mps = linalg.norm(jacobian[:3] @ self.arm.qd)
         self.time_at_level_s[commanded_level(commanded, category, self.cfg.speeds.normal_fraction)] += dt
 

@@ -46,7 +46,7 @@ def package(k: int) -> dict[str, Any]:
 def digest(compiled: bool = True) -> str:
     robot = RobotStep(load_cell(ROOT / "configs" / "cell.yaml"))
     if not compiled:
-        robot.arm._update.compiled = robot.arm._task_parts_kernel.compiled = None
+        robot.arm._update.compiled = robot.arm._task_parts.compiled = None
     h = hashlib.sha256()
     for k in range(STEPS):
         registers = robot.step(package(k))
